@@ -1,0 +1,3 @@
+from ccnord_usd.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,90 @@
+"""Linear float32 OpenEXR images with the project's header attributes.
+
+Images are written as float32 R, G, B channels with lossless ZIP compression and
+the ``chromaticities`` attribute of linear Rec.709/sRGB primaries with a D65
+white point (the project's rendering space).  Extra header attributes are
+strings under the ``ccnord:`` prefix.  Writes are atomic (temporary name, then
+rename) and byte-deterministic for the same pixels, header and OpenEXR version.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ccnord_usd.atomic import atomic_path
+from ccnord_usd.errors import InputError
+
+#: Rec.709 / sRGB primaries and D65 white: (red x, y, green x, y, blue x, y, white x, y).
+REC709_CHROMATICITIES: tuple[float, ...] = (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3290)
+
+
+def write_exr(path: str | os.PathLike[str], rgb: np.ndarray, attributes: Mapping[str, str] | None = None) -> None:
+    """Write an (H, W, 3) image as float32 RGB OpenEXR (ZIP), atomically.
+
+    Parameters
+    ----------
+    path
+        Target file; its folder is created.
+    rgb
+        (H, W, 3) array; converted to float32 (values are kept as they are:
+        negatives, values above 1, NaN and Inf are written unchanged).
+    attributes
+        Extra header attributes; keys and values are strings.
+    """
+    import OpenEXR
+
+    img = np.asarray(rgb)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"{path}: expected an (H, W, 3) image, got shape {img.shape}")
+    img = img.astype(np.float32, copy=False)
+    header: dict[str, object] = {
+        "compression": OpenEXR.ZIP_COMPRESSION,
+        "type": OpenEXR.scanlineimage,
+        "chromaticities": tuple(float(c) for c in REC709_CHROMATICITIES),
+    }
+    for key in sorted(attributes or {}):
+        header[str(key)] = str(attributes[key])
+    channels = {c: np.ascontiguousarray(img[..., i]) for i, c in enumerate("RGB")}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(tmp))
+
+
+def read_exr(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, object]]:
+    """Read an RGB OpenEXR file.
+
+    Returns
+    -------
+    rgb, header
+        (H, W, 3) float32 pixels and the header as a dict (string attributes
+        as str).
+
+    Raises
+    ------
+    InputError
+        If the file is missing, not an OpenEXR file, or has no R, G, B channels.
+    """
+    import OpenEXR
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such image")
+    try:
+        with OpenEXR.File(str(p)) as f:
+            header = dict(f.header())
+            channels = f.channels()
+            if "RGB" in channels:
+                rgb = np.asarray(channels["RGB"].pixels)
+            elif all(c in channels for c in "RGB"):
+                rgb = np.stack([np.asarray(channels[c].pixels) for c in "RGB"], axis=-1)
+            else:
+                raise InputError(f"{p}: OpenEXR file has no R, G, B channels (has {sorted(channels)})")
+    except InputError:
+        raise
+    except Exception as exc:  # OpenEXR raises bare RuntimeError/IOError on malformed files
+        raise InputError(f"{p}: not a readable OpenEXR file ({exc})") from exc
+    return rgb.astype(np.float32, copy=False), header

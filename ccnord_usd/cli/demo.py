@@ -1,0 +1,37 @@
+"""``ccnord demo``: the main job in one command (generate, render with the default backend, report)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    d = sub.add_parser("demo", help="generate a small dataset, render it with VTK, write the benchmark report",
+                       description="Runs 'ccnord generate', 'ccnord render --backend vtk', 'ccnord verify' and "
+                                   "'ccnord benchmark' on DIR.")
+    d.add_argument("dir", type=Path, help="output folder")
+    d.add_argument("--scenes", type=int, default=4, help="number of scenes (default 4)")
+    d.add_argument("--seed", type=int, default=2024, help="dataset seed (default 2024)")
+    d.add_argument("--resolution", default="700x482", help="WxH (default 700x482, half the paper's; use 1400x965 for full size)")
+    d.add_argument("--force", action="store_true", help="replace a dataset already in DIR")
+    d.set_defaults(func=run_demo)
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    from ccnord_usd.cli import main
+
+    steps = [
+        ["generate", str(args.dir), "--scenes", str(args.scenes), "--seed", str(args.seed), "--resolution", args.resolution]
+        + (["--force"] if args.force else []),
+        ["render", str(args.dir), "--backend", "vtk"],
+        ["verify", str(args.dir)],
+        ["benchmark", str(args.dir), "--backend", "vtk"],
+    ]
+    for step in steps:
+        print("$ ccnord " + " ".join(step), flush=True)
+        rc = main(step)
+        if rc != 0:
+            return rc
+    print(f"report: {args.dir / 'reports' / 'benchmark.md'}")
+    return 0

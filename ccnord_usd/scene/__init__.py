@@ -1,0 +1,1 @@
+"""Scene description (pure data) and its procedural generation."""

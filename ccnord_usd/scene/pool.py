@@ -1,0 +1,105 @@
+"""The dataset's shared asset pools: meshes and textures written once, referenced by many scenes.
+
+Every pool entry is a pure function of (dataset seed, asset id): procedural
+meshes and textures draw from ``rng_for(seed, -1, "<kind>:<asset id>")``; user
+assets come from the user's folders in sorted order.  Entries are built lazily
+and cached per process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ccnord_usd.rng import rng_for
+from ccnord_usd.scene import meshes, textures, user_assets
+from ccnord_usd.spec import DatasetSpec
+
+#: Side of the square support surface of close-up scenes, metres.
+SURFACE_SIZE_M = 4.0
+
+
+def room_asset_id(width: float, depth: float, height: float) -> str:
+    """Asset id of a room shell of the given size (quantised to centimetres)."""
+    return f"room_w{round(width * 100):04d}_d{round(depth * 100):04d}_h{round(height * 100):04d}"
+
+
+def surface_asset_id(size: float = SURFACE_SIZE_M) -> str:
+    """Asset id of the close-up support surface."""
+    return f"surface_{round(size * 100):04d}"
+
+
+@dataclass
+class AssetPool:
+    """Lazily built, cached pools of a dataset's meshes and textures."""
+
+    spec: DatasetSpec
+    _meshes: dict[str, meshes.MeshData | dict[str, meshes.MeshData]] = field(default_factory=dict)
+    _textures: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._user_meshes = user_assets.list_user_meshes(Path(self.spec.user_meshes)) if self.spec.user_meshes else []
+        self._user_textures = user_assets.list_user_textures(Path(self.spec.user_textures)) if self.spec.user_textures else []
+
+    # -- ids -----------------------------------------------------------------
+    def mesh_ids(self, setup: str) -> list[str]:
+        """Ids of the meshes a scene of ``setup`` may place (procedural, then user meshes for close-ups)."""
+        ids = [f"{setup}_{j:03d}" for j in range(self.spec.mesh_pool_size)]
+        if setup == "closeup":
+            ids += [f"user_mesh_{j:03d}" for j in range(len(self._user_meshes))]
+        return ids
+
+    def texture_ids(self) -> list[str]:
+        """Ids of all textures (procedural, then user textures)."""
+        return [f"tex_{j:04d}" for j in range(self.spec.texture_pool_size)] + [
+            f"user_tex_{j:03d}" for j in range(len(self._user_textures))
+        ]
+
+    # -- builders ------------------------------------------------------------
+    def mesh(self, asset_id: str) -> meshes.MeshData:
+        """The single mesh of an object asset."""
+        cached = self._meshes.get(asset_id)
+        if cached is None:
+            cached = self._build_mesh(asset_id)
+            self._meshes[asset_id] = cached
+        assert isinstance(cached, meshes.MeshData)
+        return cached
+
+    def parts(self, asset_id: str) -> dict[str, meshes.MeshData]:
+        """The named parts of a multi-part asset (room shell), or ``{"": mesh}``."""
+        cached = self._meshes.get(asset_id)
+        if cached is None:
+            cached = self._build_mesh(asset_id)
+            self._meshes[asset_id] = cached
+        return cached if isinstance(cached, dict) else {"": cached}
+
+    def texture(self, asset_id: str) -> np.ndarray:
+        """(size, size, 3) uint8 sRGB texture of ``asset_id``."""
+        tex = self._textures.get(asset_id)
+        if tex is None:
+            size = self.spec.texture_size
+            if asset_id.startswith("user_tex_"):
+                tex = user_assets.load_user_texture(self._user_textures[int(asset_id[9:])], size)
+            else:
+                j = int(asset_id[4:])
+                kind = textures.TEXTURE_KINDS[j % len(textures.TEXTURE_KINDS)]
+                tex = textures.make_texture(kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size)
+            self._textures[asset_id] = tex
+        return tex
+
+    def _build_mesh(self, asset_id: str) -> meshes.MeshData | dict[str, meshes.MeshData]:
+        rng = rng_for(self.spec.seed, -1, f"mesh:{asset_id}")
+        if asset_id.startswith("room_"):
+            w, d, h = (int(part[1:]) / 100.0 for part in asset_id[5:].split("_"))
+            return meshes.make_room_shell(w, d, h)
+        if asset_id.startswith("surface_"):
+            s = int(asset_id[8:]) / 100.0
+            return meshes.make_surface(s, s)
+        if asset_id.startswith("user_mesh_"):
+            size = float(rng.uniform(0.08, 0.25))
+            return user_assets.load_user_mesh(self._user_meshes[int(asset_id[10:])], size)
+        setup, j = asset_id.rsplit("_", 1)
+        kinds = meshes.CLOSEUP_KINDS if setup == "closeup" else meshes.INDOOR_KINDS
+        return meshes.make_mesh(kinds[int(j) % len(kinds)], rng)

@@ -1,0 +1,149 @@
+"""The dataset specification: everything a dataset is generated from.
+
+A :class:`DatasetSpec` plus the versions of the dependencies determine every
+byte of a dataset.  The default values are the recipe in
+``stages/recipes/default.json`` (the paper's settings).  The spec is written
+into the manifest, and ``ccnord verify`` regenerates the dataset from it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+RECIPE_DIR = Path(__file__).resolve().parent.parent / "stages" / "recipes"
+DEFAULT_RECIPE = RECIPE_DIR / "default.json"
+
+SETUPS = ("closeup", "indoor")
+
+
+@dataclass(frozen=True)
+class NoisePolicy:
+    """Which images get Gaussian noise, and which variance.
+
+    Default policy: the canonical (ground-truth) image is always clean; each of
+    the other 25 images of a scene independently gets noise with probability
+    ``noisy_fraction``, its variance drawn uniformly from ``variances`` (the
+    paper's 1e-4 and 2e-4, on the [0, 1] image scale).  Draws come from
+    ``rng_for(seed, scene, "noise-policy")``; each noisy image's noise seed from
+    ``seed_int(seed, scene, "noise:<variant>")``.
+    """
+
+    noisy_fraction: float = 0.3
+    variances: tuple[float, ...] = (1e-4, 2e-4)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.noisy_fraction <= 1.0:
+            raise ValueError(f"noisy_fraction must be in [0, 1], got {self.noisy_fraction}")
+        if not self.variances or any(not (v > 0.0) for v in self.variances):
+            raise ValueError(f"noise variances must be positive, got {self.variances}")
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """Everything a dataset is generated from (besides dependency versions).
+
+    Attributes
+    ----------
+    seed
+        Dataset seed (non-negative integer).
+    scenes
+        Number of scenes.
+    resolution
+        (width, height) in pixels; the paper's is 1400x965.
+    setups, setup_weights
+        Scene setups and the probability of each.
+    noise
+        The noise policy.
+    mesh_pool_size, texture_pool_size
+        Sizes of the dataset's shared asset pools (per setup for meshes).
+    texture_size
+        Edge length in pixels of procedural textures.
+    illuminant_sources
+        Real datasets' ground-truth files by name (``cube+``, ``rec``, ``intel-tau``, ``rgb``) as given
+        by the user; empty for the built-in cluster model.
+    user_meshes, user_textures
+        Optional folders of OBJ/GLB/PLY meshes and PNG/JPEG textures added to the pools.
+    """
+
+    seed: int
+    scenes: int
+    resolution: tuple[int, int] = (1400, 965)
+    setups: tuple[str, ...] = SETUPS
+    setup_weights: tuple[float, ...] = (0.5, 0.5)
+    noise: NoisePolicy = field(default_factory=NoisePolicy)
+    mesh_pool_size: int = 48
+    texture_pool_size: int = 192
+    texture_size: int = 256
+    illuminant_sources: tuple[tuple[str, str], ...] = ()
+    user_meshes: str | None = None
+    user_textures: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError(f"seed must be non-negative, got {self.seed}")
+        if self.scenes < 1:
+            raise ValueError(f"scenes must be at least 1, got {self.scenes}")
+        w, h = self.resolution
+        if w < 1 or h < 1:
+            raise ValueError(f"resolution must be positive, got {w}x{h}")
+        if not self.setups or any(s not in SETUPS for s in self.setups):
+            raise ValueError(f"setups must be among {SETUPS}, got {self.setups}")
+        if len(self.setup_weights) != len(self.setups) or any(x < 0 for x in self.setup_weights) or sum(self.setup_weights) <= 0:
+            raise ValueError(f"setup_weights must be non-negative, one per setup, got {self.setup_weights}")
+        if self.mesh_pool_size < 2 or self.texture_pool_size < 2:
+            raise ValueError("asset pools need at least 2 entries each")
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-serialisable dict (lists for tuples), the form stored in the manifest."""
+        d = asdict(self)
+        d["resolution"] = list(self.resolution)
+        d["setups"] = list(self.setups)
+        d["setup_weights"] = list(self.setup_weights)
+        d["noise"] = {"noisy_fraction": self.noise.noisy_fraction, "variances": list(self.noise.variances)}
+        d["illuminant_sources"] = {k: v for k, v in self.illuminant_sources}
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "DatasetSpec":
+        """Inverse of :meth:`to_json`; raises KeyError/TypeError/ValueError on a malformed dict."""
+        noise = d.get("noise", {})
+        return cls(
+            seed=int(d["seed"]),
+            scenes=int(d["scenes"]),
+            resolution=(int(d["resolution"][0]), int(d["resolution"][1])),
+            setups=tuple(d["setups"]),
+            setup_weights=tuple(float(x) for x in d["setup_weights"]),
+            noise=NoisePolicy(float(noise["noisy_fraction"]), tuple(float(v) for v in noise["variances"])),
+            mesh_pool_size=int(d["mesh_pool_size"]),
+            texture_pool_size=int(d["texture_pool_size"]),
+            texture_size=int(d["texture_size"]),
+            illuminant_sources=tuple(sorted((str(k), str(v)) for k, v in dict(d.get("illuminant_sources", {})).items())),
+            user_meshes=d.get("user_meshes"),
+            user_textures=d.get("user_textures"),
+        )
+
+
+def load_recipe(path: Path = DEFAULT_RECIPE) -> dict[str, Any]:
+    """Read a recipe JSON (default: the paper's settings)."""
+    return json.loads(Path(path).read_text())
+
+
+def spec_from_recipe(seed: int, scenes: int, recipe: dict[str, Any] | None = None, **overrides: Any) -> DatasetSpec:
+    """A spec with the recipe's defaults, the given seed and scene count, and overrides."""
+    r = load_recipe() if recipe is None else recipe
+    values: dict[str, Any] = dict(
+        seed=seed,
+        scenes=scenes,
+        resolution=tuple(r["resolution"]),
+        setups=tuple(r["setups"]),
+        setup_weights=tuple(r["setup_weights"]),
+        noise=NoisePolicy(float(r["noise"]["noisy_fraction"]), tuple(r["noise"]["variances"])),
+        mesh_pool_size=int(r["mesh_pool_size"]),
+        texture_pool_size=int(r["texture_pool_size"]),
+        texture_size=int(r["texture_size"]),
+    )
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return DatasetSpec(**values)

@@ -1,0 +1,1 @@
+"""Writing, reading and validating the USD side: scene stages, shared asset layers, validation."""

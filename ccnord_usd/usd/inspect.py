@@ -1,0 +1,100 @@
+"""Read a scene stage back into a plain summary (``ccnord inspect``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ccnord_usd.errors import InputError
+
+
+def inspect_stage(stage_path: Path) -> dict[str, Any]:
+    """Summary of a stage: setup, prims, camera, light, the illuminant variants with colours and noise.
+
+    Each variant is composed in turn (selection in the session layer, the file is
+    never modified) and its light colour, illuminant metadata and noise read back.
+    """
+    from pxr import Usd, UsdGeom, UsdLux
+
+    import ccnord_usd  # noqa: F401
+
+    p = Path(stage_path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such stage")
+    stage = Usd.Stage.Open(str(p))
+    if stage is None:
+        raise InputError(f"{p}: not a readable USD stage")
+    root = stage.GetDefaultPrim()
+    if not root:
+        raise InputError(f"{p}: stage has no defaultPrim")
+
+    def _get(prim, name, default=None):
+        a = prim.GetAttribute(name)
+        v = a.Get() if a and a.HasValue() else default
+        return v.item() if hasattr(v, "item") else v
+
+    info: dict[str, Any] = {
+        "stage": str(p),
+        "defaultPrim": str(root.GetPath()),
+        "upAxis": str(UsdGeom.GetStageUpAxis(stage)),
+        "metersPerUnit": UsdGeom.GetStageMetersPerUnit(stage),
+        "setup": _get(root, "ccnord:setup"),
+        "datasetSeed": _get(root, "ccnord:datasetSeed"),
+        "sceneIndex": _get(root, "ccnord:sceneIndex"),
+        "generatorVersion": _get(root, "ccnord:generatorVersion"),
+        "prims": [{"path": str(x.GetPath()), "type": str(x.GetTypeName())} for x in stage.Traverse()],
+    }
+    cams = [x for x in stage.Traverse() if x.IsA(UsdGeom.Camera)]
+    if cams:
+        cam = UsdGeom.Camera(cams[0])
+        m = UsdGeom.Xformable(cams[0]).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+        info["camera"] = {
+            "path": str(cams[0].GetPath()),
+            "position": list(m.ExtractTranslation()),
+            "focalLength": cam.GetFocalLengthAttr().Get(),
+            "horizontalAperture": cam.GetHorizontalApertureAttr().Get(),
+            "verticalAperture": cam.GetVerticalApertureAttr().Get(),
+        }
+    settings = stage.GetPrimAtPath("/Render/Settings")
+    if settings:
+        res = settings.GetAttribute("resolution").Get()
+        info["resolution"] = [int(res[0]), int(res[1])] if res is not None else None
+    lights = [x for x in stage.Traverse() if x.HasAPI(UsdLux.LightAPI)]
+    if lights:
+        light = lights[0]
+        m = UsdGeom.Xformable(light).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+        info["light"] = {
+            "path": str(light.GetPath()),
+            "type": str(light.GetTypeName()),
+            "position": list(m.ExtractTranslation()),
+            "intensity": _get(light, "inputs:intensity"),
+            "exposure": _get(light, "inputs:exposure", 0.0),
+            "radius": _get(light, "inputs:radius"),
+            "treatAsPoint": _get(light, "treatAsPoint"),
+        }
+    variants = []
+    vsets = root.GetVariantSets()
+    if vsets.HasVariantSet("illuminant"):
+        vset = vsets.GetVariantSet("illuminant")
+        info["variantSets"] = list(vsets.GetNames())
+        info["defaultVariant"] = vset.GetVariantSelection()
+        with Usd.EditContext(stage, stage.GetSessionLayer()):
+            for name in vset.GetVariantNames():
+                vset.SetVariantSelection(name)
+                entry: dict[str, Any] = {"name": name}
+                if lights:
+                    light = stage.GetPrimAtPath(lights[0].GetPath())
+                    colour = light.GetAttribute("inputs:color").Get()
+                    entry["color"] = [float(c) for c in colour] if colour is not None else None
+                    for key in ("family", "cluster", "cct", "duv", "source"):
+                        entry[key] = _get(light, f"ccnord:illuminant:{key}")
+                    for key in ("xy", "uv"):
+                        v = _get(light, f"ccnord:illuminant:{key}")
+                        entry[key] = [float(c) for c in v] if v is not None else None
+                r = stage.GetPrimAtPath(root.GetPath())
+                entry["noise"] = ({"variance": _get(r, "ccnord:noise:variance"), "seed": _get(r, "ccnord:noise:seed")}
+                                  if "CCNordNoiseAPI" in r.GetAppliedSchemas() else None)
+                variants.append(entry)
+            stage.GetSessionLayer().Clear()
+    info["variants"] = variants
+    return info

@@ -1,0 +1,373 @@
+"""Procedural textures of the kinds the CC-NORD paper names (section II).
+
+"Textures with uniform and non-uniform color distribution, sharp color changes, and different
+motifs and patterns": :data:`TEXTURE_KINDS` are
+
+``uniform``       one colour;
+``gradient``      a smooth cosine ramp between two or three colours along an integer wave vector;
+``smooth_noise``  Gaussian-filtered white noise (FFT, periodic) mapped onto two or three colours;
+``sharp``         piecewise-constant regions with hard edges: Voronoi cells or random rectangles;
+``motif``         repeated shapes (dots, rings, stars, diamonds, squares, crosses) on a ground;
+``pattern``       checker, stripes or plaid with an exact pixel period.
+
+Every texture is square, ``(size, size, 3)`` uint8, sRGB-encoded, and tileable (each kind is
+periodic over the tile; ``pattern`` also within it).  Colours are drawn as *linear* albedos in
+``[ALBEDO_MIN, ALBEDO_MAX] = [0.03, 0.9]`` per channel, mixed in linear space (a convex mix
+stays in that range), and encoded with the exact IEC 61966-2-1 formula, rounded to nearest.
+To stay fast and exact, textures are built as an index image into a small table of linear
+colours (smooth kinds quantise their mix parameter to :data:`MIX_LEVELS` steps) and only the
+table is encoded.
+
+Randomness: only the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from PIL import Image
+
+__all__ = [
+    "TEXTURE_KINDS",
+    "ALBEDO_MIN",
+    "ALBEDO_MAX",
+    "MIX_LEVELS",
+    "make_texture",
+    "srgb_encode",
+    "srgb_decode",
+    "encode_png",
+    "PNG_COMPRESS_LEVEL",
+]
+
+TEXTURE_KINDS: tuple[str, ...] = ("uniform", "gradient", "smooth_noise", "sharp", "motif", "pattern")
+
+#: Range of every linear albedo channel a procedural texture uses.
+ALBEDO_MIN = 0.03
+ALBEDO_MAX = 0.9
+#: Steps of the mix parameter of the smooth kinds (finer than the 8-bit output).
+MIX_LEVELS = 1024
+#: zlib level of :func:`encode_png` (fixed so equal pixels give equal bytes).
+PNG_COMPRESS_LEVEL = 6
+
+
+# --------------------------------------------------------------------------------------------
+# sRGB transfer function (IEC 61966-2-1:1999)
+# --------------------------------------------------------------------------------------------
+
+
+def _checked(values: np.ndarray, name: str) -> np.ndarray:
+    x = np.asarray(values, dtype=np.float64)
+    if np.isnan(x).any():
+        raise ValueError(f"{name}: input contains NaN")
+    return np.clip(x, 0.0, 1.0)
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """Linear values to sRGB-encoded values (IEC 61966-2-1 piecewise formula).
+
+    ``12.92 * x`` for ``x <= 0.0031308``, else ``1.055 * x**(1/2.4) - 0.055``.
+
+    Parameters
+    ----------
+    linear
+        Any shape; converted to float64.  Values below 0 (including -inf) are clipped to 0,
+        values above 1 (including +inf) to 1: the result is always in ``[0, 1]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, same shape.
+
+    Raises
+    ------
+    ValueError
+        If the input contains NaN.
+
+    References
+    ----------
+    IEC 61966-2-1:1999, Multimedia systems and equipment - Colour measurement and management -
+    Part 2-1: Default RGB colour space - sRGB.
+    """
+    x = _checked(linear, "srgb_encode")
+    out = np.empty_like(x)
+    low = x <= 0.0031308
+    out[low] = 12.92 * x[low]
+    out[~low] = 1.055 * np.power(x[~low], 1.0 / 2.4) - 0.055
+    return out
+
+
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values to linear values (inverse of :func:`srgb_encode`).
+
+    ``x / 12.92`` for ``x <= 0.04045``, else ``((x + 0.055) / 1.055)**2.4``.  Input outside
+    ``[0, 1]`` is clipped first (so the result is in ``[0, 1]``); NaN raises ``ValueError``.
+    To decode 8-bit values pass ``u8 / 255``.
+    """
+    x = _checked(encoded, "srgb_decode")
+    out = np.empty_like(x)
+    low = x <= 0.04045
+    out[low] = x[low] / 12.92
+    out[~low] = np.power((x[~low] + 0.055) / 1.055, 2.4)
+    return out
+
+
+def _to_u8(linear: np.ndarray) -> np.ndarray:
+    return np.rint(srgb_encode(linear) * 255.0).astype(np.uint8)
+
+
+# --------------------------------------------------------------------------------------------
+# Colours
+# --------------------------------------------------------------------------------------------
+
+
+def _random_albedos(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``(n, 3)`` linear albedos in [ALBEDO_MIN, ALBEDO_MAX] from hue, saturation and value."""
+    hue = rng.random(n)
+    sat = rng.random(n) ** 0.8
+    val = 0.15 + 0.85 * rng.random(n)
+    k = (np.array([5.0, 3.0, 1.0])[None, :] + 6.0 * hue[:, None]) % 6.0
+    pure = 1.0 - np.clip(np.minimum(k, 4.0 - k), 0.0, 1.0)  # HSV hue wheel, max channel 1
+    rgb = val[:, None] * ((1.0 - sat[:, None]) + sat[:, None] * pure)
+    return ALBEDO_MIN + (ALBEDO_MAX - ALBEDO_MIN) * rgb
+
+
+def _distinct_albedos(rng: np.random.Generator, n: int, min_distance: float = 0.12) -> np.ndarray:
+    """``n`` albedos, greedily picked from candidates so each pair differs by ``min_distance``
+    (Euclidean, linear) where the candidates allow it."""
+    candidates = _random_albedos(rng, 6 * n)
+    chosen = [0]
+    for i in range(1, candidates.shape[0]):
+        if len(chosen) == n:
+            break
+        d = np.linalg.norm(candidates[chosen] - candidates[i], axis=1)
+        if np.all(d >= min_distance):
+            chosen.append(i)
+    for i in range(candidates.shape[0]):  # fall back: fill with the remaining candidates in order
+        if len(chosen) == n:
+            break
+        if i not in chosen:
+            chosen.append(i)
+    return candidates[np.array(chosen)]
+
+
+def _mix_table(colours: np.ndarray, levels: int) -> np.ndarray:
+    """``(levels, 3)`` piecewise-linear ramp through ``colours`` (linear space)."""
+    t = np.linspace(0.0, 1.0, levels) * (colours.shape[0] - 1)
+    i = np.minimum(t.astype(np.int64), colours.shape[0] - 2)
+    f = (t - i)[:, None]
+    return colours[i] * (1.0 - f) + colours[i + 1] * f
+
+
+def _paint(index: np.ndarray, table_linear: np.ndarray) -> np.ndarray:
+    return _to_u8(table_linear)[index]
+
+
+# --------------------------------------------------------------------------------------------
+# Kinds
+# --------------------------------------------------------------------------------------------
+
+
+def _uniform(rng: np.random.Generator, size: int) -> np.ndarray:
+    return _paint(np.zeros((size, size), dtype=np.int64), _random_albedos(rng, 1))
+
+
+def _gradient(rng: np.random.Generator, size: int) -> np.ndarray:
+    while True:
+        kx, ky = (int(v) for v in rng.integers(-2, 3, size=2))
+        if kx or ky:
+            break
+    phase = rng.random() * 2.0 * np.pi
+    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
+    # the value depends only on m = (kx*i + ky*j) mod size: a table of `size` entries
+    m = np.arange(size)
+    t = 0.5 - 0.5 * np.cos(2.0 * np.pi * m / size + phase)
+    levels = np.rint(t * (MIX_LEVELS - 1)).astype(np.int64)
+    table = _mix_table(colours, MIX_LEVELS)[levels]
+    ii = np.arange(size)[:, None]
+    jj = np.arange(size)[None, :]
+    return _paint((kx * jj + ky * ii) % size, table)
+
+
+def _smooth_noise(rng: np.random.Generator, size: int) -> np.ndarray:
+    white = rng.standard_normal((size, size))
+    sigma_px = size * (0.02 + 0.08 * rng.random())  # feature size 2-10 % of the tile
+    fy = np.fft.fftfreq(size)[:, None]
+    fx = np.fft.rfftfreq(size)[None, :]
+    gain = np.exp(-2.0 * (np.pi * sigma_px) ** 2 * (fx * fx + fy * fy))
+    field = np.fft.irfft2(np.fft.rfft2(white) * gain, s=(size, size))
+    lo, hi = float(field.min()), float(field.max())
+    t = (field - lo) / (hi - lo) if hi > lo else np.zeros_like(field)
+    index = np.rint(t * (MIX_LEVELS - 1)).astype(np.int64)
+    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
+    return _paint(index, _mix_table(colours, MIX_LEVELS))
+
+
+def _sharp(rng: np.random.Generator, size: int) -> np.ndarray:
+    if rng.random() < 0.5:  # Voronoi cells on the torus
+        cells = int(rng.integers(6, 25))
+        seeds = rng.random((cells, 2)) * size
+        colours = _distinct_albedos(rng, int(rng.integers(3, 7)), 0.15)
+        cell_colour = rng.integers(0, colours.shape[0], size=cells)
+        coord = np.arange(size, dtype=np.float32) + np.float32(0.5)
+        dx = np.abs(coord[None, :] - seeds[:, 0:1].astype(np.float32))
+        dy = np.abs(coord[None, :] - seeds[:, 1:2].astype(np.float32))
+        dx = np.minimum(dx, size - dx)
+        dy = np.minimum(dy, size - dy)
+        dist = dy[:, :, None] ** 2 + dx[:, None, :] ** 2  # (cells, row, column)
+        return _paint(cell_colour[np.argmin(dist, axis=0)], colours)
+    # random rectangles (wrapping around the tile) over a ground colour
+    count = int(rng.integers(5, 20))
+    colours = _distinct_albedos(rng, int(rng.integers(3, 7)), 0.15)
+    index = np.zeros((size, size), dtype=np.int64)
+    for _ in range(count):
+        y0, x0 = (int(v) for v in rng.integers(0, size, size=2))
+        h, w = (int(v) for v in rng.integers(max(1, size // 16), max(2, size // 2), size=2))
+        rows = (y0 + np.arange(h)) % size
+        cols = (x0 + np.arange(w)) % size
+        index[np.ix_(rows, cols)] = int(rng.integers(1, colours.shape[0]))
+    return _paint(index, colours)
+
+
+_MOTIFS = ("dot", "ring", "star", "diamond", "square", "cross")
+
+
+def _motif(rng: np.random.Generator, size: int) -> np.ndarray:
+    n = int(rng.integers(2, 9))  # cells per side
+    shape = _MOTIFS[int(rng.integers(0, len(_MOTIFS)))]
+    stagger = n % 2 == 0 and rng.random() < 0.5
+    radius = 0.2 + 0.22 * rng.random()  # in cell units
+    colours = _distinct_albedos(rng, 1 + int(rng.integers(1, 3)), 0.2)  # ground + 1-2 motif colours
+    ii = np.arange(size)[:, None]
+    jj = np.arange(size)[None, :]
+    row = (ii * n) // size
+    y = ((ii * n) % size + 0.5) / size - 0.5  # cell-local coordinates in [-0.5, 0.5)
+    shift = np.where(stagger & (row % 2 == 1), size // (2 * n) if size % (2 * n) == 0 else 0, 0)
+    jx = (jj + shift) % size
+    col = (jx * n) // size
+    x = ((jx * n) % size + 0.5) / size - 0.5
+    r = np.sqrt(x * x + y * y)
+    if shape == "dot":
+        inside = r <= radius
+    elif shape == "ring":
+        inside = (r <= radius) & (r >= 0.6 * radius)
+    elif shape == "star":
+        points = 5
+        theta = np.arctan2(y, x) + 0.5 * np.pi
+        tri = np.abs(((theta * points / (2.0 * np.pi)) % 1.0) * 2.0 - 1.0)  # 1 at the points
+        inside = r <= radius * (0.45 + 0.55 * tri)
+    elif shape == "diamond":
+        inside = np.abs(x) + np.abs(y) <= radius * 1.2
+    elif shape == "square":
+        inside = np.maximum(np.abs(x), np.abs(y)) <= radius * 0.85
+    else:  # cross
+        arm = 0.3 * radius
+        inside = ((np.abs(x) <= arm) & (np.abs(y) <= radius)) | ((np.abs(y) <= arm) & (np.abs(x) <= radius))
+    if colours.shape[0] == 3:
+        motif_index = 1 + (row + col) % 2  # alternate the two motif colours
+    else:
+        motif_index = np.ones_like(row + col)
+    index = np.where(inside, motif_index, 0)
+    return _paint(index, colours)
+
+
+def _period(rng: np.random.Generator, size: int) -> int:
+    """A pixel period dividing ``size`` (2 to 16 repeats per tile where possible)."""
+    repeats = [n for n in range(2, 17) if size % n == 0 and size // n >= 4]
+    if not repeats:
+        return size
+    return size // repeats[int(rng.integers(0, len(repeats)))]
+
+
+def _pattern(rng: np.random.Generator, size: int) -> np.ndarray:
+    style = ("checker", "stripes", "plaid")[int(rng.integers(0, 3))]
+    ii = np.arange(size)[:, None]
+    jj = np.arange(size)[None, :]
+    if style == "checker":
+        p = _period(rng, size)
+        colours = _distinct_albedos(rng, 2, 0.25)
+        index = ((2 * (ii % p)) // p + (2 * (jj % p)) // p) % 2
+        return _paint(index, colours)
+    if style == "stripes":
+        p = _period(rng, size)
+        bands = int(rng.integers(2, 5))
+        colours = _distinct_albedos(rng, bands, 0.2)
+        cuts = np.sort(rng.choice(np.arange(1, p), size=min(bands - 1, p - 1), replace=False))
+        direction = int(rng.integers(0, 3))  # 0 vertical stripes, 1 horizontal, 2 diagonal
+        coord = jj + 0 * ii if direction == 0 else ii + 0 * jj if direction == 1 else ii + jj
+        index = np.searchsorted(cuts, coord % p, side="right")
+        return _paint(index, colours)
+    # plaid: vertical and horizontal bands averaged in linear space
+    p = _period(rng, size)
+    bands = int(rng.integers(2, 4))
+    colours = _distinct_albedos(rng, bands, 0.2)
+    cuts = np.sort(rng.choice(np.arange(1, p), size=min(bands - 1, p - 1), replace=False))
+    bu = np.searchsorted(cuts, jj % p, side="right")
+    bv = np.searchsorted(cuts, ii % p, side="right")
+    weight = 0.35 + 0.3 * rng.random()
+    table = (weight * colours[:, None, :] + (1.0 - weight) * colours[None, :, :]).reshape(-1, 3)
+    return _paint(bu * bands + bv, table)
+
+
+_BUILDERS = {
+    "uniform": _uniform,
+    "gradient": _gradient,
+    "smooth_noise": _smooth_noise,
+    "sharp": _sharp,
+    "motif": _motif,
+    "pattern": _pattern,
+}
+
+
+def make_texture(kind: str, rng: np.random.Generator, size: int = 256) -> np.ndarray:
+    """A procedural texture of ``kind``.
+
+    Parameters
+    ----------
+    kind
+        One of :data:`TEXTURE_KINDS`.
+    rng
+        The only source of randomness; the same generator state gives identical pixels.
+    size
+        Side in pixels (>= 8).  ``pattern`` periods divide ``size``; a size with no divisor
+        in 2..16 gives one period per tile.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(size, size, 3)`` uint8, sRGB-encoded; every linear channel in [0.03, 0.9].
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or a size below 8.
+    """
+    builder = _BUILDERS.get(kind)
+    if builder is None:
+        raise ValueError(f"unknown texture kind {kind!r}; expected one of {', '.join(TEXTURE_KINDS)}")
+    if int(size) != size or size < 8:
+        raise ValueError(f"texture size must be an integer >= 8, got {size!r}")
+    image = builder(rng, int(size))
+    return np.ascontiguousarray(image, dtype=np.uint8)
+
+
+def encode_png(rgb_u8: np.ndarray) -> bytes:
+    """PNG bytes of an ``(H, W, 3)`` uint8 image: deterministic (same pixels, same bytes).
+
+    Pillow with a fixed zlib level (:data:`PNG_COMPRESS_LEVEL`), no ``optimize`` pass and no
+    text, time or physical-size chunks: the file holds only IHDR, IDAT and IEND.  Byte identity
+    holds for a fixed Pillow/zlib build (the manifest pins both).
+
+    Raises
+    ------
+    ValueError
+        If the array is not ``(H, W, 3)`` uint8 with ``H, W > 0``.
+    """
+    a = np.asarray(rgb_u8)
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
+        raise ValueError(f"encode_png expects an (H, W, 3) uint8 array, got {a.shape} {a.dtype}")
+    buffer = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(a), mode="RGB").save(
+        buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL, optimize=False
+    )
+    return buffer.getvalue()

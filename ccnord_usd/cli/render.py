@@ -1,0 +1,138 @@
+"""``ccnord render`` (a dataset) and ``ccnord render-stage`` (one stage) with any backend."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+
+from ccnord_usd.errors import InputError
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT (e.g. 1400x965)")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
+    return value
+
+
+def _add_render_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", default="vtk", help="render backend (registered: see 'ccnord render --list-backends'); default vtk")
+    p.add_argument("--supersampling", type=_positive, default=None, metavar="S", help="samples per pixel axis (VTK; default 2)")
+    p.add_argument("--samples", type=_positive, default=None, metavar="N", help="path-tracing samples per pixel (Blender; default 64)")
+    p.add_argument("--bounces", type=_non_negative, default=None, metavar="N", help="indirect bounces (0: direct light only; default 0)")
+    p.add_argument("--resolution", type=_resolution, default=None, metavar="WxH", help="override the stages' resolution")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
+
+
+def _options(args: argparse.Namespace):
+    from render_backends.base import RenderOptions
+
+    values = {}
+    for name in ("supersampling", "samples", "bounces", "resolution"):
+        v = getattr(args, name)
+        if v is not None:
+            values[name] = v
+    return RenderOptions(**values)
+
+
+def _run_render(args: argparse.Namespace) -> int:
+    from ccnord_usd.render.pipeline import RenderFailed, render_dataset
+
+    if args.list_backends:
+        from render_backends.base import available_backends
+
+        for name, target in available_backends().items():
+            print(f"{name}\t{target}")
+        return 0
+    if args.dataset is None:
+        raise InputError("missing DIR (the dataset folder)")
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    quiet = args.json and not sys.stderr.isatty()
+    try:
+        summary = render_dataset(
+            args.dataset,
+            backend=args.backend,
+            variants=args.variants,
+            strategy=args.strategy,
+            options=_options(args),
+            workers=workers,
+            quiet=quiet,
+        )
+    except RenderFailed as exc:
+        raise InputError(str(exc)) from exc
+    if args.json:
+        print(json.dumps(summary.to_dict(), sort_keys=True, indent=1))
+    else:
+        print(
+            f"{summary.scenes} scenes: {summary.images_written} images written, {summary.images_skipped} already done "
+            f"-> {summary.folder} ({summary.seconds['wall']:.1f} s)"
+        )
+    return 0
+
+
+def _run_render_stage(args: argparse.Namespace) -> int:
+    from ccnord_usd.render.pipeline import RenderFailed, render_stage_file
+
+    try:
+        info = render_stage_file(args.stage, args.output, backend=args.backend, variant=args.variant, options=_options(args), force=args.force)
+    except RenderFailed as exc:
+        raise InputError(str(exc)) from exc
+    if args.json:
+        print(json.dumps(info, sort_keys=True, indent=1))
+    else:
+        print(f"{info['file']}: variant {info['variant'] or '(none)'}, light {' '.join(info['rgb'])}, {info['seconds']:.2f} s")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``render`` and ``render-stage`` to the ``ccnord`` parser."""
+    p = subparsers.add_parser(
+        "render",
+        help="render every scene of a dataset to linear EXR with ground truth",
+        description=(
+            "Render DIR/stages/scene_NNNNN.usda to DIR/renders/<backend>/scene_NNNNN/<variant>.exr, "
+            "DIR/renders/<backend>/ground_truth.csv and images.json; resumes an interrupted run."
+        ),
+    )
+    p.add_argument("dataset", nargs="?", metavar="DIR", help="dataset folder (with stages/)")
+    p.add_argument("--variants", default="all", help="all | canonical | cluster | offctc | NAME, comma-separated (default all)")
+    p.add_argument("--strategy", choices=("relight", "render"), default="relight", help="relight: render canonical once and derive every variant (default); render: render each variant")
+    p.add_argument("--workers", type=_positive, default=None, metavar="N", help="worker processes (default: the number of cores)")
+    p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")
+    _add_render_options(p)
+    p.set_defaults(func=_run_render)
+
+    q = subparsers.add_parser(
+        "render-stage",
+        help="render one USD stage (any stage, hand-written too) to one EXR file",
+        description="Render STAGE with a variant of its 'illuminant' set selected (default: the stage's own selection) to OUT.exr.",
+    )
+    q.add_argument("stage", metavar="STAGE", help="USD stage file")
+    q.add_argument("-o", "--output", required=True, metavar="OUT.exr", help="output OpenEXR file")
+    q.add_argument("--variant", default=None, metavar="NAME", help="illuminant variant to select")
+    q.add_argument("--force", action="store_true", help="overwrite OUT.exr if it exists")
+    _add_render_options(q)
+    q.set_defaults(func=_run_render_stage)

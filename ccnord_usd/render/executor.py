@@ -1,0 +1,170 @@
+"""Executors: map a picklable function over picklable jobs, serially or in worker processes.
+
+The render pipeline only needs :meth:`Executor.map_unordered` (results as they finish, each
+with its job's index) and :meth:`Executor.close`.  Backends never see the executor: a job
+function asks :func:`worker_backend` for the backend of its own process, which creates it on
+first use and keeps it for the life of the process (one GL context or Blender subprocess per
+worker, not per job).  A distributed engine therefore replaces :class:`ProcessExecutor`
+without touching the backends, e.g. with Dask::
+
+    class DaskExecutor:
+        def __init__(self, client): self.client = client
+        def map_unordered(self, fn, jobs):
+            futures = {self.client.submit(fn, job, pure=False): i for i, job in enumerate(jobs)}
+            for fut in dask.distributed.as_completed(futures):
+                yield futures[fut], fut.result()
+        def close(self): pass
+
+(each Dask worker process then holds its own backend through :func:`worker_backend`, exactly
+like a process-pool worker).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol, TypeVar, runtime_checkable
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+#: One backend instance per (process, backend name), created on first use.
+_BACKENDS: dict[str, Any] = {}
+
+
+def worker_backend(name: str, factory: Callable[[], Any]) -> Any:
+    """The backend ``name`` of the calling process, created with ``factory()`` on first use."""
+    backend = _BACKENDS.get(name)
+    if backend is None:
+        if not _BACKENDS:
+            atexit.register(close_worker_backends)  # a worker's backends are closed when it exits
+        backend = factory()
+        _BACKENDS[name] = backend
+    return backend
+
+
+def close_worker_backends() -> None:
+    """Close and forget the backends of the calling process (errors while closing are ignored)."""
+    while _BACKENDS:
+        _, backend = _BACKENDS.popitem()
+        with contextlib.suppress(Exception):
+            backend.close()
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """What the render pipeline needs from an executor."""
+
+    #: Number of jobs that run at the same time.
+    workers: int
+
+    def map_unordered(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[int, R]]:
+        """Run ``fn(job)`` for every job; yield ``(index of the job, result)`` as each finishes.
+
+        An exception raised by ``fn`` is re-raised by the iterator (jobs not yet started are
+        cancelled).
+        """
+        ...
+
+    def close(self) -> None:
+        """Release the workers (and the backends they hold)."""
+        ...
+
+
+class SerialExecutor:
+    """Runs jobs one after the other in the calling process (``--workers 1``; debugging)."""
+
+    workers = 1
+
+    def map_unordered(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[int, R]]:
+        for index, job in enumerate(jobs):
+            yield index, fn(job)
+
+    def close(self) -> None:
+        close_worker_backends()
+
+    def __enter__(self) -> SerialExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _die_with_parent() -> None:
+    """Worker initializer: ask Linux to SIGKILL this worker when its parent dies.
+
+    Without it, workers of a ``ccnord render`` killed with SIGKILL would keep rendering (and
+    writing) while a rerun starts.  Elsewhere this does nothing.
+    """
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    # Ctrl-C goes to the parent, which cancels the pool; workers should not print tracebacks.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessExecutor:
+    """Runs jobs in ``workers`` processes (spawned: no GL or USD state is inherited).
+
+    At most ``workers`` jobs are in flight at once, so jobs are handed out as workers free up
+    and a failure stops the run after the jobs already running.
+    """
+
+    def __init__(self, workers: int | None = None, start_method: str = "spawn") -> None:
+        self.workers = max(1, int(workers or os.cpu_count() or 1))
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context(start_method),
+            initializer=_die_with_parent,
+        )
+
+    def map_unordered(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[int, R]]:
+        pending: dict[Future, int] = {}
+        job_iter = iter(enumerate(jobs))
+        exhausted = False
+        try:
+            while True:
+                while not exhausted and len(pending) < self.workers:
+                    try:
+                        index, job = next(job_iter)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    pending[self._pool.submit(fn, job)] = index
+                if not pending:
+                    return
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in sorted(done, key=lambda f: pending[f]):
+                    index = pending.pop(fut)
+                    yield index, fut.result()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> ProcessExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def make_executor(workers: int | None) -> SerialExecutor | ProcessExecutor:
+    """A :class:`SerialExecutor` for one worker, else a :class:`ProcessExecutor`.
+
+    ``workers`` None or 0 means ``os.cpu_count()``.
+    """
+    n = int(workers) if workers else (os.cpu_count() or 1)
+    if n < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    return SerialExecutor() if n == 1 else ProcessExecutor(n)

@@ -1,0 +1,642 @@
+"""Render a dataset (or one stage) with any backend: images, ground truth, hashes, resume.
+
+Layout written by :func:`render_dataset` for backend ``<b>``::
+
+    DIR/renders/<b>/scene_NNNNN/<variant>.exr   linear float32 RGB OpenEXR (ZIP), header below
+    DIR/renders/<b>/scene_NNNNN/record.json     what was written for the scene (resume record)
+    DIR/renders/<b>/ground_truth.csv            scene,variant,file,r,g,b,noise_variance,noise_seed
+    DIR/renders/<b>/images.json                 SHA-256 of every image (also given to the manifest)
+
+Paths inside ``ground_truth.csv``, ``images.json`` and ``record.json`` are relative to the
+dataset folder ``DIR`` (``renders/<b>/scene_NNNNN/<variant>.exr``), as in the manifest's
+``renders`` section (:func:`ccnord_usd.manifest.record_renders`).  Every file is written atomically (temporary ``.tmp-*`` name, then rename),
+so a run killed at any point leaves complete files and temporaries only; the next run deletes
+the temporaries, skips every image whose ``record.json`` entry matches the job (same backend and
+versions, options, strategy, stage file, colour and noise) and whose file still has the recorded
+SHA-256, renders the rest and ends with the same bytes as an uninterrupted run.
+
+EXR header attributes (strings): ``ccnord:scene``, ``ccnord:variant``, ``ccnord:illuminant``
+(``"r g b"``), ``ccnord:noise_variance`` (``"0"`` for a clean image), ``ccnord:noise_seed``
+(``""`` for a clean image), ``ccnord:backend``, ``ccnord:strategy``, ``ccnord:options`` (JSON of
+the render options), plus the ``chromaticities`` of linear Rec.709 / D65 from
+:func:`ccnord_usd.exr.write_exr`.
+
+Strategies: ``relight`` renders the ``canonical`` variant once per scene and derives every
+variant as ``canonical * L / L_canonical`` (:mod:`ccnord_usd.render.relight`); ``render`` renders
+every variant with its own light colour.  Noise (:mod:`ccnord_usd.render.noise`) is added
+afterwards, in both strategies, to exactly the variants whose composed stage has
+``CCNordNoiseAPI``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import importlib
+import io
+import json
+import re
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
+from ccnord_usd.errors import InputError
+from ccnord_usd.render.executor import make_executor, worker_backend
+from ccnord_usd.render.jobs import (
+    CANONICAL,
+    STRATEGIES,
+    SceneJob,
+    VariantSelection,
+    VariantSpec,
+    open_stage_for_reading,
+    parse_variant_selection,
+    read_current_variant,
+    read_variant_specs,
+    resolve_variants,
+    stage_variant_names,
+)
+from render_backends.base import BackendError, RenderOptions, available_backends, get_backend
+
+#: Stage files of a dataset: ``DIR/stages/scene_NNNNN.usd[a|c]``.
+SCENE_STAGE = re.compile(r"^(scene_\d+)\.usd[ac]?$")
+
+#: Name of the per-scene resume record.
+RECORD_NAME = "record.json"
+
+#: Version of record.json / images.json; part of every resume key.
+RECORD_FORMAT = 1
+
+CSV_COLUMNS = ("scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed")
+
+
+class RenderFailed(BackendError):
+    """A backend failed on one scene and variant (the message names both)."""
+
+
+# --------------------------------------------------------------------------- backends
+
+
+def load_backend_class(name: str) -> type:
+    """The backend class for ``name``: a registered entry point, or ``package.module:Class``.
+
+    Raises
+    ------
+    InputError
+        For an unknown name (listing the registered ones) or a backend that fails to import.
+    """
+    try:
+        if ":" in name:
+            module_name, _, attr = name.partition(":")
+            return getattr(importlib.import_module(module_name), attr)
+        return get_backend(name)
+    except KeyError:
+        registered = ", ".join(available_backends()) or "none"
+        raise InputError(f"unknown backend {name!r} (registered: {registered})") from None
+    except (ImportError, AttributeError) as exc:
+        raise InputError(f"backend {name!r} cannot be loaded: {exc}") from exc
+
+
+def _new_backend(name: str) -> Any:
+    try:
+        return load_backend_class(name)()
+    except InputError:
+        raise
+    except BackendError:
+        raise
+    except Exception as exc:  # a constructor failing (no GL driver, no Blender) names itself
+        raise BackendError(f"backend {name!r} failed to start: {exc}") from exc
+
+
+def backend_for(name: str) -> Any:
+    """The calling process's instance of backend ``name`` (one per process, see executor)."""
+    return worker_backend(name, lambda: _new_backend(name))
+
+
+def options_from_dict(options: dict) -> RenderOptions:
+    """:class:`RenderOptions` from its plain-dict form (as carried by a :class:`SceneJob`)."""
+    values = dict(options)
+    if values.get("resolution") is not None:
+        values["resolution"] = tuple(int(v) for v in values["resolution"])
+    return RenderOptions(**values)
+
+
+def options_to_dict(options: RenderOptions) -> dict:
+    """Plain, JSON-able dict of ``options`` (resolution as a list or None)."""
+    d = dataclasses.asdict(options)
+    if d.get("resolution") is not None:
+        d["resolution"] = [int(v) for v in d["resolution"]]
+    d["extra"] = dict(sorted(d.get("extra", {}).items()))
+    return d
+
+
+# --------------------------------------------------------------------------- small helpers
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def format_float32(value: float) -> str:
+    """Shortest decimal that reads back as the same float32 (colours are authored as float3)."""
+    return str(np.float32(value))
+
+
+def format_rgb(rgb: Iterable[float]) -> str:
+    """``"r g b"`` with :func:`format_float32` values."""
+    return " ".join(format_float32(c) for c in rgb)
+
+
+def _json(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, indent=1, ensure_ascii=True) + "\n"
+
+
+def image_attributes(scene: str, spec: VariantSpec, backend: str, strategy: str, options: dict) -> dict[str, str]:
+    """The ``ccnord:`` header attributes of one image."""
+    return {
+        "ccnord:scene": scene,
+        "ccnord:variant": spec.name,
+        "ccnord:illuminant": format_rgb(spec.rgb),
+        "ccnord:noise_variance": repr(float(spec.noise_variance)) if spec.noisy else "0",
+        "ccnord:noise_seed": str(int(spec.noise_seed)) if spec.noisy else "",
+        "ccnord:backend": backend,
+        "ccnord:strategy": strategy,
+        "ccnord:options": json.dumps(options, sort_keys=True, separators=(",", ":")),
+    }
+
+
+def finish_image(image: np.ndarray, spec: VariantSpec) -> np.ndarray:
+    """The image as written: float32, with the variant's noise added when it is noisy."""
+    from ccnord_usd.render.noise import add_noise
+
+    img = np.ascontiguousarray(image, dtype=np.float32)
+    if spec.noisy:
+        img = add_noise(img, float(spec.noise_variance), int(spec.noise_seed))
+    return img
+
+
+# --------------------------------------------------------------------------- planning
+
+
+def discover_stages(dataset_dir: str | Path) -> list[tuple[str, Path]]:
+    """``(scene name, stage path)`` of every ``DIR/stages/scene_NNNNN.usd[a|c]``, sorted by name.
+
+    Raises
+    ------
+    InputError
+        When ``DIR/stages`` is missing or holds no scene stage.
+    """
+    stages_dir = Path(dataset_dir) / "stages"
+    if not stages_dir.is_dir():
+        raise InputError(f"{stages_dir}: no stages folder (is {dataset_dir} a dataset made by 'ccnord generate'?)")
+    found: dict[str, Path] = {}
+    for p in sorted(stages_dir.iterdir()):
+        m = SCENE_STAGE.match(p.name)
+        if m and p.is_file():
+            if m.group(1) in found:
+                raise InputError(f"{p}: scene {m.group(1)} has two stage files ({found[m.group(1)].name}, {p.name})")
+            found[m.group(1)] = p.resolve()
+    if not found:
+        raise InputError(f"{stages_dir}: no scene stages (scene_NNNNN.usda)")
+    return sorted(found.items())
+
+
+def plan_scene(
+    scene: str,
+    stage_path: Path,
+    out_dir: Path,
+    selection: VariantSelection,
+    strategy: str,
+    backend: str,
+    options: dict,
+) -> SceneJob:
+    """The job of one scene: its selected variants with colours and noise read from the stage."""
+    where = str(stage_path)
+    stage = open_stage_for_reading(stage_path)
+    names = stage_variant_names(stage, where)
+    if not names:
+        raise InputError(f"{where}: default prim has no 'illuminant' variant set")
+    chosen = resolve_variants(selection, names, where)
+    base: VariantSpec | None = None
+    if strategy == "relight":
+        if CANONICAL not in names:
+            raise InputError(f"{where}: no {CANONICAL!r} variant to relight from (use --strategy render)")
+        specs = read_variant_specs(stage, (CANONICAL, *[n for n in chosen if n != CANONICAL]), where)
+        base = specs[0]
+        from ccnord_usd.render.relight import relight_ratio
+
+        for spec in specs:
+            relight_ratio(base.rgb, spec.rgb, where)  # fails early for a canonical colour with a 0 channel
+        specs = tuple(s for s in specs if s.name in chosen)
+        specs = tuple(sorted(specs, key=lambda s: chosen.index(s.name)))
+    else:
+        specs = read_variant_specs(stage, chosen, where)
+    return SceneJob(
+        scene=scene,
+        stage_path=str(stage_path),
+        out_dir=str(out_dir),
+        variants=specs,
+        base=base,
+        strategy=strategy,
+        backend=backend,
+        options=options,
+        stage_sha256=sha256_file(stage_path),
+    )
+
+
+# --------------------------------------------------------------------------- one scene (worker side)
+
+
+@dataclass
+class SceneResult:
+    """What a worker reports for one scene.
+
+    Attributes
+    ----------
+    scene
+        Scene name.
+    record
+        The scene's merged resume record (as written to ``record.json``).
+    written, skipped
+        Variants rendered and written in this run / found finished and skipped.
+    versions
+        The backend's :meth:`versions`.
+    seconds
+        Wall time split into ``render`` (backend), ``derive`` (relight + noise), ``write``
+        (EXR write + hash) and ``check`` (hashing existing files).
+    """
+
+    scene: str
+    record: dict
+    written: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    versions: dict[str, str] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def resume_key(job: SceneJob, spec: VariantSpec, versions: dict[str, str]) -> str:
+    """SHA-256 of everything that determines one image's bytes (compared on resume)."""
+    payload = {
+        "format": RECORD_FORMAT,
+        "backend": job.backend,
+        "versions": dict(sorted(versions.items())),
+        "options": job.options,
+        "strategy": job.strategy,
+        "stage_sha256": job.stage_sha256,
+        "variant": dataclasses.asdict(spec),
+        "base": dataclasses.asdict(job.base) if job.base is not None else None,
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def read_record(out_dir: Path) -> dict:
+    """The scene's ``record.json`` (an empty record when missing or unreadable)."""
+    try:
+        record = json.loads((out_dir / RECORD_NAME).read_text(encoding="utf-8"))
+        if isinstance(record, dict) and isinstance(record.get("images"), dict):
+            return record
+    except (OSError, ValueError):
+        pass
+    return {"images": {}}
+
+
+def _render(backend: Any, job: SceneJob, variant: str, options: RenderOptions) -> np.ndarray:
+    try:
+        image = backend.render(Path(job.stage_path), variant, options)
+    except (BackendError, ValueError, RuntimeError, OSError) as exc:
+        message = " ".join(str(exc).split())
+        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {variant}: {message}") from exc
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {variant}: backend returned shape {image.shape}, not (H, W, 3)")
+    return np.ascontiguousarray(image, dtype=np.float32)
+
+
+def run_scene_job(job: SceneJob) -> SceneResult:
+    """Make the images of one scene (the function executors map over jobs).
+
+    Skips variants whose record entry matches and whose file hash checks; renders the rest
+    (``relight``: one canonical render, then derived; ``render``: one render per variant), adds
+    noise, writes the EXR files atomically and then the merged ``record.json``.
+    """
+    from ccnord_usd.exr import write_exr
+    from ccnord_usd.render.relight import relight
+
+    out_dir = job.out_path
+    backend = backend_for(job.backend)
+    versions = {str(k): str(v) for k, v in dict(backend.versions()).items()}
+    backend_label = str(getattr(backend, "name", job.backend))
+    options = options_from_dict(job.options)
+    seconds = {"render": 0.0, "derive": 0.0, "write": 0.0, "check": 0.0}
+    prior = read_record(out_dir)
+    entries: dict[str, dict] = dict(prior.get("images", {}))
+    result = SceneResult(scene=job.scene, record={}, versions=versions, seconds=seconds)
+
+    todo: list[tuple[VariantSpec, str]] = []
+    t0 = time.perf_counter()
+    for spec in job.variants:
+        key = resume_key(job, spec, versions)
+        entry = entries.get(spec.name)
+        path = out_dir / f"{spec.name}.exr"
+        if entry and entry.get("key") == key and path.is_file() and sha256_file(path) == entry.get("sha256"):
+            result.skipped.append(spec.name)
+        else:
+            todo.append((spec, key))
+    seconds["check"] += time.perf_counter() - t0
+
+    base_image: np.ndarray | None = None
+    for spec, key in todo:
+        t0 = time.perf_counter()
+        if job.strategy == "relight":
+            assert job.base is not None
+            if base_image is None:
+                base_image = _render(backend, job, job.base.name, options)
+                seconds["render"] += time.perf_counter() - t0
+                t0 = time.perf_counter()
+            clean = relight(base_image, job.base.rgb, spec.rgb, job.stage_path)
+        else:
+            clean = _render(backend, job, spec.name, options)
+            seconds["render"] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+        image = finish_image(clean, spec)
+        seconds["derive"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        path = out_dir / f"{spec.name}.exr"
+        write_exr(path, image, image_attributes(job.scene, spec, backend_label, job.strategy, job.options))
+        entries[spec.name] = {
+            "file": f"renders/{backend_label}/{job.scene}/{spec.name}.exr",
+            "sha256": sha256_file(path),
+            "key": key,
+            "rgb": [format_float32(c) for c in spec.rgb],
+            "noise_variance": repr(float(spec.noise_variance)) if spec.noisy else "0",
+            "noise_seed": str(int(spec.noise_seed)) if spec.noisy else "",
+            "strategy": job.strategy,
+        }
+        # The record follows every image, so a run killed mid-scene keeps what it finished.
+        record = _scene_record(job, out_dir, entries)
+        atomic_write_text(out_dir / RECORD_NAME, _json(record))
+        seconds["write"] += time.perf_counter() - t0
+        result.written.append(spec.name)
+
+    record = _scene_record(job, out_dir, entries)
+    if record != prior:
+        atomic_write_text(out_dir / RECORD_NAME, _json(record))
+    result.record = record
+    return result
+
+
+def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict]) -> dict:
+    """A scene's record: entries of variants not in this run are kept only while their files exist."""
+    kept = {n: e for n, e in entries.items() if (out_dir / f"{n}.exr").is_file()}
+    return {"format": RECORD_FORMAT, "scene": job.scene, "images": dict(sorted(kept.items()))}
+
+
+# --------------------------------------------------------------------------- dataset outputs
+
+
+def ground_truth_csv(records: Iterable[dict]) -> str:
+    """``ground_truth.csv`` text from scene records: one row per image, sorted by (scene, variant)."""
+    rows = []
+    for record in records:
+        for variant, e in record["images"].items():
+            rows.append((record["scene"], variant, e["file"], *e["rgb"], e["noise_variance"], e["noise_seed"]))
+    rows.sort(key=lambda r: (r[0], r[1]))
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+@dataclass
+class RenderSummary:
+    """Outcome of :func:`render_dataset` (``--json`` prints it)."""
+
+    dataset: str
+    backend: str
+    folder: str
+    strategy: str
+    scenes: int
+    images_written: int
+    images_skipped: int
+    temporaries_removed: int
+    ground_truth: str
+    images_json: str
+    manifest_updated: bool
+    versions: dict[str, str]
+    seconds: dict[str, float]
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _record_in_manifest(dataset_dir: Path, backend_name: str, record: dict) -> bool:
+    """Give ``record`` to ``ccnord_usd.manifest.record_renders`` when the lead's module has it."""
+    try:
+        manifest = importlib.import_module("ccnord_usd.manifest")
+    except ModuleNotFoundError as exc:
+        if exc.name == "ccnord_usd.manifest":
+            return False
+        raise
+    fn = getattr(manifest, "record_renders", None)
+    if fn is None or not (dataset_dir / getattr(manifest, "MANIFEST_NAME", "manifest.json")).is_file():
+        return False  # a folder of hand-made stages has no manifest
+    fn(dataset_dir, backend_name, record)
+    return True
+
+
+def render_dataset(
+    dataset_dir: str | Path,
+    backend: str = "vtk",
+    variants: str = "all",
+    strategy: str = "relight",
+    options: RenderOptions | None = None,
+    workers: int | None = None,
+    quiet: bool = False,
+    executor: Any | None = None,
+    on_scene: Callable[[SceneResult], None] | None = None,
+) -> RenderSummary:
+    """Render every scene stage of a dataset and write images, ground truth and hashes.
+
+    Parameters
+    ----------
+    dataset_dir
+        Dataset folder with ``stages/scene_NNNNN.usda``.
+    backend
+        Registered backend name (or ``package.module:Class``).
+    variants
+        Variant selection (``all``, ``canonical``, ``cluster``, ``offctc``, names, comma-separated).
+    strategy
+        ``relight`` or ``render``.
+    options
+        Render options (defaults of :class:`RenderOptions`).
+    workers
+        Worker processes (None: ``os.cpu_count()``; 1: in this process).  Ignored when
+        ``executor`` is given.
+    quiet
+        No progress bar.
+    executor
+        An :class:`ccnord_usd.render.executor.Executor` to use instead of making one.
+    on_scene
+        Called in this process with each finished scene's result.
+
+    Raises
+    ------
+    InputError
+        For a missing ``stages`` folder, an unknown backend or strategy, a bad variant list or a
+        stage that cannot be read (all before anything is rendered).
+    RenderFailed
+        When a backend fails; images finished before stay, and a rerun resumes.
+    """
+    from ccnord_usd.progress import progress
+
+    t_start = time.perf_counter()
+    dataset = Path(dataset_dir).resolve()
+    if strategy not in STRATEGIES:
+        raise InputError(f"unknown strategy {strategy!r} (use {' or '.join(STRATEGIES)})")
+    selection = parse_variant_selection(variants)
+    stages = discover_stages(dataset)
+    backend_cls = load_backend_class(backend)
+    backend_name = str(getattr(backend_cls, "name", backend))
+    if not re.match(r"^[A-Za-z0-9_.\-]+$", backend_name):
+        raise InputError(f"backend {backend!r} has an unusable name {backend_name!r}")
+    opts = options_to_dict(options or RenderOptions())
+    folder = dataset / "renders" / backend_name
+    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts) for scene, path in stages]
+
+    removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
+    own_executor = executor is None
+    ex = make_executor(workers) if own_executor else executor
+    results: dict[str, SceneResult] = {}
+    try:
+        finished = ex.map_unordered(run_scene_job, jobs)
+        for _, res in progress(finished, total=len(jobs), desc=f"render {backend_name}", quiet=quiet):
+            results[res.scene] = res
+            if on_scene is not None:
+                on_scene(res)
+    finally:
+        if own_executor:
+            ex.close()
+
+    records = [results[job.scene].record for job in jobs]
+    versions = next(iter(results.values())).versions if results else {}
+    gt_text = ground_truth_csv(records)
+    gt_path = folder / "ground_truth.csv"
+    atomic_write_text(gt_path, gt_text)
+    images = {e["file"]: e["sha256"] for rec in records for e in rec["images"].values()}
+    record = {
+        "format": RECORD_FORMAT,
+        "backend": backend_name,
+        "folder": f"renders/{backend_name}",
+        "backend_versions": dict(sorted(versions.items())),
+        "ground_truth": {"file": "ground_truth.csv", "sha256": hashlib.sha256(gt_text.encode("utf-8")).hexdigest()},
+        "images": dict(sorted(images.items())),
+    }
+    images_path = folder / "images.json"
+    atomic_write_text(images_path, _json(record))
+    manifest_updated = _record_in_manifest(dataset, backend_name, record)
+
+    total = {k: 0.0 for k in ("render", "derive", "write", "check")}
+    for res in results.values():
+        for k, v in res.seconds.items():
+            total[k] = total.get(k, 0.0) + v
+    total["wall"] = time.perf_counter() - t_start
+    return RenderSummary(
+        dataset=str(dataset),
+        backend=backend_name,
+        folder=str(folder),
+        strategy=strategy,
+        scenes=len(jobs),
+        images_written=sum(len(r.written) for r in results.values()),
+        images_skipped=sum(len(r.skipped) for r in results.values()),
+        temporaries_removed=removed,
+        ground_truth=str(gt_path),
+        images_json=str(images_path),
+        manifest_updated=manifest_updated,
+        versions=dict(sorted(versions.items())),
+        seconds={k: round(v, 4) for k, v in total.items()},
+    )
+
+
+# --------------------------------------------------------------------------- one stage
+
+
+def render_stage_file(
+    stage_path: str | Path,
+    out_path: str | Path,
+    backend: str = "vtk",
+    variant: str | None = None,
+    options: RenderOptions | None = None,
+    force: bool = False,
+) -> dict:
+    """Render one stage (any stage, hand-written ones included) to one EXR file.
+
+    The variant (``None``: the stage's own selection) is rendered directly with its light
+    colour (strategy ``render``), and noise is added when the composed stage has
+    ``CCNordNoiseAPI``, exactly as :func:`render_dataset` does for that variant.
+
+    Returns
+    -------
+    dict
+        ``file``, ``sha256``, ``variant``, ``rgb``, ``noise_variance``, ``noise_seed``, ``seconds``.
+
+    Raises
+    ------
+    InputError
+        For a missing or unreadable stage, a variant the stage lacks, an output that exists
+        (without ``force``) or does not end in ``.exr``, or an unknown backend.
+    RenderFailed
+        When the backend fails.
+    """
+    from ccnord_usd.exr import write_exr
+
+    t0 = time.perf_counter()
+    stage_path = Path(stage_path)
+    out = Path(out_path)
+    if out.suffix.lower() != ".exr":
+        raise InputError(f"{out}: output must be an .exr file")
+    if out.exists() and not force:
+        raise InputError(f"{out}: exists (use --force to overwrite)")
+    if out.is_dir():
+        raise InputError(f"{out}: is a folder")
+    where = str(stage_path)
+    stage = open_stage_for_reading(stage_path)
+    if variant is not None:
+        names = stage_variant_names(stage, where)
+        if variant not in names:
+            shown = ", ".join(names[:6]) if names else "no illuminant variant set"
+            raise InputError(f"{where}: no illuminant variant {variant!r} (has {shown}{'...' if len(names) > 6 else ''})")
+        spec = read_variant_specs(stage, (variant,), where)[0]
+    else:
+        spec = read_current_variant(stage, where)
+    opts = options or RenderOptions()
+    opts_dict = options_to_dict(opts)
+    backend_cls = load_backend_class(backend)
+    backend_name = str(getattr(backend_cls, "name", backend))
+    instance = _new_backend(backend)
+    try:
+        job = SceneJob(scene=stage_path.stem, stage_path=str(stage_path.resolve()), out_dir=str(out.parent), variants=(spec,), base=None, strategy="render", backend=backend_name, options=opts_dict)
+        image = finish_image(_render(instance, job, variant, opts), spec)  # type: ignore[arg-type]
+    finally:
+        instance.close()
+    write_exr(out, image, image_attributes(stage_path.stem, spec, backend_name, "render", opts_dict))
+    return {
+        "file": str(out),
+        "sha256": sha256_file(out),
+        "variant": spec.name,
+        "rgb": [format_float32(c) for c in spec.rgb],
+        "noise_variance": float(spec.noise_variance) if spec.noisy else 0.0,
+        "noise_seed": int(spec.noise_seed) if spec.noisy else None,
+        "backend": backend_name,
+        "seconds": round(time.perf_counter() - t0, 4),
+    }

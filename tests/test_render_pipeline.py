@@ -1,0 +1,373 @@
+"""The render pipeline (ccnord_usd.render) on a real backend: relighting, noise, EXR files,
+ground truth, resume after SIGKILL, worker processes, and the two CLI commands.
+
+Stages are written by the tests (the hand-written analytic plane scene with a variant set of
+four illuminants, two of them noisy), so these tests need no generated dataset.  The backend
+is VTK (``CCNORD_TEST_BACKEND`` picks another registered one, or ``module:Class``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ccnord_usd.errors import InputError
+from ccnord_usd.exr import REC709_CHROMATICITIES, read_exr
+from ccnord_usd.render.jobs import parse_variant_selection, resolve_variants
+from ccnord_usd.render.noise import add_noise, noise_field
+from ccnord_usd.render.relight import relight
+from render_backends.base import RenderOptions
+
+REPO = Path(__file__).resolve().parent.parent
+EXAMPLE = REPO / "stages" / "examples" / "plane_point_light.usda"
+BACKEND = os.environ.get("CCNORD_TEST_BACKEND", "vtk")
+RES = (96, 64)
+OPTIONS = RenderOptions(supersampling=2, resolution=RES)
+CCNORD = [sys.executable, "-m", "ccnord_usd"]
+
+#: Relight versus render: the backend multiplies the light colour in float32 in a different
+#: order than ``canonical * L``; both are within a few float32 ulps (measured with VTK 9.7.2 on
+#: llvmpipe: max abs 0 to 3e-8 on values up to 0.26).
+RELIGHT_ATOL = 1e-6
+RELIGHT_RTOL = 1e-5
+
+VARIANTS_USDA = '''    variantSet "illuminant" = {
+        "canonical" {
+            over "Light"
+            {
+                color3f inputs:color = (1, 1, 1)
+            }
+        }
+        "cluster_00" {
+            over "Light"
+            {
+                color3f inputs:color = (1, 0.6, 0.25)
+            }
+        }
+        "cluster_01" (
+            prepend apiSchemas = ["CCNordNoiseAPI"]
+        ) {
+            uniform double ccnord:noise:variance = 0.0001
+            uniform int64 ccnord:noise:seed = %(seed1)d
+            over "Light"
+            {
+                color3f inputs:color = (0.5, 0.8, 1)
+            }
+        }
+        "offctc_00" (
+            prepend apiSchemas = ["CCNordNoiseAPI"]
+        ) {
+            uniform double ccnord:noise:variance = 0.0002
+            uniform int64 ccnord:noise:seed = %(seed2)d
+            over "Light"
+            {
+                color3f inputs:color = (0.9, 1, 0.3)
+            }
+        }
+    }
+'''
+
+
+def stage_text(index: int) -> str:
+    """The analytic plane stage with four illuminant variants; the light moves a little per index."""
+    src = EXAMPLE.read_text()
+    i = src.index('    variantSet "illuminant"')
+    j = src.index("\n}\n", i)
+    text = src[:i] + VARIANTS_USDA % {"seed1": 1000 + index, "seed2": 2000 + index} + src[j + 1 :]
+    return text.replace("double3 xformOp:translate = (0, 0, 1)", f"double3 xformOp:translate = ({0.1 * index}, 0, 1)")
+
+
+def make_dataset(root: Path, scenes: int) -> Path:
+    (root / "stages").mkdir(parents=True)
+    for k in range(scenes):
+        (root / "stages" / f"scene_{k:05d}.usda").write_text(stage_text(k))
+    return root
+
+
+def backend_folder_name() -> str:
+    from ccnord_usd.render.pipeline import load_backend_class
+
+    return str(getattr(load_backend_class(BACKEND), "name", BACKEND))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _backend_available():
+    from ccnord_usd.render.pipeline import load_backend_class
+
+    try:
+        load_backend_class(BACKEND)
+    except InputError as exc:
+        if "No module named 'render_backends." in str(exc):
+            pytest.skip(f"backend {BACKEND} not built yet: {exc}")
+        raise
+    yield
+    from ccnord_usd.render.executor import close_worker_backends
+
+    close_worker_backends()
+
+
+@pytest.fixture(scope="module")
+def relit(tmp_path_factory):
+    """A two-scene dataset rendered with the relight strategy in this process."""
+    from ccnord_usd.render.pipeline import render_dataset
+
+    root = make_dataset(tmp_path_factory.mktemp("relit"), 2)
+    summary = render_dataset(root, backend=BACKEND, strategy="relight", options=OPTIONS, workers=1, quiet=True)
+    return root, summary
+
+
+@pytest.fixture(scope="module")
+def rerendered(tmp_path_factory):
+    """The same dataset rendered with the render strategy."""
+    from ccnord_usd.render.pipeline import render_dataset
+
+    root = make_dataset(tmp_path_factory.mktemp("rendered"), 2)
+    summary = render_dataset(root, backend=BACKEND, strategy="render", options=OPTIONS, workers=1, quiet=True)
+    return root, summary
+
+
+def images_of(root: Path) -> dict[str, str]:
+    return json.loads((root / "renders" / backend_folder_name() / "images.json").read_text())["images"]
+
+
+# --------------------------------------------------------------------------- pure parts
+
+
+def test_variant_selection_groups_and_names():
+    names = ("canonical", "cluster_00", "cluster_01", "offctc_00", "orange")
+    assert resolve_variants(parse_variant_selection("all"), names, "s") == ("canonical", "cluster_00", "cluster_01", "offctc_00", "orange")
+    assert resolve_variants(parse_variant_selection("cluster"), names, "s") == ("cluster_00", "cluster_01")
+    assert resolve_variants(parse_variant_selection("offctc,canonical"), names, "s") == ("canonical", "offctc_00")
+    assert resolve_variants(parse_variant_selection("orange, cluster_01"), names, "s") == ("cluster_01", "orange")
+    for bad in ("", "canonical,,cluster", "a b", "x/y"):
+        with pytest.raises(InputError):
+            parse_variant_selection(bad)
+    with pytest.raises(InputError, match="no illuminant variant 'cluster_05'"):
+        resolve_variants(parse_variant_selection("cluster_05"), names, "s")
+
+
+def test_noise_statistics_match_the_stated_variance():
+    variance = 2e-4
+    clean = np.full((256, 256, 3), 0.5, np.float32)
+    noisy = add_noise(clean, variance, seed=99)
+    d = (noisy.astype(np.float64) - clean).ravel()
+    n = d.size
+    # Sampling error of the mean: sigma/sqrt(n); of the sample variance: variance*sqrt(2/(n-1)).
+    assert abs(d.mean()) < 5 * np.sqrt(variance / n)
+    assert abs(d.var(ddof=1) - variance) < 5 * variance * np.sqrt(2 / (n - 1))
+    assert noisy.dtype == np.float32
+    assert np.array_equal(noisy, add_noise(clean, variance, seed=99))  # bit for bit
+    assert not np.array_equal(noisy, add_noise(clean, variance, seed=100))
+    # Negatives are kept (no clipping): a black image gets about half its values below 0.
+    black = add_noise(np.zeros((64, 64, 3), np.float32), variance, seed=1)
+    assert 0.4 < float(np.mean(black < 0)) < 0.6
+    assert np.array_equal(noise_field((4, 4, 3), 0.0, 5), np.zeros((4, 4, 3), np.float32))
+
+
+def test_relight_is_canonical_times_colour_and_refuses_black_base():
+    img = np.random.Generator(np.random.PCG64(3)).random((5, 7, 3), dtype=np.float32)
+    out = relight(img, (1.0, 1.0, 1.0), (1.0, 0.6000000238418579, 0.25))
+    assert np.array_equal(out, img * np.array([1.0, 0.6, 0.25], np.float32))
+    with pytest.raises(InputError, match="strategy render"):
+        relight(img, (1.0, 0.0, 1.0), (1.0, 1.0, 1.0))
+
+
+# --------------------------------------------------------------------------- with the backend
+
+
+def test_relight_equals_render_within_tolerance(relit, rerendered):
+    a_root, _ = relit
+    b_root, _ = rerendered
+    folder = backend_folder_name()
+    worst_abs = 0.0
+    for scene in ("scene_00000", "scene_00001"):
+        for variant in ("canonical", "cluster_00", "cluster_01", "offctc_00"):
+            a, ha = read_exr(a_root / "renders" / folder / scene / f"{variant}.exr")
+            b, hb = read_exr(b_root / "renders" / folder / scene / f"{variant}.exr")
+            assert ha["ccnord:strategy"] == "relight" and hb["ccnord:strategy"] == "render"
+            assert a.max() > 0.05  # the plane is lit
+            np.testing.assert_allclose(a, b, rtol=RELIGHT_RTOL, atol=RELIGHT_ATOL)
+            worst_abs = max(worst_abs, float(np.abs(a - b).max()))
+    print(f"relight vs render: max abs difference {worst_abs:.3g}")
+
+
+def test_clean_images_untouched_and_noise_added_exactly(relit):
+    root, _ = relit
+    folder = root / "renders" / backend_folder_name() / "scene_00001"
+    canonical, _ = read_exr(folder / "canonical.exr")
+    orange, h_orange = read_exr(folder / "cluster_00.exr")
+    # Clean image: bit-equal to the derived clean image.
+    assert np.array_equal(orange, relight(canonical, (1, 1, 1), (1.0, 0.6000000238418579, 0.25)))
+    assert h_orange["ccnord:noise_variance"] == "0" and h_orange["ccnord:noise_seed"] == ""
+    for variant, rgb, variance, seed in (("cluster_01", (0.5, 0.800000011920929, 1.0), 1e-4, 1001), ("offctc_00", (0.8999999761581421, 1.0, 0.30000001192092896), 2e-4, 2001)):
+        noisy, header = read_exr(folder / f"{variant}.exr")
+        clean = relight(canonical, (1, 1, 1), rgb)
+        assert header["ccnord:noise_variance"] == repr(variance) and header["ccnord:noise_seed"] == str(seed)
+        assert np.array_equal(noisy, clean + noise_field(clean.shape, variance, seed))
+        d = (noisy.astype(np.float64) - clean).ravel()
+        n = d.size
+        assert abs(d.mean()) < 5 * np.sqrt(variance / n)
+        assert abs(d.var(ddof=1) - variance) < 5 * variance * np.sqrt(2 / (n - 1))
+
+
+def test_canonical_is_the_backend_render_and_repeats_bit_for_bit(relit):
+    from ccnord_usd.render.pipeline import backend_for
+
+    root, _ = relit
+    stage = root / "stages" / "scene_00000.usda"
+    backend = backend_for(BACKEND)
+    first = backend.render(stage, "canonical", OPTIONS)
+    second = backend.render(stage, "canonical", OPTIONS)
+    assert first.dtype == np.float32 and first.shape == (RES[1], RES[0], 3)
+    assert np.array_equal(first, second)
+    written, _ = read_exr(root / "renders" / backend_folder_name() / "scene_00000" / "canonical.exr")
+    assert np.array_equal(written, first)
+
+
+def test_exr_header_round_trip(relit):
+    root, _ = relit
+    rgb, header = read_exr(root / "renders" / backend_folder_name() / "scene_00000" / "cluster_01.exr")
+    assert rgb.dtype == np.float32 and rgb.shape == (RES[1], RES[0], 3)
+    assert header["ccnord:scene"] == "scene_00000"
+    assert header["ccnord:variant"] == "cluster_01"
+    assert header["ccnord:illuminant"] == "0.5 0.8 1.0"
+    assert header["ccnord:backend"] == backend_folder_name()
+    assert header["ccnord:strategy"] == "relight"
+    assert json.loads(header["ccnord:options"])["resolution"] == list(RES)
+    np.testing.assert_allclose([float(v) for v in header["chromaticities"]], REC709_CHROMATICITIES, atol=1e-6)
+
+
+def test_ground_truth_csv_and_hashes(relit):
+    from ccnord_usd.render.pipeline import sha256_file
+
+    root, summary = relit
+    assert summary.images_written == 8 and summary.images_skipped == 0
+    folder = root / "renders" / backend_folder_name()
+    with open(folder / "ground_truth.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed"]
+    assert [(r["scene"], r["variant"]) for r in rows] == sorted((f"scene_{k:05d}", v) for k in range(2) for v in ("canonical", "cluster_00", "cluster_01", "offctc_00"))
+    by_key = {(r["scene"], r["variant"]): r for r in rows}
+    assert by_key[("scene_00001", "cluster_00")] | {} == {
+        "scene": "scene_00001", "variant": "cluster_00", "file": f"renders/{backend_folder_name()}/scene_00001/cluster_00.exr",
+        "r": "1.0", "g": "0.6", "b": "0.25", "noise_variance": "0", "noise_seed": "",
+    }
+    assert by_key[("scene_00000", "offctc_00")]["noise_variance"] == "0.0002"
+    assert by_key[("scene_00000", "offctc_00")]["noise_seed"] == "2000"
+    images = images_of(root)
+    assert sorted(images) == sorted(r["file"] for r in rows)
+    for rel, digest in images.items():
+        assert sha256_file(root / rel) == digest
+
+
+def test_resume_skips_good_images_and_redoes_damaged_ones(tmp_path):
+    from ccnord_usd.render.pipeline import render_dataset
+
+    root = make_dataset(tmp_path / "d", 1)
+    first = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True)
+    before = images_of(root)
+    folder = root / "renders" / backend_folder_name() / "scene_00000"
+    (folder / "cluster_00.exr").write_bytes(b"broken")
+    (folder / ".tmp-cluster_01-abc.exr").write_bytes(b"partial")
+    again = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True)
+    assert (first.images_written, again.images_written, again.images_skipped, again.temporaries_removed) == (4, 1, 3, 1)
+    assert images_of(root) == before
+    assert not list(folder.glob(".tmp-*"))
+    # Other options are another job: nothing is skipped.
+    other = render_dataset(root, backend=BACKEND, options=RenderOptions(supersampling=1, resolution=RES), workers=1, quiet=True)
+    assert other.images_written == 4
+
+
+def test_workers_two_gives_the_same_files_as_one(tmp_path, relit):
+    from ccnord_usd.render.pipeline import render_dataset
+
+    root = make_dataset(tmp_path / "w2", 2)
+    summary = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=2, quiet=True)
+    assert summary.images_written == 8
+    one, _ = relit
+    assert images_of(root) == images_of(one)
+    name = backend_folder_name()
+    assert (root / "renders" / name / "ground_truth.csv").read_bytes() == (one / "renders" / name / "ground_truth.csv").read_bytes()
+    assert (root / "renders" / name / "images.json").read_bytes() == (one / "renders" / name / "images.json").read_bytes()
+
+
+@pytest.mark.slow
+def test_kill_and_resume_ends_with_the_same_hashes(tmp_path):
+    scenes = 6
+    args = ["render", "--backend", BACKEND, "--strategy", "render", "--workers", "1", "--resolution", "160x120", "--supersampling", "2"]
+    ref = make_dataset(tmp_path / "ref", scenes)
+    subprocess.run([*CCNORD, *args, str(ref)], check=True, capture_output=True, timeout=300)
+
+    victim = make_dataset(tmp_path / "victim", scenes)
+    folder = victim / "renders" / backend_folder_name()
+    proc = subprocess.Popen([*CCNORD, *args, str(victim)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(folder.glob("scene_*/record.json")):
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.wait(timeout=30) == -signal.SIGKILL
+    done = sorted(folder.glob("scene_*/*.exr"))
+    assert 0 < len(done) < scenes * 4, "the run was not killed mid-way"
+    assert not (folder / "images.json").exists()
+    for p in done:  # every image there is complete
+        read_exr(p)
+    rerun = subprocess.run([*CCNORD, *args, "--json", str(victim)], check=True, capture_output=True, text=True, timeout=300)
+    summary = json.loads(rerun.stdout)
+    assert summary["images_skipped"] + summary["images_written"] == scenes * 4
+    assert summary["images_written"] < scenes * 4
+    assert images_of(victim) == images_of(ref)
+    assert not list(folder.rglob(".tmp-*"))
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def test_cli_render_errors_are_one_line_exit_2(tmp_path):
+    root = make_dataset(tmp_path / "d", 1)
+    cases = [
+        ([str(tmp_path / "missing"), "--backend", BACKEND], "no stages folder"),
+        ([str(root), "--backend", "no-such-backend"], "unknown backend 'no-such-backend'"),
+        ([str(root), "--backend", BACKEND, "--variants", "canonical,nope"], "no illuminant variant 'nope'"),
+        ([str(root), "--backend", BACKEND, "--variants", "cluster,,offctc"], "empty entry"),
+    ]
+    for argv, message in cases:
+        r = subprocess.run([*CCNORD, "render", *argv], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (root / "renders").exists()
+
+
+def test_cli_render_stage_hand_written_stage_and_overwrite_refusal(tmp_path):
+    out = tmp_path / "orange.exr"
+    base = ["render-stage", str(EXAMPLE), "--backend", BACKEND, "--resolution", "48x32", "--supersampling", "1"]
+    r = subprocess.run([*CCNORD, *base, "--variant", "orange", "-o", str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    orange, header = read_exr(out)
+    assert header["ccnord:variant"] == "orange" and header["ccnord:illuminant"] == "1.0 0.6 0.25"
+    assert info["sha256"] and info["rgb"] == ["1.0", "0.6", "0.25"]
+    # The variant selected renders its colour: green/red and blue/red follow the light colour.
+    lit = orange[..., 0] > 0.05
+    np.testing.assert_allclose(orange[..., 1][lit] / orange[..., 0][lit], 0.6, rtol=1e-5)
+    np.testing.assert_allclose(orange[..., 2][lit] / orange[..., 0][lit], 0.25, rtol=1e-5)
+    stamp = out.stat().st_mtime_ns
+    r = subprocess.run([*CCNORD, *base, "--variant", "orange", "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "exists (use --force" in r.stderr
+    assert out.stat().st_mtime_ns == stamp
+    r = subprocess.run([*CCNORD, *base, "--variant", "purple", "-o", str(tmp_path / "p.exr")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no illuminant variant 'purple'" in r.stderr
+    assert not (tmp_path / "p.exr").exists()
+    r = subprocess.run([*CCNORD, *base, "-o", str(out), "--force"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    canonical, header = read_exr(out)
+    assert header["ccnord:variant"] == "canonical"
+    np.testing.assert_allclose(orange, canonical * np.array([1, 0.6, 0.25], np.float32), rtol=RELIGHT_RTOL, atol=RELIGHT_ATOL)

@@ -1,0 +1,681 @@
+"""Read a composed USD stage into the plain data a rasterising backend needs.
+
+A pure reader: it opens a stage (with an ``illuminant`` variant selected in the
+session layer, never touching the file), and returns world-space triangle
+meshes with faceVarying normals and texture coordinates, each mesh's diffuse
+material (a constant colour or a linear float32 texture), the camera, the single
+``SphereLight`` and the resolution.  It relies only on standard
+UsdGeom/UsdShade/UsdLux/UsdRender prims (stages/README.md, "The stage
+contract"), so stages written by hand render too.  Nothing here depends on a
+renderer; any backend may reuse it.
+
+Every problem that makes a stage unusable raises ``ValueError`` whose one-line
+message starts with the stage's path.
+
+Conventions
+-----------
+* Positions and normals are in the stage's world space (``metersPerUnit`` is
+  reported, not applied).  Per-triangle-corner ("unrolled") arrays: triangle
+  ``k`` has corners ``3k, 3k+1, 3k+2``.
+* Texture pixels are float32 linear values, rows ordered as in the file (row 0
+  is the *top* of the image, which is ``t = 1`` in USD's ``st`` convention).
+* sRGB decoding is the exact IEC 61966-2-1 piecewise curve, done in float64.
+
+References
+----------
+UsdPreviewSurface specification (UsdUVTexture, UsdPrimvarReader);
+UsdLux (SphereLight: intensity, exposure, color, radius, treatAsPoint);
+UsdGeom Camera (focalLength, apertures, clippingRange, expandAperture conform).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: Diffuse colour used when a mesh has no bound material and no displayColor (UsdPreviewSurface's default).
+DEFAULT_DIFFUSE: tuple[float, float, float] = (0.18, 0.18, 0.18)
+
+#: Width used when the stage has no RenderSettings resolution (height follows the camera aperture aspect).
+FALLBACK_WIDTH: int = 640
+
+
+@dataclass(frozen=True)
+class TextureData:
+    """A diffuse-colour texture, already decoded to linear float32.
+
+    Attributes
+    ----------
+    file
+        Resolved path of the image file.
+    pixels
+        (h, w, 3) float32 linear RGB, row 0 = top of the image; ``scale`` and
+        ``bias`` of the UsdUVTexture already applied.
+    wrap_s, wrap_t
+        ``repeat``, ``clamp``, ``mirror`` or ``black`` (``useMetadata`` is read as ``repeat``).
+    source_color_space
+        The authored ``sourceColorSpace`` (``sRGB``, ``raw`` or ``auto``).
+    decoded_srgb
+        Whether the sRGB transfer curve was removed.
+    """
+
+    file: str
+    pixels: np.ndarray
+    wrap_s: str
+    wrap_t: str
+    source_color_space: str
+    decoded_srgb: bool
+
+
+@dataclass(frozen=True)
+class MaterialData:
+    """A Lambertian material: ``diffuse_color`` unless ``texture`` is set (then the texture is the albedo)."""
+
+    path: str
+    diffuse_color: tuple[float, float, float]
+    texture: TextureData | None = None
+
+
+@dataclass(frozen=True)
+class MeshData:
+    """A triangle mesh in world space, unrolled per triangle corner.
+
+    Attributes
+    ----------
+    path
+        Prim path.
+    positions
+        (3T, 3) float64 world-space corner positions.
+    normals
+        (3T, 3) float32 unit world-space normals (faceVarying; flat normals when none are authored).
+    st
+        (3T, 2) float32 texture coordinates, or None when the mesh has none.
+    material
+        The bound material.
+    """
+
+    path: str
+    positions: np.ndarray
+    normals: np.ndarray
+    st: np.ndarray | None
+    material: MaterialData
+
+    @property
+    def triangle_count(self) -> int:
+        return self.positions.shape[0] // 3
+
+
+@dataclass(frozen=True)
+class CameraData:
+    """A perspective camera.
+
+    Attributes
+    ----------
+    path
+        Prim path.
+    local_to_world
+        (4, 4) float64 matrix in column-vector convention (``p_world = M @ [p, 1]``).
+    focal_length_mm, horizontal_aperture_mm, vertical_aperture_mm
+        Lens and film back, in the same (arbitrary, usually mm) unit.
+    horizontal_aperture_offset_mm, vertical_aperture_offset_mm
+        Film back offsets, same unit.
+    clipping_range
+        (near, far) in scene units.
+    """
+
+    path: str
+    local_to_world: np.ndarray
+    focal_length_mm: float
+    horizontal_aperture_mm: float
+    vertical_aperture_mm: float
+    horizontal_aperture_offset_mm: float
+    vertical_aperture_offset_mm: float
+    clipping_range: tuple[float, float]
+
+    @property
+    def position(self) -> np.ndarray:
+        """Eye position in world space (3,)."""
+        return self.local_to_world[:3, 3].copy()
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit viewing direction in world space (the camera's local -Z)."""
+        v = -self.local_to_world[:3, 2]
+        return v / np.linalg.norm(v)
+
+    @property
+    def up(self) -> np.ndarray:
+        """Unit up direction in world space (the camera's local +Y)."""
+        v = self.local_to_world[:3, 1]
+        return v / np.linalg.norm(v)
+
+    def conformed_apertures(self, width: int, height: int) -> tuple[float, float]:
+        """(horizontal, vertical) aperture after USD's default ``expandAperture`` conform to ``width/height``."""
+        h_ap, v_ap = self.horizontal_aperture_mm, self.vertical_aperture_mm
+        image_aspect = width / height
+        if h_ap / v_ap < image_aspect:
+            h_ap = v_ap * image_aspect
+        else:
+            v_ap = h_ap / image_aspect
+        return h_ap, v_ap
+
+    def vertical_fov_deg(self, width: int, height: int) -> float:
+        """Full vertical field of view in degrees for a ``width`` x ``height`` image."""
+        _, v_ap = self.conformed_apertures(width, height)
+        return math.degrees(2.0 * math.atan(0.5 * v_ap / self.focal_length_mm))
+
+
+@dataclass(frozen=True)
+class LightData:
+    """The scene's SphereLight, with the variant's colour composed in.
+
+    ``radiant_intensity`` is what stages/README.md defines: ``I * 2^exposure * color``
+    (W/sr per unit, per channel); ``radius`` only softens shadows.
+    """
+
+    path: str
+    position: np.ndarray
+    color: tuple[float, float, float]
+    intensity: float
+    exposure: float
+    normalize: bool
+    radius: float
+    treat_as_point: bool
+
+    @property
+    def radiant_intensity(self) -> np.ndarray:
+        """(3,) float64 ``I * 2^exposure * color``."""
+        return float(self.intensity) * (2.0 ** float(self.exposure)) * np.asarray(self.color, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class SceneData:
+    """Everything a backend needs from one composed stage."""
+
+    stage_path: str
+    variant: str | None
+    meshes: tuple[MeshData, ...]
+    camera: CameraData
+    light: LightData
+    resolution: tuple[int, int]
+    meters_per_unit: float
+    up_axis: str
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(m.triangle_count for m in self.meshes)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) corners of all mesh positions (zeros when there are no meshes)."""
+        if not self.meshes:
+            return np.zeros(3), np.zeros(3)
+        lo = np.min([m.positions.min(axis=0) for m in self.meshes], axis=0)
+        hi = np.max([m.positions.max(axis=0) for m in self.meshes], axis=0)
+        return lo, hi
+
+
+# --------------------------------------------------------------------------- colour
+
+
+def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
+    """Remove the sRGB transfer curve (IEC 61966-2-1), exactly, in float64.
+
+    Parameters
+    ----------
+    encoded
+        Non-linear values, nominally in [0, 1] (8-bit images divided by 255).
+        Negative input is mirrored (odd extension); NaN stays NaN.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 linear values.
+    """
+    c = np.asarray(encoded, dtype=np.float64)
+    a = np.abs(c)
+    lin = np.where(a <= 0.04045, a / 12.92, ((a + 0.055) / 1.055) ** 2.4)
+    return np.copysign(lin, c)
+
+
+# --------------------------------------------------------------------------- textures
+
+
+def load_texture_pixels(path: str, source_color_space: str) -> tuple[np.ndarray, bool]:
+    """Read an image file as linear float32 RGB, rows top to bottom.
+
+    8-bit/16-bit PNG, JPEG, ... through Pillow; OpenEXR through the OpenEXR package.
+    Grey images are replicated to RGB; alpha is dropped.  The sRGB curve is removed
+    when ``source_color_space`` is ``sRGB``, or ``auto`` and the file is 8-bit.
+
+    Returns
+    -------
+    (pixels, decoded_srgb)
+
+    Raises
+    ------
+    ValueError
+        Naming the file when it cannot be read.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".exr":
+        from ccnord_usd.exr import read_exr
+
+        try:
+            rgb, _ = read_exr(path)
+        except Exception as exc:  # noqa: BLE001 - re-raised with the file named
+            raise ValueError(f"{path}: cannot read EXR texture ({exc})") from exc
+        data = np.asarray(rgb, dtype=np.float64)
+        eight_bit = False
+        scale = 1.0
+    else:
+        from PIL import Image
+
+        try:
+            with Image.open(path) as im:
+                mode = im.mode
+                if mode in ("I;16", "I;16B", "I;16L", "I"):
+                    data = np.asarray(im, dtype=np.float64)
+                    scale = 65535.0
+                    eight_bit = False
+                elif mode == "F":
+                    data = np.asarray(im, dtype=np.float64)
+                    scale = 1.0
+                    eight_bit = False
+                else:
+                    data = np.asarray(im.convert("RGB"), dtype=np.float64)
+                    scale = 255.0
+                    eight_bit = True
+        except Exception as exc:  # noqa: BLE001
+            raise ValueError(f"{path}: cannot read texture image ({exc})") from exc
+    if data.ndim == 2:
+        data = np.repeat(data[..., None], 3, axis=2)
+    if data.ndim != 3 or data.shape[2] < 3 or data.shape[0] == 0 or data.shape[1] == 0:
+        raise ValueError(f"{path}: texture has unusable shape {data.shape}")
+    data = data[..., :3] / scale
+    decode = source_color_space == "sRGB" or (source_color_space == "auto" and eight_bit)
+    if decode:
+        data = srgb_to_linear(data)
+    return np.ascontiguousarray(data, dtype=np.float32), decode
+
+
+TextureLoader = Callable[[str, str], tuple[np.ndarray, bool]]
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _fail(stage_path: str | os.PathLike[str], message: str) -> ValueError:
+    return ValueError(f"{stage_path}: {message}")
+
+
+def _matrix_column_major(gf_matrix) -> np.ndarray:
+    """A Gf.Matrix4d (row-vector convention) as a column-vector (4, 4) float64 matrix."""
+    return np.array(gf_matrix, dtype=np.float64).reshape(4, 4).T
+
+
+def _input_value(shader, name: str, default):
+    inp = shader.GetInput(name)
+    if not inp:
+        return default
+    value = inp.Get()
+    return default if value is None else value
+
+
+def _connected_source(shader_input):
+    """The (UsdShade.Shader, output name) an input is connected to, or None."""
+    from pxr import UsdShade
+
+    if not shader_input or not shader_input.HasConnectedSource():
+        return None
+    sources = shader_input.GetConnectedSources()[0]
+    if not sources:
+        return None
+    info = sources[0]
+    return UsdShade.Shader(info.source.GetPrim()), str(info.sourceName)
+
+
+def _triangulate(counts: np.ndarray, indices: np.ndarray, stage_path, prim_path) -> tuple[np.ndarray, np.ndarray]:
+    """Fan-triangulate polygons.
+
+    Returns
+    -------
+    (corner_face_vertex, face_of_triangle)
+        ``corner_face_vertex`` (3T,) indexes the flat faceVertexIndices (faceVarying
+        index) of each triangle corner; ``face_of_triangle`` (T,) the source face.
+    """
+    if np.any(counts < 3):
+        raise _fail(stage_path, f"mesh {prim_path} has a face with fewer than 3 vertices")
+    if int(counts.sum()) != indices.size:
+        raise _fail(stage_path, f"mesh {prim_path}: faceVertexCounts sum {int(counts.sum())} != {indices.size} faceVertexIndices")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    if np.all(counts == 3):
+        corners = np.arange(indices.size, dtype=np.int64)
+        faces = np.arange(counts.size, dtype=np.int64)
+        return corners, faces
+    tri_per_face = counts - 2
+    faces = np.repeat(np.arange(counts.size, dtype=np.int64), tri_per_face)
+    local = np.arange(tri_per_face.sum(), dtype=np.int64) - np.repeat(np.cumsum(tri_per_face) - tri_per_face, tri_per_face)
+    base = starts[faces]
+    corners = np.stack([base, base + local + 1, base + local + 2], axis=1).reshape(-1)
+    return corners, faces
+
+
+def _expand_primvar(values: np.ndarray, interpolation: str, corner_fv: np.ndarray, faces: np.ndarray,
+                    indices: np.ndarray, n_points: int, stage_path, what: str) -> np.ndarray | None:
+    """Map a primvar onto the unrolled triangle corners, or None when its size does not fit."""
+    n_corners = corner_fv.size
+    if interpolation == "faceVarying":
+        if values.shape[0] != indices.size:
+            return None
+        return values[corner_fv]
+    if interpolation in ("vertex", "varying"):
+        if values.shape[0] != n_points:
+            return None
+        return values[indices[corner_fv]]
+    if interpolation == "uniform":
+        if values.shape[0] <= int(faces.max(initial=0)):
+            return None
+        return np.repeat(values[faces], 3, axis=0)
+    if interpolation == "constant":
+        return np.repeat(values[:1], n_corners, axis=0)
+    return None
+
+
+# --------------------------------------------------------------------------- readers
+
+
+def _read_material(prim, stage_path, loader: TextureLoader) -> MaterialData:
+    from pxr import UsdGeom, UsdShade
+
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    if not material:
+        color = DEFAULT_DIFFUSE
+        dc = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+        if dc and dc.HasAuthoredValue():
+            val = dc.ComputeFlattened()
+            if val is not None and len(val) > 0:
+                color = tuple(float(c) for c in val[0])
+        return MaterialData(path="", diffuse_color=color)
+    mpath = str(material.GetPath())
+    surface = material.ComputeSurfaceSource()[0]
+    if not surface:
+        raise _fail(stage_path, f"material {mpath} has no surface shader")
+    shader_id = surface.GetIdAttr().Get()
+    if shader_id != "UsdPreviewSurface":
+        raise _fail(stage_path, f"material {mpath}: surface shader {shader_id!r} is not UsdPreviewSurface")
+    diffuse_input = surface.GetInput("diffuseColor")
+    source = _connected_source(diffuse_input)
+    if source is None:
+        color = _input_value(surface, "diffuseColor", DEFAULT_DIFFUSE)
+        return MaterialData(path=mpath, diffuse_color=tuple(float(c) for c in color))
+    tex_shader, out_name = source
+    tex_id = tex_shader.GetIdAttr().Get()
+    if tex_id != "UsdUVTexture":
+        raise _fail(stage_path, f"material {mpath}: diffuseColor connected to {tex_id!r}, expected UsdUVTexture")
+    if out_name not in ("rgb", "r", "g", "b"):
+        raise _fail(stage_path, f"material {mpath}: diffuseColor connected to output {out_name!r} of the texture")
+    file_attr = tex_shader.GetInput("file")
+    asset = file_attr.Get() if file_attr else None
+    if asset is None or not asset.path:
+        raise _fail(stage_path, f"material {mpath}: UsdUVTexture {tex_shader.GetPath()} has no inputs:file")
+    resolved = asset.resolvedPath
+    if not resolved or not os.path.isfile(resolved):
+        raise _fail(stage_path, f"material {mpath}: texture file {asset.path!r} not found")
+    color_space = str(_input_value(tex_shader, "sourceColorSpace", "auto"))
+    if color_space not in ("sRGB", "raw", "auto"):
+        raise _fail(stage_path, f"material {mpath}: unknown sourceColorSpace {color_space!r}")
+    pixels, decoded = loader(resolved, color_space)
+    scale = np.asarray(_input_value(tex_shader, "scale", (1.0, 1.0, 1.0, 1.0)), dtype=np.float32)[:3]
+    bias = np.asarray(_input_value(tex_shader, "bias", (0.0, 0.0, 0.0, 0.0)), dtype=np.float32)[:3]
+    if np.any(scale != 1) or np.any(bias != 0):
+        pixels = (pixels * scale + bias).astype(np.float32)
+    if out_name != "rgb":
+        ch = "rgb".index(out_name)
+        pixels = np.repeat(pixels[..., ch : ch + 1], 3, axis=2)
+    wraps = []
+    for name in ("wrapS", "wrapT"):
+        w = str(_input_value(tex_shader, name, "useMetadata"))
+        wraps.append("repeat" if w == "useMetadata" else w)
+        if wraps[-1] not in ("repeat", "clamp", "mirror", "black"):
+            raise _fail(stage_path, f"material {mpath}: unknown {name} {w!r}")
+    texture = TextureData(file=resolved, pixels=np.ascontiguousarray(pixels, dtype=np.float32), wrap_s=wraps[0],
+                          wrap_t=wraps[1], source_color_space=color_space, decoded_srgb=decoded)
+    return MaterialData(path=mpath, diffuse_color=(1.0, 1.0, 1.0), texture=texture)
+
+
+def _st_name_for(material: MaterialData, prim) -> str:
+    """The primvar name the texture reads (``st`` unless a UsdPrimvarReader_float2 says otherwise)."""
+    from pxr import UsdShade
+
+    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    if not mat or material.texture is None:
+        return "st"
+    surface = mat.ComputeSurfaceSource()[0]
+    src = _connected_source(surface.GetInput("diffuseColor")) if surface else None
+    if src is None:
+        return "st"
+    reader = _connected_source(src[0].GetInput("st"))
+    if reader is None:
+        return "st"
+    name = _input_value(reader[0], "varname", "st")
+    return str(name) or "st"
+
+
+def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader) -> MeshData | None:
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(prim)
+    path = str(prim.GetPath())
+    points = mesh.GetPointsAttr().Get()
+    counts = mesh.GetFaceVertexCountsAttr().Get()
+    indices = mesh.GetFaceVertexIndicesAttr().Get()
+    if points is None or counts is None or indices is None or len(points) == 0 or len(counts) == 0:
+        return None
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
+        raise _fail(stage_path, f"mesh {path}: faceVertexIndices out of range")
+    corner_fv, faces = _triangulate(counts, indices, stage_path, path)
+    corner_pt = indices[corner_fv]
+    m = _matrix_column_major(xf_cache.GetLocalToWorldTransform(prim))
+    local = points[corner_pt]
+    world = local @ m[:3, :3].T + m[:3, 3]
+    # geometric (flat) normals, counter-clockwise = front for rightHanded orientation
+    tri = world.reshape(-1, 3, 3)
+    geo = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    if mesh.GetOrientationAttr().Get() == "leftHanded":
+        geo = -geo
+    normals = None
+    normal_src = None
+    pv_normals = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
+    if pv_normals and pv_normals.HasAuthoredValue():
+        normal_src = (np.asarray(pv_normals.ComputeFlattened(), dtype=np.float64).reshape(-1, 3), pv_normals.GetInterpolation())
+    else:
+        n_attr = mesh.GetNormalsAttr()
+        raw = n_attr.Get() if n_attr and n_attr.HasAuthoredValue() else None
+        if raw is not None and len(raw) > 0:
+            normal_src = (np.asarray(raw, dtype=np.float64).reshape(-1, 3), mesh.GetNormalsInterpolation())
+    if normal_src is not None:
+        local_n = _expand_primvar(normal_src[0], normal_src[1], corner_fv, faces, indices, points.shape[0], stage_path, "normals")
+        if local_n is not None:
+            normal_matrix = np.linalg.inv(m[:3, :3]).T
+            normals = local_n @ normal_matrix.T
+    if normals is None:
+        normals = np.repeat(geo, 3, axis=0)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    material = _read_material(prim, stage_path, loader)
+    st = None
+    st_name = _st_name_for(material, prim)
+    pv_st = UsdGeom.PrimvarsAPI(prim).GetPrimvar(st_name)
+    if pv_st and pv_st.HasAuthoredValue():
+        vals = pv_st.ComputeFlattened()
+        if vals is not None and len(vals) > 0:
+            st = _expand_primvar(np.asarray(vals, dtype=np.float64).reshape(-1, 2), pv_st.GetInterpolation(), corner_fv,
+                                 faces, indices, points.shape[0], stage_path, st_name)
+    if material.texture is not None and st is None:
+        raise _fail(stage_path, f"mesh {path} is textured but has no usable primvars:{st_name}")
+    return MeshData(path=path, positions=np.ascontiguousarray(world), normals=np.ascontiguousarray(normals, dtype=np.float32),
+                    st=None if st is None else np.ascontiguousarray(st, dtype=np.float32), material=material)
+
+
+def _read_camera(stage, settings_prim, stage_path) -> CameraData:
+    from pxr import Usd, UsdGeom
+
+    cam_prim = None
+    if settings_prim is not None:
+        targets = settings_prim.GetRelationship("camera").GetForwardedTargets() if settings_prim.GetRelationship("camera") else []
+        if targets:
+            cam_prim = stage.GetPrimAtPath(targets[0])
+            if not cam_prim or not cam_prim.IsA(UsdGeom.Camera):
+                raise _fail(stage_path, f"RenderSettings camera {targets[0]} is not a Camera prim")
+    if cam_prim is None:
+        cams = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
+        if not cams:
+            raise _fail(stage_path, "no Camera prim")
+        cam_prim = cams[0]
+    cam = UsdGeom.Camera(cam_prim)
+    t = Usd.TimeCode.Default()
+    if cam.GetProjectionAttr().Get(t) not in (None, "perspective"):
+        raise _fail(stage_path, f"camera {cam_prim.GetPath()}: only perspective projection is supported")
+    focal = float(cam.GetFocalLengthAttr().Get(t))
+    h_ap = float(cam.GetHorizontalApertureAttr().Get(t))
+    v_ap = float(cam.GetVerticalApertureAttr().Get(t))
+    if not (focal > 0 and h_ap > 0 and v_ap > 0) or not all(map(math.isfinite, (focal, h_ap, v_ap))):
+        raise _fail(stage_path, f"camera {cam_prim.GetPath()}: focalLength and apertures must be positive")
+    near, far = (float(x) for x in cam.GetClippingRangeAttr().Get(t))
+    if not (0 < near < far):
+        raise _fail(stage_path, f"camera {cam_prim.GetPath()}: bad clippingRange ({near}, {far})")
+    m = _matrix_column_major(UsdGeom.XformCache(t).GetLocalToWorldTransform(cam_prim))
+    if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+        raise _fail(stage_path, f"camera {cam_prim.GetPath()}: singular transform")
+    return CameraData(path=str(cam_prim.GetPath()), local_to_world=m, focal_length_mm=focal, horizontal_aperture_mm=h_ap,
+                      vertical_aperture_mm=v_ap,
+                      horizontal_aperture_offset_mm=float(cam.GetHorizontalApertureOffsetAttr().Get(t) or 0.0),
+                      vertical_aperture_offset_mm=float(cam.GetVerticalApertureOffsetAttr().Get(t) or 0.0),
+                      clipping_range=(near, far))
+
+
+def _read_light(stage, xf_cache, stage_path) -> LightData:
+    from pxr import UsdLux
+
+    lights = []
+    others = []
+    for p in stage.Traverse():
+        if p.IsA(UsdLux.SphereLight):
+            lights.append(p)
+        elif p.HasAPI(UsdLux.LightAPI):
+            others.append(p)
+    if others:
+        raise _fail(stage_path, f"only a SphereLight is supported, found {others[0].GetTypeName()} {others[0].GetPath()}")
+    if len(lights) != 1:
+        raise _fail(stage_path, f"expected exactly one SphereLight, found {len(lights)}")
+    prim = lights[0]
+    light = UsdLux.SphereLight(prim)
+    color = light.GetColorAttr().Get()
+    color = (1.0, 1.0, 1.0) if color is None else tuple(float(c) for c in color)
+    if light.GetEnableColorTemperatureAttr().Get():
+        temp = float(light.GetColorTemperatureAttr().Get() or 6500.0)
+        bb = UsdLux.BlackbodyTemperatureAsRgb(temp)
+        color = tuple(float(c) * float(b) for c, b in zip(color, bb))
+    intensity = float(light.GetIntensityAttr().Get() if light.GetIntensityAttr().Get() is not None else 1.0)
+    exposure = float(light.GetExposureAttr().Get() or 0.0)
+    radius = float(light.GetRadiusAttr().Get() if light.GetRadiusAttr().Get() is not None else 0.5)
+    values = (*color, intensity, exposure, radius)
+    if not all(math.isfinite(v) for v in values) or radius < 0:
+        raise _fail(stage_path, f"light {prim.GetPath()}: non-finite colour/intensity/exposure or negative radius")
+    m = _matrix_column_major(xf_cache.GetLocalToWorldTransform(prim))
+    return LightData(path=str(prim.GetPath()), position=m[:3, 3].copy(), color=color, intensity=intensity,
+                     exposure=exposure, normalize=bool(light.GetNormalizeAttr().Get()), radius=radius,
+                     treat_as_point=bool(light.GetTreatAsPointAttr().Get()))
+
+
+def _settings_prim(stage):
+    from pxr import UsdRender
+
+    path = stage.GetMetadata("renderSettingsPrimPath")
+    if path:
+        prim = stage.GetPrimAtPath(path)
+        if prim and prim.IsA(UsdRender.Settings):
+            return prim
+    for p in stage.Traverse():
+        if p.IsA(UsdRender.Settings):
+            return p
+    return None
+
+
+def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
+               texture_loader: TextureLoader | None = None) -> SceneData:
+    """Compose ``stage_path`` with ``variant`` selected and extract the scene.
+
+    Parameters
+    ----------
+    stage_path
+        A USD stage following stages/README.md (or any stage with standard prims).
+    variant
+        Name in the default prim's ``illuminant`` variant set; None keeps the stage's selection.
+    texture_loader
+        ``(resolved_path, source_color_space) -> (pixels, decoded_srgb)``; defaults to
+        :func:`load_texture_pixels` (pass a caching wrapper to reuse decoded textures).
+
+    Returns
+    -------
+    SceneData
+
+    Raises
+    ------
+    ValueError
+        With a one-line message naming ``stage_path``: unopenable stage, unknown variant,
+        no camera, not exactly one SphereLight, a non-UsdPreviewSurface material, a missing
+        texture file, malformed mesh topology.
+    """
+    from pxr import Usd, UsdGeom
+
+    from render_backends.base import open_stage_with_variant
+
+    stage_path = str(stage_path)
+    if not os.path.isfile(stage_path):
+        raise ValueError(f"{stage_path}: no such stage file")
+    try:
+        stage = open_stage_with_variant(Path(stage_path), variant)
+    except ValueError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - USD raises Tf errors for unreadable layers
+        raise ValueError(f"{stage_path}: cannot open USD stage ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from exc
+    loader = texture_loader or load_texture_pixels
+    xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    settings = _settings_prim(stage)
+    camera = _read_camera(stage, settings, stage_path)
+    light = _read_light(stage, xf_cache, stage_path)
+    meshes = []
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
+    for prim in it:
+        img = UsdGeom.Imageable(prim)
+        if img and prim.IsA(UsdGeom.Imageable):
+            purpose = img.GetPurposeAttr().Get()
+            if purpose in ("guide", "proxy") or img.ComputeVisibility() == UsdGeom.Tokens.invisible:
+                it.PruneChildren()
+                continue
+        if prim.IsA(UsdGeom.Mesh):
+            m = _read_mesh(prim, xf_cache, stage_path, loader)
+            if m is not None:
+                meshes.append(m)
+    width, height = None, None
+    if settings is not None:
+        res = settings.GetAttribute("resolution").Get()
+        if res is not None:
+            width, height = int(res[0]), int(res[1])
+    if width is None:
+        width = FALLBACK_WIDTH
+        height = max(1, int(round(FALLBACK_WIDTH * camera.vertical_aperture_mm / camera.horizontal_aperture_mm)))
+    if width <= 0 or height <= 0:
+        raise _fail(stage_path, f"bad resolution {width}x{height}")
+    return SceneData(stage_path=stage_path, variant=variant, meshes=tuple(meshes), camera=camera, light=light,
+                     resolution=(width, height), meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+                     up_axis=str(UsdGeom.GetStageUpAxis(stage)))

@@ -1,0 +1,451 @@
+"""The VTK backend: linear float32 renders of a USD stage with VTK (OpenGL, headless EGL).
+
+How a render is made (docs/vtk_backend.md has the measurements behind it):
+
+1. ``render_backends.usd_scene.read_scene`` reads the composed stage.
+2. VTK rasterises the scene at ``s`` times the resolution (``options.supersampling``)
+   into an RGBA32F colour attachment (no 8-bit step, ``SetMultiSamples(0)``), twice:
+
+   * the *lit pass*: VTK's own per-fragment lighting with one positional scene light,
+     attenuation 1/r^2 (``(0, 0, 1)``), exponent 0, material ambient 0 / diffuse 1 /
+     specular 0, two-sided lighting off, light colour ``I * 2^exposure * color / pi``;
+     textures are float32 ``vtkTexture``s with ``SetColorModeToDirectScalars``
+     (linear filtering in float).  This is ``rho/pi * I 2^e color * max(cos,0) / d^2``.
+   * the *position pass*: the same geometry with a shader replacement writing the
+     interpolated world position (and coverage in alpha).
+
+3. Shadows: each lit sub-pixel casts occlusion rays (Embree) from its world position
+   to the light (one to the centre for radius 0, several spread over the sphere's disk
+   otherwise) and is multiplied by the visible fraction.
+4. The ``s x s`` blocks are averaged in float64 (box filter) and cast to float32.
+
+One render window (one GL context) lives as long as the backend instance and is
+reused across renders; actors and the light are rebuilt per render, float
+textures are cached by file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from render_backends.base import BackendError, RenderOptions
+from render_backends.usd_scene import MeshData, SceneData, TextureData, load_texture_pixels, read_scene
+from render_backends.vtk_backend.gl_probe import install_hint, probe_egl
+from render_backends.vtk_backend.shadows import OcclusionScene, light_visibility, subpixel_sample_offsets
+
+#: Default number of light samples per *output* pixel for a light with radius > 0.
+DEFAULT_LIGHT_SAMPLES: int = 16
+
+#: Ray offset against self-intersection, as a fraction of the scene's bounding-box diagonal.
+RAY_OFFSET_FRACTION: float = 2e-4
+
+#: Bytes of decoded float textures kept between renders.
+TEXTURE_CACHE_BYTES: int = 768 * 1024 * 1024
+
+_GL_RGBA32F = 0x8814
+_GL_RGBA = 0x1908
+_GL_FLOAT = 0x1406
+
+_POSITION_VS_DEC = "//VTK::PositionVC::Dec\nvarying vec3 ccnordWorldPosition;"
+_POSITION_VS_IMPL = "//VTK::PositionVC::Impl\n  ccnordWorldPosition = vertexMC.xyz;"
+_POSITION_FS_DEC = "//VTK::PositionVC::Dec\nvarying vec3 ccnordWorldPosition;"
+_POSITION_FS_LIGHT = "gl_FragData[0] = vec4(ccnordWorldPosition, 1.0);"
+
+
+def _prepare_environment() -> None:
+    """Pick VTK's EGL window when there is no X display (must run before VTK is imported)."""
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+
+def _driver_error(detail: str) -> BackendError:
+    return BackendError(f"vtk backend: no usable headless OpenGL/EGL driver ({detail}); {install_hint()}")
+
+
+def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
+    """Average ``factor x factor`` blocks of an (H*f, W*f, C) image, in float64, returned as float32.
+
+    NaN in a block gives NaN; infinities propagate.
+    """
+    if factor == 1:
+        return np.ascontiguousarray(image, dtype=np.float32)
+    h, w, c = image.shape
+    blocks = image.reshape(h // factor, factor, w // factor, factor, c).astype(np.float64)
+    return np.ascontiguousarray(blocks.mean(axis=(1, 3)), dtype=np.float32)
+
+
+class _TextureCache:
+    """Decoded textures (linear float32) keyed by file identity, bounded in bytes (LRU)."""
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes = max_bytes
+        self._items: OrderedDict[tuple, tuple[np.ndarray, bool]] = OrderedDict()
+        self._bytes = 0
+
+    @staticmethod
+    def key(path: str, color_space: str) -> tuple:
+        st = os.stat(path)
+        return (os.path.realpath(path), st.st_size, st.st_mtime_ns, color_space)
+
+    def load(self, path: str, color_space: str) -> tuple[np.ndarray, bool]:
+        key = self.key(path, color_space)
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        value = load_texture_pixels(path, color_space)
+        value[0].setflags(write=False)
+        self._items[key] = value
+        self._bytes += value[0].nbytes
+        while self._bytes > self.max_bytes and len(self._items) > 1:
+            _, (old, _) = self._items.popitem(last=False)
+            self._bytes -= old.nbytes
+        return value
+
+
+class VTKBackend:
+    """Render USD stages with VTK on headless OpenGL (EGL), linear float32.
+
+    Parameters
+    ----------
+    check_driver
+        Probe EGL first (when there is no X display) and raise :class:`BackendError`
+        with the packages to install when it is unusable.  VTK itself would crash.
+
+    Raises
+    ------
+    BackendError
+        When no GL/EGL driver is usable.
+    """
+
+    name = "vtk"
+
+    def __init__(self, check_driver: bool = True):
+        _prepare_environment()
+        self._headless = os.environ.get("VTK_DEFAULT_OPENGL_WINDOW") == "vtkEGLRenderWindow"
+        if check_driver and self._headless:
+            problem = probe_egl()
+            if problem is not None:
+                raise _driver_error(problem)
+        self._window = None
+        self._renderer = None
+        self._float_target = None
+        self._target_size: tuple[int, int] | None = None
+        self._gl_info: dict[str, str] = {}
+        self._embree_device = None
+        self._textures = _TextureCache(TEXTURE_CACHE_BYTES)
+        self._vtk_textures: OrderedDict[tuple, object] = OrderedDict()
+        self._closed = False
+
+    # ------------------------------------------------------------------ GL set-up
+
+    def _ensure_window(self) -> None:
+        if self._window is not None:
+            return
+        from vtkmodules import vtkRenderingOpenGL2  # noqa: F401  (registers the OpenGL factories)
+        from vtkmodules.vtkRenderingCore import vtkRenderer, vtkRenderWindow
+
+        window = vtkRenderWindow()
+        cls = window.GetClassName()
+        if self._headless and cls != "vtkEGLRenderWindow":
+            raise _driver_error(f"VTK created {cls} instead of vtkEGLRenderWindow")
+        window.SetOffScreenRendering(1)
+        window.SetMultiSamples(0)
+        window.SetAlphaBitPlanes(1)
+        renderer = vtkRenderer()
+        renderer.AutomaticLightCreationOff()
+        renderer.TwoSidedLightingOff()
+        renderer.SetBackground(0.0, 0.0, 0.0)
+        renderer.SetBackgroundAlpha(0.0)
+        renderer.SetUseFXAA(False)
+        window.AddRenderer(renderer)
+        window.SetSize(8, 8)
+        window.Render()
+        if window.GetRenderFramebuffer() is None:
+            raise _driver_error("VTK could not create an OpenGL framebuffer")
+        caps = window.ReportCapabilities() or ""
+        for line in caps.splitlines():
+            for key in ("OpenGL vendor string", "OpenGL renderer string", "OpenGL version string"):
+                if line.startswith(key):
+                    self._gl_info[key.replace(" string", "").replace("OpenGL ", "gl_")] = line.split(":", 1)[1].strip()
+        self._window, self._renderer = window, renderer
+
+    def _attach_float_target(self, width: int, height: int) -> None:
+        """Replace colour attachment 0 with an RGBA32F texture of the window's size."""
+        from vtkmodules.vtkRenderingOpenGL2 import vtkTextureObject
+
+        window = self._window
+        if self._target_size == (width, height):
+            return
+        window.SetSize(width, height)
+        window.Render()  # lets VTK resize its own framebuffer first
+        tex = vtkTextureObject()
+        tex.SetContext(window)
+        tex.SetInternalFormat(_GL_RGBA32F)
+        tex.SetFormat(_GL_RGBA)
+        tex.SetDataType(_GL_FLOAT)
+        if not tex.Allocate2D(width, height, 4, 10):  # 10 = VTK_FLOAT
+            raise BackendError(f"vtk backend: cannot allocate a {width}x{height} RGBA32F colour attachment")
+        fbo = window.GetRenderFramebuffer()
+        fbo.Bind()
+        fbo.AddColorAttachment(0, tex)
+        fbo.UnBind()
+        if self._float_target is not None:
+            self._float_target.ReleaseGraphicsResources(window)
+        self._float_target = tex
+        self._target_size = (width, height)
+
+    def _grab(self, width: int, height: int) -> np.ndarray:
+        """Render and read the float attachment, (H, W, 4) float32, row 0 = top."""
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+        from vtkmodules.vtkCommonCore import vtkFloatArray
+
+        self._window.Render()
+        arr = vtkFloatArray()
+        self._window.GetRGBAPixelData(0, 0, width - 1, height - 1, 0, arr, 0)
+        img = vtk_to_numpy(arr)
+        if img.size != width * height * 4:
+            raise BackendError(f"vtk backend: read back {img.size} values, expected {width * height * 4}")
+        return img.reshape(height, width, 4)[::-1]
+
+    # ------------------------------------------------------------------ scene
+
+    def _vtk_texture(self, texture: TextureData):
+        from vtkmodules.util.numpy_support import numpy_to_vtk
+        from vtkmodules.vtkCommonDataModel import vtkImageData
+        from vtkmodules.vtkRenderingCore import vtkTexture
+
+        key = (id(texture.pixels), texture.pixels.shape, texture.file, texture.wrap_s, texture.wrap_t)
+        cached = self._vtk_textures.get(key)
+        if cached is not None and cached[1] is texture.pixels:
+            self._vtk_textures.move_to_end(key)
+            return cached[0]
+        h, w, _ = texture.pixels.shape
+        image = vtkImageData()
+        image.SetDimensions(w, h, 1)
+        # VTK images start at the bottom row (t = 0); the file's first row is the top.
+        flat = np.ascontiguousarray(texture.pixels[::-1].reshape(-1, 3), dtype=np.float32)
+        scalars = numpy_to_vtk(flat, deep=1)
+        scalars.SetName("diffuse")
+        image.GetPointData().SetScalars(scalars)
+        vtex = vtkTexture()
+        vtex.SetInputData(image)
+        vtex.SetColorModeToDirectScalars()
+        vtex.InterpolateOn()
+        vtex.MipmapOff()
+        vtex.SetUseSRGBColorSpace(False)
+        wrap = {"repeat": vtkTexture.Repeat, "clamp": vtkTexture.ClampToEdge, "mirror": vtkTexture.MirroredRepeat,
+                "black": vtkTexture.ClampToBorder}
+        # VTK has one wrap mode for both axes: use s's (the contract's textures repeat on both).
+        vtex.SetWrap(wrap[texture.wrap_s])
+        if texture.wrap_s == "black":
+            vtex.SetBorderColor(0.0, 0.0, 0.0, 0.0)
+        self._vtk_textures[key] = (vtex, texture.pixels)
+        while len(self._vtk_textures) > 64:
+            self._vtk_textures.popitem(last=False)
+        return vtex
+
+    @staticmethod
+    def _polydata(mesh: MeshData):
+        from vtkmodules.util.numpy_support import numpy_to_vtk
+        from vtkmodules.vtkCommonCore import VTK_ID_TYPE, vtkPoints
+        from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+
+        n = mesh.positions.shape[0]
+        pd = vtkPolyData()
+        pts = vtkPoints()
+        pts.SetData(numpy_to_vtk(np.ascontiguousarray(mesh.positions, dtype=np.float32), deep=1))
+        pd.SetPoints(pts)
+        cells = vtkCellArray()
+        offsets = np.arange(0, n + 1, 3, dtype=np.int64)
+        conn = np.arange(n, dtype=np.int64)
+        cells.SetData(numpy_to_vtk(offsets, deep=1, array_type=VTK_ID_TYPE), numpy_to_vtk(conn, deep=1, array_type=VTK_ID_TYPE))
+        pd.SetPolys(cells)
+        normals = numpy_to_vtk(np.ascontiguousarray(mesh.normals, dtype=np.float32), deep=1)
+        normals.SetName("Normals")
+        pd.GetPointData().SetNormals(normals)
+        if mesh.st is not None:
+            st = numpy_to_vtk(np.ascontiguousarray(mesh.st, dtype=np.float32), deep=1)
+            st.SetName("st")
+            pd.GetPointData().SetTCoords(st)
+        return pd
+
+    def _build(self, scene: SceneData, width: int, height: int):
+        """Actors of both passes, light and camera for ``scene`` at ``width`` x ``height``."""
+        from vtkmodules.vtkRenderingCore import vtkActor, vtkLight
+        from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
+
+        ren = self._renderer
+        ren.RemoveAllViewProps()
+        ren.RemoveAllLights()
+        lit_actors, pos_actors = [], []
+        for mesh in scene.meshes:
+            pd = self._polydata(mesh)
+            for pass_name in ("lit", "position"):
+                mapper = vtkOpenGLPolyDataMapper()
+                mapper.SetInputData(pd)
+                mapper.ScalarVisibilityOff()
+                mapper.SetVBOShiftScaleMethod(0)  # vertexMC must be the world position
+                actor = vtkActor()
+                actor.SetMapper(mapper)
+                prop = actor.GetProperty()
+                prop.SetInterpolationToPhong()
+                prop.SetAmbient(0.0)
+                prop.SetDiffuse(1.0)
+                prop.SetSpecular(0.0)
+                prop.BackfaceCullingOff()
+                if pass_name == "lit":
+                    prop.SetDiffuseColor(*mesh.material.diffuse_color)
+                    if mesh.material.texture is not None:
+                        actor.SetTexture(self._vtk_texture(mesh.material.texture))
+                    lit_actors.append(actor)
+                else:
+                    prop.LightingOff()
+                    sp = actor.GetShaderProperty()
+                    sp.AddVertexShaderReplacement("//VTK::PositionVC::Dec", True, _POSITION_VS_DEC, False)
+                    sp.AddVertexShaderReplacement("//VTK::PositionVC::Impl", True, _POSITION_VS_IMPL, False)
+                    sp.AddFragmentShaderReplacement("//VTK::PositionVC::Dec", True, _POSITION_FS_DEC, False)
+                    sp.AddFragmentShaderReplacement("//VTK::Light::Impl", True, _POSITION_FS_LIGHT, False)
+                    pos_actors.append(actor)
+                ren.AddActor(actor)
+        # light: VTK multiplies by intensity * colour; UsdLux radiometry needs the 1/pi of a Lambertian BSDF
+        radiant = scene.light.radiant_intensity / math.pi
+        peak = float(np.max(np.abs(radiant)))
+        light = vtkLight()
+        light.SetLightTypeToSceneLight()
+        light.SetPositional(True)
+        light.SetPosition(*scene.light.position)
+        light.SetFocalPoint(*(scene.light.position - np.array([0.0, 0.0, 1.0])))
+        light.SetConeAngle(180.0)
+        light.SetExponent(0.0)
+        light.SetAttenuationValues(0.0, 0.0, 1.0)
+        light.SetAmbientColor(0.0, 0.0, 0.0)
+        light.SetSpecularColor(0.0, 0.0, 0.0)
+        light.SetDiffuseColor(*((radiant / peak) if peak > 0 else np.zeros(3)))
+        light.SetIntensity(peak)
+        ren.AddLight(light)
+        # camera
+        cam = scene.camera
+        vcam = ren.GetActiveCamera()
+        eye = cam.position
+        vcam.SetPosition(*eye)
+        vcam.SetFocalPoint(*(eye + cam.forward))
+        vcam.SetViewUp(*cam.up)
+        vcam.SetViewAngle(cam.vertical_fov_deg(width, height))
+        h_ap, v_ap = cam.conformed_apertures(width, height)
+        vcam.SetWindowCenter(2.0 * cam.horizontal_aperture_offset_mm / h_ap, 2.0 * cam.vertical_aperture_offset_mm / v_ap)
+        vcam.SetClippingRange(*cam.clipping_range)
+        return lit_actors, pos_actors
+
+    # ------------------------------------------------------------------ public API
+
+    def render(self, stage_path: Path, variant: str | None, options: RenderOptions) -> np.ndarray:
+        """Render ``stage_path`` with ``variant`` selected.
+
+        Returns
+        -------
+        numpy.ndarray
+            (height, width, 3) C-contiguous float32 linear radiance (stages/README.md);
+            0 where no geometry is seen or the light is hidden.
+
+        Raises
+        ------
+        ValueError
+            Unusable stage (message names the file).
+        BackendError
+            No GL driver, backend closed, unusable options.
+        """
+        if self._closed:
+            raise BackendError("vtk backend: render() after close()")
+        s = int(options.supersampling)
+        if s < 1 or s != options.supersampling:
+            raise BackendError(f"vtk backend: supersampling must be a positive integer, got {options.supersampling!r}")
+        scene = read_scene(stage_path, variant, texture_loader=self._textures.load)
+        width, height = options.resolution or scene.resolution
+        if width <= 0 or height <= 0:
+            raise BackendError(f"vtk backend: bad resolution {width}x{height}")
+        sw, sh = width * s, height * s
+        light_samples = int(options.extra.get("light_samples", DEFAULT_LIGHT_SAMPLES)) if options.extra else DEFAULT_LIGHT_SAMPLES
+        self._ensure_window()
+        max_size = 16384
+        if sw > max_size or sh > max_size:
+            raise BackendError(f"vtk backend: {sw}x{sh} supersampled image exceeds {max_size} pixels a side")
+        self._attach_float_target(sw, sh)
+        lit_actors, pos_actors = self._build(scene, sw, sh)
+        for a in pos_actors:
+            a.VisibilityOff()
+        lit = self._grab(sw, sh)[..., :3].copy()
+        for a in lit_actors:
+            a.VisibilityOff()
+        for a in pos_actors:
+            a.VisibilityOn()
+        gbuf = self._grab(sw, sh)
+        self._renderer.RemoveAllViewProps()
+        shade = (gbuf[..., 3] > 0.5) & np.any(lit != 0.0, axis=2)
+        vis = self._visibility(scene, gbuf, shade, s, light_samples)
+        lit *= vis[..., None]
+        return box_filter(lit, s)
+
+    def _visibility(self, scene: SceneData, gbuf: np.ndarray, shade: np.ndarray, s: int, light_samples: int) -> np.ndarray:
+        """(sh, sw) float32 visible fraction of the light (1 where not shaded)."""
+        sh, sw = shade.shape
+        vis = np.ones((sh, sw), dtype=np.float32)
+        ys, xs = np.nonzero(shade)
+        if ys.size == 0 or not scene.meshes:
+            return vis
+        if self._embree_device is None:
+            from embreex import rtcore
+
+            self._embree_device = rtcore.EmbreeDevice()
+        tris = np.concatenate([m.positions for m in scene.meshes]).astype(np.float32).reshape(-1, 3, 3)
+        occ = OcclusionScene(self._embree_device, tris)
+        lo, hi = scene.bounds()
+        diag = float(np.linalg.norm(np.concatenate([hi, scene.light.position]) - np.concatenate([lo, scene.light.position])))
+        diag = max(diag, float(np.linalg.norm(hi - lo)), 1e-6)
+        radius = float(scene.light.radius)
+        k = max(1, math.ceil(light_samples / (s * s))) if radius > 0 else 1
+        offsets = subpixel_sample_offsets(s, k).reshape(s * s, k, 2)
+        sub = (ys % s) * s + (xs % s)
+        positions = gbuf[ys, xs, :3]
+        vis[ys, xs] = light_visibility(occ, positions, sub, scene.light.position.astype(np.float64), radius, offsets,
+                                       RAY_OFFSET_FRACTION * diag)
+        return vis
+
+    def versions(self) -> dict[str, str]:
+        """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels)."""
+        from importlib.metadata import PackageNotFoundError, version
+
+        out: dict[str, str] = {"backend": "vtk"}
+        for dist in ("vtk", "embreex", "numpy", "usd-core", "Pillow"):
+            try:
+                out[dist] = version(dist)
+            except PackageNotFoundError:
+                out[dist] = "missing"
+        try:
+            self._ensure_window()
+            out.update(self._gl_info)
+        except BackendError as exc:
+            out["gl"] = f"unavailable: {exc}"
+        return out
+
+    def close(self) -> None:
+        """Release the GL context and cached textures; later renders raise BackendError."""
+        if self._window is not None:
+            self._renderer.RemoveAllViewProps()
+            self._vtk_textures.clear()
+            if self._float_target is not None:
+                self._float_target.ReleaseGraphicsResources(self._window)
+            self._window.Finalize()
+        self._window = self._renderer = self._float_target = None
+        self._embree_device = None
+        self._closed = True
+
+    def __enter__(self) -> "VTKBackend":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,188 @@
+"""Input validation and small numerical helpers shared by every estimator.
+
+Conventions (every estimator in :mod:`ccnord_usd.constancy.methods` follows them):
+
+* The input is a linear RGB image of shape (H, W, 3), any real dtype.  It is
+  converted to float64.  NaN or Inf anywhere raises :class:`InvalidImageError`
+  (a :class:`ccnord_usd.errors.InputError` and a :class:`ValueError`).
+* Negative values (sensor or added noise) are clipped to 0 before estimation.
+* Values far above 1 (HDR) are accepted; the saturation mask of a method only
+  removes pixels at or above its ``saturation_level`` (``None`` disables it).
+* ``mask`` is an optional (H, W) boolean array, True where a pixel may be used.
+* Fallbacks: if the masks together remove every pixel, the method uses every
+  pixel of the image instead; if the estimate is still not a usable vector
+  (black image: all-zero or non-finite statistics), it returns the neutral
+  estimate (1, 1, 1) / sqrt(3).  No estimator returns NaN or a zero vector.
+* The returned estimate is a float64 (3,) vector, non-negative, unit L2 norm.
+  A single channel may be 0 (a strongly coloured light really has a zero
+  channel); :func:`ccnord_usd.constancy.metrics.von_kries_correct` guards the
+  division.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from ccnord_usd.errors import InputError
+
+#: The neutral (achromatic) estimate: (1, 1, 1) / sqrt(3).
+NEUTRAL: np.ndarray = np.full(3, 1.0 / math.sqrt(3.0))
+NEUTRAL.setflags(write=False)
+
+
+class InvalidImageError(InputError, ValueError):
+    """An image that no estimator accepts (wrong shape, empty, NaN or Inf)."""
+
+
+def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bool = False) -> np.ndarray:
+    """Validate an (H, W, 3) linear RGB image and return it as a float64 copy.
+
+    With ``planes=True`` the copy is channel-first, (3, H, W) C-contiguous, which
+    makes per-channel filtering and reductions several times faster.
+
+    Parameters
+    ----------
+    image
+        (H, W, 3) real array.  H, W >= 1.
+    clip_negative
+        Clip negative values (noise) to 0.
+
+    Raises
+    ------
+    InvalidImageError
+        Wrong shape, no pixels, non-real dtype, or any NaN / Inf value.
+    """
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
+        raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
+    out = np.array(arr.transpose(2, 0, 1) if planes else arr, dtype=np.float64, order="C", copy=True)
+    if not np.isfinite(out).all():
+        bad = int(np.count_nonzero(~np.isfinite(out)))
+        raise InvalidImageError(f"image contains {bad} NaN or Inf value(s); estimators need finite linear RGB")
+    if clip_negative:
+        np.maximum(out, 0.0, out=out)
+    return out
+
+
+def as_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
+    """An (H, W) boolean 'use this pixel' mask; ``None`` means every pixel."""
+    if mask is None:
+        return np.ones(shape, dtype=bool)
+    m = np.asarray(mask)
+    if m.shape != tuple(shape):
+        raise InvalidImageError(f"mask shape {m.shape} does not match image shape {tuple(shape)}")
+    return m.astype(bool, copy=True)
+
+
+def channel_max(planes: np.ndarray) -> np.ndarray:
+    """Per-pixel largest channel of a (3, H, W) image."""
+    return np.maximum(np.maximum(planes[0], planes[1]), planes[2])
+
+
+def channel_sum(planes: np.ndarray) -> np.ndarray:
+    """Per-pixel channel sum of a (3, H, W) image."""
+    return planes[0] + planes[1] + planes[2]
+
+
+def saturation_keep(planes: np.ndarray, level: float | None, *, dilate: bool = True) -> np.ndarray:
+    """True where a pixel of a (3, H, W) image is *not* saturated (max channel < ``level``).
+
+    Optionally dilated 3x3, following van de Weijer's ``general_cc``: neighbours
+    of a clipped pixel are removed too.  ``level=None`` keeps every pixel.
+    """
+    if level is None:
+        return np.ones(planes.shape[1:], dtype=bool)
+    sat = channel_max(planes) >= float(level)
+    if dilate and sat.any():
+        sat = ndimage.binary_dilation(sat, structure=np.ones((3, 3), dtype=bool))
+    return ~sat
+
+
+def remove_border(keep: np.ndarray, width: int) -> np.ndarray:
+    """Set a border of ``width`` pixels of ``keep`` to False (in place; returns it)."""
+    w = int(width)
+    if w > 0:
+        keep[:w, :] = False
+        keep[-w:, :] = False
+        keep[:, :w] = False
+        keep[:, -w:] = False
+    return keep
+
+
+def or_all(keep: np.ndarray) -> np.ndarray:
+    """The documented fallback: a mask that removes every pixel becomes 'all pixels'."""
+    if keep.any():
+        return keep
+    return np.ones_like(keep, dtype=bool)
+
+
+def finish(estimate: np.ndarray) -> np.ndarray:
+    """Return a unit-norm, non-negative float64 (3,) estimate; neutral if unusable.
+
+    Tiny negative components (round-off) are set to 0.  An estimate that is not
+    finite or whose largest component is not positive becomes :data:`NEUTRAL`.
+    """
+    e = np.asarray(estimate, dtype=np.float64).reshape(3).copy()
+    if not np.isfinite(e).all():
+        return NEUTRAL.copy()
+    e = np.maximum(e, 0.0)
+    m = e.max()
+    if not m > 0.0:
+        return NEUTRAL.copy()
+    e = e / m  # normalise before squaring: no overflow or underflow for huge or tiny values
+    return e / math.sqrt(float(e @ e))
+
+
+def integer_power(x: np.ndarray, p: float) -> np.ndarray:
+    """``x ** p`` for non-negative ``x``, by repeated multiplication when ``p`` is a small integer."""
+    if float(p).is_integer() and 1 <= p <= 32:
+        n = int(p)
+        result = None
+        base = x
+        while n:
+            if n & 1:
+                result = base.copy() if result is None else result * base
+            n >>= 1
+            if n:
+                base = base * base
+        return result  # type: ignore[return-value]
+    return np.power(x, p)
+
+
+def minkowski_mean(values: np.ndarray, p: float, weights: np.ndarray | None = None) -> float:
+    """Scale-safe Minkowski mean ``(mean(v^p))^(1/p)`` of non-negative values.
+
+    The values are divided by their maximum before powering, so neither huge
+    values nor large ``p`` overflow, and tiny values do not underflow to 0 for
+    the largest element.  ``p = inf`` gives the maximum.  Returns 0 for no
+    values or all-zero values.
+
+    Parameters
+    ----------
+    values
+        1-D non-negative array.
+    p
+        Minkowski norm, > 0 (1 = mean, inf = max).
+    weights
+        Optional boolean selection (same shape).
+    """
+    if not p > 0:
+        raise ValueError(f"Minkowski norm must be > 0, got {p}")
+    v = values if weights is None else values[weights]
+    if v.size == 0:
+        return 0.0
+    m = float(v.max())
+    if not m > 0.0:
+        return 0.0
+    if math.isinf(p):
+        return m
+    scaled = v / m
+    mean = float(np.mean(integer_power(scaled, p)))
+    return m * mean ** (1.0 / p)

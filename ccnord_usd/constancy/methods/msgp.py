@@ -1,0 +1,151 @@
+"""Mean-shifted gray pixels (MSGP, Qian et al. 2019): the mode of the gray-pixel colours.
+
+1. Gray-pixel measure per pixel (Yang et al. 2015, angular form of Qian et al.):
+   the angle between (|d log R|, |d log G|, |d log B|) (derivative of Gaussian,
+   sigma 0.5) and (1, 1, 1); normalised, flat / saturated (max >= 0.95) / dark
+   (sum <= 8/255) / masked pixels set to the largest value; 7x7 box filter.
+2. The ``npre_percent`` % (1 %) grayest pixels are the candidates; each is
+   represented by its unit RGB direction, weighted by its brightness (sum).
+3. Mean shift with a flat kernel of ``bandwidth`` (0.1, chord distance on the
+   unit sphere, about 5.7 degrees) from ``n_seeds`` seeds spread evenly over the
+   candidates ranked by grayness; the estimate is the weighted mean direction
+   of the candidates around the mode with the largest weight.
+
+Termination: every seed's loop is bounded by ``max_iterations``; a seed whose
+window holds no weight (a dark, isolated seed: the reference's mean becomes
+NaN and its loop never ends) is dropped at once.  If no seed survives, the
+estimate is the weighted mean of all candidates (neutral if they are all black).
+
+Seeding is our choice (the reference starts from many candidates); evenly
+spread seeds keep the cost bounded at n_seeds x candidates per iteration.
+
+References
+----------
+Y. Qian, S. Pertuz, J. Nikkanen, J.-K. Kamarainen, J. Matas, "Revisiting Gray
+Pixel for Statistical Illumination Estimation", VISAPP 2019.
+K.-F. Yang, S.-B. Gao, Y.-J. Li, "Efficient illuminant estimation for color
+constancy using grey pixels", CVPR 2015.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ccnord_usd.constancy._image import as_linear_image, as_mask, channel_max, channel_sum, finish, or_all
+from ccnord_usd.constancy.methods._grayness import angular_grayness, box7, smallest
+
+
+def mean_shift_mode(
+    points: np.ndarray,
+    weights: np.ndarray,
+    seeds: np.ndarray,
+    bandwidth: float,
+    *,
+    max_iterations: int = 100,
+    tolerance: float = 1e-7,
+) -> tuple[np.ndarray | None, int]:
+    """Flat-kernel weighted mean shift on unit vectors; the heaviest mode.
+
+    Parameters
+    ----------
+    points
+        (N, 3) unit vectors.
+    weights
+        (N,) non-negative weights.
+    seeds
+        (S, 3) starting unit vectors.
+    bandwidth
+        Kernel radius (chord distance).
+
+    Returns
+    -------
+    mode, iterations
+        The unit mode with the largest window weight (None if every seed was
+        dropped because its window held no weight), and the iterations run
+        (always <= ``max_iterations``).
+    """
+    modes = np.array(seeds, dtype=np.float64, copy=True)
+    alive = np.ones(len(modes), dtype=bool)
+    moving = alive.copy()
+    h2 = float(bandwidth) ** 2
+    it = 0
+    for it in range(1, int(max_iterations) + 1):
+        d2 = 2.0 - 2.0 * (modes @ points.T)  # (S, N) squared chord distances
+        win = (d2 <= h2) * weights[None, :]
+        wsum = win.sum(axis=1)
+        dead = moving & ~(wsum > 0.0)
+        alive &= ~dead
+        moving &= ~dead
+        if not moving.any():
+            break
+        new = win @ points
+        norms = np.sqrt((new * new).sum(axis=1))
+        ok = moving & (norms > 0.0)
+        alive &= ~(moving & ~ok)
+        moving &= ok
+        new[ok] /= norms[ok, None]
+        shift = np.sqrt(((new - modes) ** 2).sum(axis=1))
+        modes[ok] = new[ok]
+        moving &= shift > tolerance
+        if not moving.any():
+            break
+    if not alive.any():
+        return None, it
+    d2 = 2.0 - 2.0 * (modes[alive] @ points.T)
+    mass = ((d2 <= h2) * weights[None, :]).sum(axis=1)
+    best = modes[alive][int(np.argmax(mass))]
+    return best, it
+
+
+def msgp(
+    image: np.ndarray,
+    mask: np.ndarray | None = None,
+    *,
+    npre_percent: float = 1.0,
+    bandwidth: float = 0.1,
+    n_seeds: int = 32,
+    max_iterations: int = 100,
+    saturation_level: float | None = 0.95,
+    dark_level: float = 8.0 / 255.0,
+) -> np.ndarray:
+    """MSGP estimate (unit-norm RGB)."""
+    if not 0 < npre_percent <= 100:
+        raise ValueError(f"npre_percent must be in (0, 100], got {npre_percent}")
+    if not bandwidth > 0:
+        raise ValueError(f"bandwidth must be > 0, got {bandwidth}")
+    img = as_linear_image(image, planes=True)
+    keep = as_mask(mask, img.shape[1:])
+    if saturation_level is not None:
+        keep &= channel_max(img) < saturation_level
+    keep &= channel_sum(img) > dark_level
+    angle, flat = angular_grayness(img)
+    keep &= ~flat
+    keep = or_all(keep)
+    angle = angle / (float(angle.max()) + 1e-300)
+    angle[~keep] = 1.0
+    angle = box7(angle)
+    n = angle.size
+    k = max(1, int(math.floor(npre_percent * n / 100.0)))
+    flat_angle = angle.ravel()
+    chosen = smallest(flat_angle, k)
+    chosen = chosen[np.argsort(flat_angle[chosen], kind="stable")]  # grayest first
+    rgb = img.reshape(3, -1)[:, chosen].T
+    peak = float(rgb.max())
+    if not peak > 0.0:
+        return finish(np.zeros(3))
+    rgb = rgb / peak
+    weights = rgb.sum(axis=1)
+    norms = np.sqrt((rgb * rgb).sum(axis=1))
+    ok = norms > 0.0
+    points = np.zeros_like(rgb)
+    points[ok] = rgb[ok] / norms[ok, None]
+    seed_idx = np.unique(np.linspace(0, len(points) - 1, num=min(int(n_seeds), len(points))).round().astype(int))
+    seeds = points[seed_idx]
+    seeds[~ok[seed_idx]] = 1.0 / math.sqrt(3.0)
+    mode, _ = mean_shift_mode(points, weights, seeds, bandwidth, max_iterations=max_iterations)
+    if mode is None:
+        return finish(rgb.sum(axis=0))
+    win = (2.0 - 2.0 * (points @ mode)) <= bandwidth**2
+    return finish((rgb[win]).sum(axis=0) if win.any() else mode)

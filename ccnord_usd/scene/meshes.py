@@ -38,7 +38,6 @@ __all__ = [
     "make_mesh",
     "make_surface",
     "make_room_shell",
-    "mesh_from_triangles",
     "faceted_normals",
 ]
 
@@ -271,9 +270,12 @@ class _Part:
 
     vertices: np.ndarray  # (n, 3) float64
     faces: np.ndarray  # (m, 3) int64
-    uv: str  # "box" | "cylinder" | "sphere" | "plane"
+    uv: str  # "box" | "cylinder" | "sphere" | "plane" | "vertex"
     axis_xy: tuple[float, float] | None = None  # for "cylinder": axis position; None = part's centre
     centre: tuple[float, float, float] | None = None  # for "sphere"
+    vertex_uv: np.ndarray | None = None  # for "vertex": (n, 2) per-vertex UVs from a file
+    corner_uv: np.ndarray | None = None  # for "corner": (m, 3, 2) per-face-corner UVs, UV units
+    orient: bool = True  # flip the winding when the signed volume is negative (closed parts only)
 
 
 def _part(mesh: trimesh.Trimesh, uv: str, **kw) -> _Part:
@@ -284,7 +286,10 @@ def _translated(part: _Part, offset) -> _Part:
     off = np.asarray(offset, dtype=np.float64)
     axis = None if part.axis_xy is None else (part.axis_xy[0] + off[0], part.axis_xy[1] + off[1])
     centre = None if part.centre is None else tuple(np.asarray(part.centre) + off)
-    return _Part(part.vertices + off, part.faces, part.uv, axis, centre)
+    return _Part(
+        part.vertices + off, part.faces, part.uv, axis, centre,
+        vertex_uv=part.vertex_uv, corner_uv=part.corner_uv, orient=part.orient,
+    )
 
 
 def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
@@ -306,14 +311,17 @@ def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         area2 = np.linalg.norm(cross, axis=1)
         ext = float(np.max(np.ptp(v, axis=0)))
-        f = f[area2 > (ext * ext) * 1e-12]
+        keep = area2 > (ext * ext) * 1e-12
+        f = f[keep]
+        corner_uv = None if p.corner_uv is None else p.corner_uv[keep]
         if f.shape[0] == 0:
             continue
         tri = v[f]
         signed_volume = float(np.einsum("ij,ij->", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))) / 6.0
-        if signed_volume < 0.0 and p.uv != "plane":
+        if signed_volume < 0.0 and p.orient:
             f = f[:, ::-1]
             tri = v[f]
+            corner_uv = None if corner_uv is None else corner_uv[:, ::-1]
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         fn = cross / np.linalg.norm(cross, axis=1)[:, None]
         normals = faceted_normals(v, f)
@@ -329,6 +337,10 @@ def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
             else:
                 axis = np.asarray(p.axis_xy) + shift[:2]
             st = _cylinder_uv(corners, fn, tile, axis)
+        elif p.uv == "corner":
+            st = corner_uv.reshape(-1, 2)
+        elif p.uv == "vertex":
+            st = p.vertex_uv[f.reshape(-1)]
         elif p.uv == "sphere":
             centre = 0.5 * (v.min(axis=0) + v.max(axis=0)) if p.centre is None else np.asarray(p.centre) + shift
             st = _sphere_uv(corners, tile, centre)
@@ -341,6 +353,8 @@ def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
         base += used.shape[0]
         nrm_out.append(normals)
         st_out.append(st)
+    if not pts_out:
+        raise ValueError(f"{kind}: no triangle with non-zero area")
     points = np.concatenate(pts_out).astype(np.float32)
     if rest:
         points[:, 2] -= points[:, 2].min()
@@ -350,50 +364,6 @@ def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
         face_vertex_indices=np.concatenate(idx_out).astype(np.int32),
         normals=np.concatenate(nrm_out).astype(np.float32),
         st=np.concatenate(st_out).astype(np.float32),
-    )
-
-
-def mesh_from_triangles(
-    kind: str,
-    vertices: np.ndarray,
-    faces: np.ndarray,
-    uv: np.ndarray | None = None,
-    rest: bool = True,
-) -> MeshData:
-    """MeshData from an arbitrary triangle mesh (used for user meshes).
-
-    Parameters
-    ----------
-    vertices, faces
-        ``(N, 3)`` positions and ``(M, 3)`` indices; zero-area faces are dropped.
-    uv
-        Optional ``(N, 2)`` per-vertex UVs; box projection when ``None``.
-    rest
-        Move the mesh to rest on ``z = 0`` and centre it in xy.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    if uv is None:
-        return _assemble(kind, [_Part(v, f, "box")], rest=rest)
-    uvs = np.asarray(uv, dtype=np.float64)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    shift = np.array([-(lo[0] + hi[0]) * 0.5, -(lo[1] + hi[1]) * 0.5, -lo[2]]) if rest else np.zeros(3)
-    v = v + shift
-    tri = v[f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ext = float(np.max(np.ptp(v, axis=0)))
-    f = f[np.linalg.norm(cross, axis=1) > ext * ext * 1e-12]
-    normals = faceted_normals(v, f)
-    used, inverse = np.unique(f.reshape(-1), return_inverse=True)
-    points = v[used].astype(np.float32)
-    if rest:
-        points[:, 2] -= points[:, 2].min()
-    return MeshData(
-        kind=kind,
-        points=points,
-        face_vertex_indices=inverse.reshape(-1).astype(np.int32),
-        normals=normals.astype(np.float32),
-        st=uvs[f.reshape(-1)].astype(np.float32),
     )
 
 
@@ -484,7 +454,22 @@ def _tube(curve: np.ndarray, radius: float, ring: int = 12) -> _Part:
     c = ((i + 1) % n) * ring + (j + 1) % ring
     d = i * ring + (j + 1) % ring
     faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return _Part(verts, faces.astype(np.int64), "sphere")
+    # UVs: u along the curve, v around the tube, integer repeats so the texture closes up
+    length = float(np.sum(np.linalg.norm(np.roll(curve, -1, axis=0) - curve, axis=1)))
+    tile = float(np.clip(np.max(np.ptp(verts, axis=0)), UV_TILE_MIN_M, UV_TILE_MAX_M))
+    reps_u = max(1, int(round(length / tile)))
+    reps_v = max(1, int(round(2.0 * np.pi * radius / tile)))
+    ui = np.broadcast_to(i, a.shape).astype(np.float64)
+    vj = np.broadcast_to(j, a.shape).astype(np.float64)
+    uv_a = np.stack([ui, vj], -1)
+    uv_b = np.stack([ui + 1, vj], -1)
+    uv_c = np.stack([ui + 1, vj + 1], -1)
+    uv_d = np.stack([ui, vj + 1], -1)
+    corner = np.concatenate(
+        [np.stack([uv_a, uv_b, uv_c], -2).reshape(-1, 3, 2), np.stack([uv_a, uv_c, uv_d], -2).reshape(-1, 3, 2)]
+    )
+    corner = corner * np.array([reps_u / n, reps_v / ring])
+    return _Part(verts, faces.astype(np.int64), "corner", corner_uv=corner)
 
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:

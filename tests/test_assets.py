@@ -137,6 +137,30 @@ def test_curved_parts_are_smooth_and_edges_are_flat():
         assert np.ptp(members, axis=0).max() < 1e-6
 
 
+CURVED = ("sphere", "cylinder", "cone", "capsule", "torus", "superellipsoid", "vase", "bowl", "torus_knot", "big_cylinder", "big_sphere")
+
+
+@pytest.mark.parametrize("kind", CURVED)
+def test_wrapped_uvs_have_no_seam_triangles(kind):
+    # a triangle across the angular seam would span nearly a whole repeat of u (about 1 or
+    # more); with integer repeats around the axis and the seam unwrapped, side triangles span
+    # a small part (caps and poles, |n_z| > 0.75, use planar or pole-averaged u and are left out)
+    for seed in SEEDS:
+        m = make_mesh(kind, rng(seed))
+        side = np.abs(face_normals(m)[:, 2]) < 0.75
+        span = np.ptp(m.st.reshape(-1, 3, 2)[side], axis=1)
+        assert span[:, 0].max() <= 0.75, (kind, seed, span.max())
+
+
+def test_normals_do_not_depend_on_the_chunk_size(monkeypatch):
+    m = make_mesh("torus_knot", rng(0))
+    p, f = m.points.astype(np.float64), m.faces
+    whole = meshes.faceted_normals(p, f)
+    monkeypatch.setattr(meshes, "_PAIR_CHUNK", 1000)
+    assert meshes.faceted_normals(p, f).tobytes() == whole.tobytes()
+    np.testing.assert_allclose(whole, m.normals, atol=1e-6)
+
+
 def test_unknown_mesh_kind_is_refused():
     with pytest.raises(ValueError, match="unknown mesh kind"):
         make_mesh("teapot", rng(0))
@@ -449,6 +473,14 @@ def test_bad_mesh_files_raise_input_error_naming_the_file(tmp_path, name, conten
         user_assets.load_user_mesh(path, 0.2)
     assert name in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_too_big_user_mesh_is_refused(tmp_path, monkeypatch):
+    path = tmp_path / "big.ply"
+    trimesh.creation.icosphere(subdivisions=2).export(path)  # 320 triangles
+    monkeypatch.setattr(user_assets, "MAX_USER_TRIANGLES", 100)
+    with pytest.raises(InputError, match="big.ply.*320 triangles"):
+        user_assets.load_user_mesh(path, 0.2)
 
 
 def test_missing_mesh_and_bad_target_size(tmp_path):

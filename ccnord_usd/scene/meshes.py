@@ -17,13 +17,19 @@ spheres; one UV unit spans ``clip(object size, 0.05 m, 0.5 m)``, i.e. one textur
 close-up object and one per 0.5 m on furniture.  Around an axis the texture repeats an integer
 number of times, so a tileable texture has no seam.
 
+Kinds: :data:`CLOSEUP_KINDS` (5-30 cm: primitives, a superellipsoid, lathe-revolved vase and
+bowl, extruded star and polygon prisms, a twisted box, a trefoil tube) and :data:`INDOOR_KINDS`
+(0.3-2.2 m: table, chair, stool, cabinet, shelf, sofa, floor lamp and big primitives).
+Furniture is built from separate closed parts (legs reach a little into the top they carry, so
+no faces are coplanar); its front (cabinet doors, open shelf side, sofa seat) faces +Y.
+
 Randomness: only the ``numpy.random.Generator`` passed in; the same generator state gives
 bit-identical arrays.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -43,6 +49,9 @@ __all__ = [
 
 #: Largest angle (degrees) between the normals of two faces that are shaded smoothly together.
 SMOOTH_ANGLE_DEG = 40.0
+
+#: Corner pairs processed at once by :func:`faceted_normals` (bounds its memory, not its result).
+_PAIR_CHUNK = 1 << 21
 
 #: One UV unit spans the object's largest extent, clipped to this range (metres).
 UV_TILE_MIN_M = 0.05
@@ -72,7 +81,6 @@ class MeshData:
     face_vertex_indices: np.ndarray
     normals: np.ndarray
     st: np.ndarray
-    _bounds: tuple[float, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def triangle_count(self) -> int:
@@ -164,21 +172,32 @@ def faceted_normals(
     counts = np.bincount(corner_vertex)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     valence = counts[corner_vertex]
-    # every (corner, other corner at the same vertex) pair
-    pair_corner = np.repeat(np.arange(n_corners), valence)
-    first = np.repeat(np.cumsum(valence) - valence, valence)
-    offset = np.arange(pair_corner.shape[0]) - first
-    pair_other = order[starts[corner_vertex[pair_corner]] + offset]
-    face_a = corner_face[pair_corner]
-    face_b = corner_face[pair_other]
     cos_limit = np.cos(np.deg2rad(angle_deg))
-    keep = np.einsum("ij,ij->i", unit[face_a], unit[face_b]) >= cos_limit
-    keep |= face_a == face_b
-    sel_corner = pair_corner[keep]
-    contrib = cross[face_b[keep]]  # area-weighted (|cross| = 2 * area)
-    summed = np.stack(
-        [np.bincount(sel_corner, weights=contrib[:, k], minlength=n_corners) for k in range(3)], axis=1
-    )
+    summed = np.zeros((n_corners, 3), dtype=np.float64)
+    # every (corner, other corner at the same vertex) pair, in chunks of corners that bound the
+    # pair count (a vertex of valence v costs v**2 pairs: fans in user meshes can be large)
+    pair_ends = np.cumsum(valence)
+    budget = _PAIR_CHUNK
+    lo = 0
+    while lo < n_corners:
+        done = int(pair_ends[lo - 1]) if lo else 0
+        hi = max(lo + 1, int(np.searchsorted(pair_ends, done + budget, side="right")))
+        hi = min(hi, n_corners)
+        chunk = np.arange(lo, hi)
+        val = valence[chunk]
+        pair_corner = np.repeat(chunk, val)
+        first = np.repeat(np.cumsum(val) - val, val)
+        offset = np.arange(pair_corner.shape[0]) - first
+        pair_other = order[starts[corner_vertex[pair_corner]] + offset]
+        face_a = corner_face[pair_corner]
+        face_b = corner_face[pair_other]
+        keep = np.einsum("ij,ij->i", unit[face_a], unit[face_b]) >= cos_limit
+        keep |= face_a == face_b
+        sel = pair_corner[keep] - lo
+        contrib = cross[face_b[keep]]  # area-weighted (|cross| = 2 * area)
+        for k in range(3):
+            summed[lo:hi, k] = np.bincount(sel, weights=contrib[:, k], minlength=hi - lo)
+        lo = hi
     norm = np.linalg.norm(summed, axis=1)
     fallback = norm < 1e-300
     summed[fallback] = unit[corner_face[fallback]]
@@ -259,6 +278,21 @@ def _sphere_uv(corners: np.ndarray, tile_m: float, centre: np.ndarray) -> np.nda
     return np.stack([tri_u.reshape(-1), v], axis=1)
 
 
+def _torus_uv(corners: np.ndarray, tile_m: float, centre_xy: np.ndarray) -> np.ndarray:
+    """Torus projection: u around the vertical axis, v around the tube (both seam-fixed)."""
+    dx = corners[:, 0] - centre_xy[0]
+    dy = corners[:, 1] - centre_xy[1]
+    rho = np.hypot(dx, dy)
+    major = 0.5 * (float(rho.min()) + float(rho.max()))
+    minor = 0.5 * (float(rho.max()) - float(rho.min()))
+    zc = 0.5 * (float(corners[:, 2].min()) + float(corners[:, 2].max()))
+    reps_u = max(1, int(round(2.0 * np.pi * major / tile_m)))
+    reps_v = max(1, int(round(2.0 * np.pi * minor / tile_m)))
+    u = _fix_seam(np.arctan2(dy, dx) / (2.0 * np.pi) * reps_u, reps_u)
+    v = _fix_seam(np.arctan2(corners[:, 2] - zc, rho - major) / (2.0 * np.pi) * reps_v, reps_v)
+    return np.stack([u, v], axis=1)
+
+
 # --------------------------------------------------------------------------------------------
 # Parts and assembly
 # --------------------------------------------------------------------------------------------
@@ -270,7 +304,7 @@ class _Part:
 
     vertices: np.ndarray  # (n, 3) float64
     faces: np.ndarray  # (m, 3) int64
-    uv: str  # "box" | "cylinder" | "sphere" | "plane" | "vertex"
+    uv: str  # "box" | "cylinder" | "sphere" | "torus" | "plane" | "vertex" | "corner"
     axis_xy: tuple[float, float] | None = None  # for "cylinder": axis position; None = part's centre
     centre: tuple[float, float, float] | None = None  # for "sphere"
     vertex_uv: np.ndarray | None = None  # for "vertex": (n, 2) per-vertex UVs from a file
@@ -337,6 +371,8 @@ def _assemble(kind: str, parts: list[_Part], rest: bool = True) -> MeshData:
             else:
                 axis = np.asarray(p.axis_xy) + shift[:2]
             st = _cylinder_uv(corners, fn, tile, axis)
+        elif p.uv == "torus":
+            st = _torus_uv(corners, tile, 0.5 * (v.min(axis=0) + v.max(axis=0))[:2])
         elif p.uv == "corner":
             st = corner_uv.reshape(-1, 2)
         elif p.uv == "vertex":
@@ -512,7 +548,7 @@ def _closeup_torus(rng):
     major = _u(rng, 0.04, 0.11)
     minor = major * _u(rng, 0.15, 0.45)
     m = trimesh.creation.torus(major_radius=major, minor_radius=minor, major_sections=40, minor_sections=16)
-    return [_part(m, "cylinder", axis_xy=(0.0, 0.0))]
+    return [_part(m, "torus")]
 
 
 def _closeup_superellipsoid(rng):

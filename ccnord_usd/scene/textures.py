@@ -190,12 +190,18 @@ def _gradient(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 def _smooth_noise(rng: np.random.Generator, size: int) -> np.ndarray:
-    white = rng.standard_normal((size, size))
     sigma_px = size * (0.02 + 0.08 * rng.random())  # feature size 2-10 % of the tile
-    fy = np.fft.fftfreq(size)[:, None]
-    fx = np.fft.rfftfreq(size)[None, :]
-    gain = np.exp(-2.0 * (np.pi * sigma_px) ** 2 * (fx * fx + fy * fy))
-    field = np.fft.irfft2(np.fft.rfft2(white) * gain, s=(size, size))
+    # Gaussian-filtered white noise, drawn directly as its (periodic) Fourier series: complex
+    # Gaussian coefficients times the Gaussian's transfer function, only where that exceeds 1e-6
+    band = min(size // 2, int(np.ceil(size * np.sqrt(np.log(1e6) / 2.0) / (np.pi * sigma_px))))
+    ky = np.concatenate([np.arange(0, band + 1), np.arange(-band, 0)]) if band < size // 2 else np.fft.fftfreq(size, 1.0 / size).astype(np.int64)
+    kx = np.arange(0, band + 1)
+    coeff = rng.standard_normal((2, ky.shape[0], kx.shape[0]))
+    f2 = (ky[:, None] ** 2 + kx[None, :] ** 2) / float(size * size)
+    gain = np.exp(-2.0 * (np.pi * sigma_px) ** 2 * f2)
+    spectrum = np.zeros((size, size // 2 + 1), dtype=np.complex128)
+    spectrum[ky[:, None] % size, kx[None, :]] = (coeff[0] + 1j * coeff[1]) * gain
+    field = np.fft.irfft2(spectrum, s=(size, size))
     lo, hi = float(field.min()), float(field.max())
     t = (field - lo) / (hi - lo) if hi > lo else np.zeros_like(field)
     index = np.rint(t * (MIX_LEVELS - 1)).astype(np.int64)

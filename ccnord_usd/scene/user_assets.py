@@ -23,6 +23,7 @@ __all__ = [
     "MESH_SUFFIXES",
     "TEXTURE_SUFFIXES",
     "UP_AXIS_BY_SUFFIX",
+    "MAX_USER_TRIANGLES",
     "list_user_meshes",
     "load_user_mesh",
     "list_user_textures",
@@ -31,6 +32,10 @@ __all__ = [
 
 MESH_SUFFIXES: tuple[str, ...] = (".glb", ".gltf", ".obj", ".ply")
 TEXTURE_SUFFIXES: tuple[str, ...] = (".jpeg", ".jpg", ".png")
+
+#: Largest triangle count accepted from a user mesh (the VTK renderer's frame-time budget
+#: was measured with about 1e5 triangles per scene; decimate bigger meshes first).
+MAX_USER_TRIANGLES = 200_000
 
 #: The up axis assumed for each format when none is given: glTF is +Y up by specification;
 #: OBJ has no convention but most tools (Blender's default export included) write +Y up;
@@ -128,7 +133,8 @@ def load_user_mesh(path: Path, target_size: float, up_axis: str | None = None) -
     Raises
     ------
     InputError
-        Unreadable file, no triangles, all triangles degenerate, or non-finite coordinates.
+        Unreadable file, no triangles, more than :data:`MAX_USER_TRIANGLES` triangles, all
+        triangles degenerate, or non-finite coordinates.
     ValueError
         ``target_size`` not positive and finite, or an unknown ``up_axis``.
     """
@@ -143,6 +149,11 @@ def load_user_mesh(path: Path, target_size: float, up_axis: str | None = None) -
     geoms = _geometries(path)
     if not geoms:
         raise InputError(f"{path}: the file holds no triangle mesh")
+    n_triangles = sum(len(g.faces) for g in geoms)
+    if n_triangles > MAX_USER_TRIANGLES:
+        raise InputError(
+            f"{path}: the mesh has {n_triangles} triangles, more than the {MAX_USER_TRIANGLES} supported (decimate it first)"
+        )
 
     raw: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
     for g in geoms:

@@ -19,9 +19,10 @@ How a render is made (docs/vtk_backend.md has the measurements behind it):
    otherwise) and is multiplied by the visible fraction.
 4. The ``s x s`` blocks are averaged in float64 (box filter) and cast to float32.
 
-One render window (one GL context) lives as long as the backend instance and is
-reused across renders; actors and the light are rebuilt per render, float
-textures are cached by file.
+One render window (one GL context) per process is created on first use and
+reused across renders and backend instances (destroying an EGL window breaks the
+others, see :func:`_shared_gl`); actors and the light are rebuilt per render,
+decoded and uploaded float textures are cached by file.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import numpy as np
 from render_backends.base import BackendError, RenderOptions
 from render_backends.usd_scene import MeshData, SceneData, TextureData, load_texture_pixels, read_scene
 from render_backends.vtk_backend.gl_probe import install_hint, probe_egl
-from render_backends.vtk_backend.shadows import OcclusionScene, light_visibility, subpixel_sample_offsets
+from render_backends.vtk_backend.shadows import OcclusionScene, light_visibility
 
 #: Default number of light samples per *output* pixel for a light with radius > 0.
 DEFAULT_LIGHT_SAMPLES: int = 16
@@ -77,6 +78,53 @@ def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
     h, w, c = image.shape
     blocks = image.reshape(h // factor, factor, w // factor, factor, c).astype(np.float64)
     return np.ascontiguousarray(blocks.mean(axis=(1, 3)), dtype=np.float32)
+
+
+_SHARED_GL: dict[str, object] = {}
+
+
+def _shared_gl(headless: bool):
+    """The process's one offscreen render window and renderer, created on first use.
+
+    One per *process*, not per backend instance: all EGL windows of a process share
+    the EGL display, and VTK terminates that display when a window is destroyed,
+    which breaks every other window (measured with VTK 9.7.2: the next render of the
+    surviving window reads NaN).  So the window is never destroyed before exit.
+
+    Returns
+    -------
+    (window, renderer, gl_info)
+    """
+    if "window" in _SHARED_GL:
+        return _SHARED_GL["window"], _SHARED_GL["renderer"], _SHARED_GL["gl_info"]
+    from vtkmodules import vtkRenderingOpenGL2  # noqa: F401  (registers the OpenGL factories)
+    from vtkmodules.vtkRenderingCore import vtkRenderer, vtkRenderWindow
+
+    window = vtkRenderWindow()
+    cls = window.GetClassName()
+    if headless and cls != "vtkEGLRenderWindow":
+        raise _driver_error(f"VTK created {cls} instead of vtkEGLRenderWindow")
+    window.SetOffScreenRendering(1)
+    window.SetMultiSamples(0)
+    window.SetAlphaBitPlanes(1)
+    renderer = vtkRenderer()
+    renderer.AutomaticLightCreationOff()
+    renderer.TwoSidedLightingOff()
+    renderer.SetBackground(0.0, 0.0, 0.0)
+    renderer.SetBackgroundAlpha(0.0)
+    renderer.SetUseFXAA(False)
+    window.AddRenderer(renderer)
+    window.SetSize(8, 8)
+    window.Render()
+    if window.GetRenderFramebuffer() is None:
+        raise _driver_error("VTK could not create an OpenGL framebuffer")
+    gl_info: dict[str, str] = {}
+    for line in (window.ReportCapabilities() or "").splitlines():
+        for key in ("OpenGL vendor string", "OpenGL renderer string", "OpenGL version string"):
+            if line.startswith(key):
+                gl_info[key.replace(" string", "").replace("OpenGL ", "gl_")] = line.split(":", 1)[1].strip()
+    _SHARED_GL.update(window=window, renderer=renderer, gl_info=gl_info, target=None, target_size=None)
+    return window, renderer, gl_info
 
 
 class _TextureCache:
@@ -133,8 +181,6 @@ class VTKBackend:
                 raise _driver_error(problem)
         self._window = None
         self._renderer = None
-        self._float_target = None
-        self._target_size: tuple[int, int] | None = None
         self._gl_info: dict[str, str] = {}
         self._embree_device = None
         self._textures = _TextureCache(TEXTURE_CACHE_BYTES)
@@ -144,42 +190,15 @@ class VTKBackend:
     # ------------------------------------------------------------------ GL set-up
 
     def _ensure_window(self) -> None:
-        if self._window is not None:
-            return
-        from vtkmodules import vtkRenderingOpenGL2  # noqa: F401  (registers the OpenGL factories)
-        from vtkmodules.vtkRenderingCore import vtkRenderer, vtkRenderWindow
-
-        window = vtkRenderWindow()
-        cls = window.GetClassName()
-        if self._headless and cls != "vtkEGLRenderWindow":
-            raise _driver_error(f"VTK created {cls} instead of vtkEGLRenderWindow")
-        window.SetOffScreenRendering(1)
-        window.SetMultiSamples(0)
-        window.SetAlphaBitPlanes(1)
-        renderer = vtkRenderer()
-        renderer.AutomaticLightCreationOff()
-        renderer.TwoSidedLightingOff()
-        renderer.SetBackground(0.0, 0.0, 0.0)
-        renderer.SetBackgroundAlpha(0.0)
-        renderer.SetUseFXAA(False)
-        window.AddRenderer(renderer)
-        window.SetSize(8, 8)
-        window.Render()
-        if window.GetRenderFramebuffer() is None:
-            raise _driver_error("VTK could not create an OpenGL framebuffer")
-        caps = window.ReportCapabilities() or ""
-        for line in caps.splitlines():
-            for key in ("OpenGL vendor string", "OpenGL renderer string", "OpenGL version string"):
-                if line.startswith(key):
-                    self._gl_info[key.replace(" string", "").replace("OpenGL ", "gl_")] = line.split(":", 1)[1].strip()
-        self._window, self._renderer = window, renderer
+        if self._window is None:
+            self._window, self._renderer, self._gl_info = _shared_gl(self._headless)
 
     def _attach_float_target(self, width: int, height: int) -> None:
-        """Replace colour attachment 0 with an RGBA32F texture of the window's size."""
+        """Replace colour attachment 0 with an RGBA32F texture of the window's size (shared, like the window)."""
         from vtkmodules.vtkRenderingOpenGL2 import vtkTextureObject
 
         window = self._window
-        if self._target_size == (width, height):
+        if _SHARED_GL.get("target_size") == (width, height):
             return
         window.SetSize(width, height)
         window.Render()  # lets VTK resize its own framebuffer first
@@ -194,10 +213,10 @@ class VTKBackend:
         fbo.Bind()
         fbo.AddColorAttachment(0, tex)
         fbo.UnBind()
-        if self._float_target is not None:
-            self._float_target.ReleaseGraphicsResources(window)
-        self._float_target = tex
-        self._target_size = (width, height)
+        old = _SHARED_GL.get("target")
+        if old is not None:
+            old.ReleaseGraphicsResources(window)
+        _SHARED_GL.update(target=tex, target_size=(width, height))
 
     def _grab(self, width: int, height: int) -> np.ndarray:
         """Render and read the float attachment, (H, W, 4) float32, row 0 = top."""
@@ -392,11 +411,8 @@ class VTKBackend:
 
     def _visibility(self, scene: SceneData, gbuf: np.ndarray, shade: np.ndarray, s: int, light_samples: int) -> np.ndarray:
         """(sh, sw) float32 visible fraction of the light (1 where not shaded)."""
-        sh, sw = shade.shape
-        vis = np.ones((sh, sw), dtype=np.float32)
-        ys, xs = np.nonzero(shade)
-        if ys.size == 0 or not scene.meshes:
-            return vis
+        if not scene.meshes or not shade.any():
+            return np.ones(shade.shape, dtype=np.float32)
         if self._embree_device is None:
             from embreex import rtcore
 
@@ -407,13 +423,8 @@ class VTKBackend:
         diag = float(np.linalg.norm(np.concatenate([hi, scene.light.position]) - np.concatenate([lo, scene.light.position])))
         diag = max(diag, float(np.linalg.norm(hi - lo)), 1e-6)
         radius = float(scene.light.radius)
-        k = max(1, math.ceil(light_samples / (s * s))) if radius > 0 else 1
-        offsets = subpixel_sample_offsets(s, k).reshape(s * s, k, 2)
-        sub = (ys % s) * s + (xs % s)
-        positions = gbuf[ys, xs, :3]
-        vis[ys, xs] = light_visibility(occ, positions, sub, scene.light.position.astype(np.float64), radius, offsets,
-                                       RAY_OFFSET_FRACTION * diag)
-        return vis
+        k = max(1, math.ceil(light_samples / (s * s)))
+        return light_visibility(occ, gbuf[..., :3], shade, s, scene.light.position, radius, k, RAY_OFFSET_FRACTION * diag)
 
     def versions(self) -> dict[str, str]:
         """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels)."""
@@ -433,14 +444,17 @@ class VTKBackend:
         return out
 
     def close(self) -> None:
-        """Release the GL context and cached textures; later renders raise BackendError."""
-        if self._window is not None:
+        """Release this instance's actors and cached textures; later renders raise BackendError.
+
+        The GL context itself is shared by the process (see :func:`_shared_gl`) and ends with it.
+        """
+        if self._renderer is not None:
             self._renderer.RemoveAllViewProps()
-            self._vtk_textures.clear()
-            if self._float_target is not None:
-                self._float_target.ReleaseGraphicsResources(self._window)
-            self._window.Finalize()
-        self._window = self._renderer = self._float_target = None
+        for vtex, _ in self._vtk_textures.values():
+            if self._window is not None:
+                vtex.ReleaseGraphicsResources(self._window)
+        self._vtk_textures.clear()
+        self._window = self._renderer = None
         self._embree_device = None
         self._closed = True
 

@@ -1,19 +1,32 @@
-"""Shadow-ray visibility of the SphereLight, per G-buffer pixel, with Embree.
+"""Shadow-ray visibility of the SphereLight, per G-buffer sub-pixel, with Embree.
 
 VTK rasterises each pixel's world position (a float G-buffer); here every lit
-pixel casts occlusion rays to points of the light and the visible fraction
-multiplies the pixel.  A point light (radius 0) gets one ray per pixel, which is
-exact up to the ray offset.  A sphere light of radius R is sampled on the disk
-of radius R through its centre, perpendicular to the direction to the pixel
-(the sphere's silhouette as the pixel sees it), with a fixed, deterministic
-low-discrepancy pattern (Vogel spiral) that is spread over the ``s x s``
-sub-pixels of supersampling, so the box filter averages ``s^2 * k`` light
-samples per output pixel while each sub-pixel casts only ``k`` rays.
+sub-pixel casts occlusion rays towards the light and the visible fraction
+multiplies it.
+
+* Point light (radius 0): one ray to the centre per sub-pixel; exact up to the
+  ray offset.
+* Sphere light of radius R: the sphere seen from a point is a disk of radius R
+  through its centre, perpendicular to the view direction (exact for R << d).
+  Sampling is adaptive per *output* pixel: first ``PROBES`` rays go to points
+  evenly spaced on the disk's rim, shared among the pixel's ``s x s``
+  sub-pixels.  When they all agree (all visible or all blocked) every sub-pixel
+  of that pixel gets 1 or 0; otherwise (penumbra) each sub-pixel casts ``k``
+  rays to a fixed Vogel-spiral pattern of ``s^2 k`` disk points (interleaved over
+  the sub-pixels, so the box filter averages ``s^2 k`` samples) and gets the
+  fraction that is visible.  The probe can miss a partial occlusion that covers
+  less than the rim gap between probes (a cap of at most 9 % of the disk for 4
+  probes) or a small occluder between the rim points: such pixels come out fully
+  lit or fully dark.  Everything is deterministic (fixed patterns, no RNG).
+
+Rays are cast unnormalised (direction = target - origin, ``tfar`` a fraction
+of it), which Embree allows, so no square roots per sample are needed.
 
 References
 ----------
 Embree 4 ``rtcOccluded`` (through the embreex binding); H. Vogel (1979),
-"A better way to construct the sunflower head" (the spiral disk pattern).
+"A better way to construct the sunflower head" (the spiral disk pattern);
+T. Duff et al. (2017), "Building an orthonormal basis, revisited", JCGT 6(1).
 """
 
 from __future__ import annotations
@@ -22,8 +35,11 @@ import math
 
 import numpy as np
 
-#: Rays cast per Embree call (bounds the temporary memory: ~36 bytes a ray).
-RAY_CHUNK: int = 1 << 22
+#: Rays cast per Embree call (bounds the temporary memory: about 40 bytes a ray).
+RAY_CHUNK: int = 1 << 21
+
+#: Rim probes per output pixel that decide whether a pixel is in a penumbra.
+PROBES: int = 4
 
 
 def vogel_disk(n: int) -> np.ndarray:
@@ -40,20 +56,32 @@ def vogel_disk(n: int) -> np.ndarray:
 
 
 def subpixel_sample_offsets(supersampling: int, rays_per_subpixel: int) -> np.ndarray:
-    """Disk offsets for each sub-pixel position of an ``s x s`` block.
+    """Disk offsets of the refinement samples of each sub-pixel place of an ``s x s`` block.
 
     Returns
     -------
     numpy.ndarray
-        (s, s, k, 2) float64 offsets in the unit disk; the ``s*s*k`` offsets of one
-        block are the Vogel pattern of that size, interleaved so each sub-pixel's
-        ``k`` samples are spread over the disk.
+        (s*s, k, 2) float64 unit-disk offsets; the ``s*s*k`` offsets of one block are
+        the Vogel pattern of that size, sample ``j`` of sub-pixel ``i`` being pattern
+        point ``i + s*s*j`` (so each sub-pixel's samples spread over the disk).
     """
-    s, k = supersampling, rays_per_subpixel
-    pattern = vogel_disk(s * s * k)
-    # sample j of sub-pixel (a, b) takes pattern index (a*s + b) + s*s*j
-    idx = np.arange(s * s)[:, None] + (s * s) * np.arange(k)[None, :]
-    return pattern[idx].reshape(s, s, k, 2)
+    s2, k = supersampling * supersampling, rays_per_subpixel
+    pattern = vogel_disk(s2 * k)
+    idx = np.arange(s2)[:, None] + s2 * np.arange(k)[None, :]
+    return pattern[idx]
+
+
+def probe_offsets(supersampling: int) -> np.ndarray:
+    """Rim points probed by each sub-pixel place: (s*s, p, 2) float64, ``p = ceil(PROBES / s^2)``.
+
+    The block's probes are ``PROBES`` points evenly spaced on the unit circle, dealt
+    round-robin to the sub-pixels (with ``s^2 > PROBES`` several sub-pixels share an angle).
+    """
+    s2 = supersampling * supersampling
+    p = max(1, math.ceil(PROBES / s2))
+    idx = (np.arange(s2)[:, None] * p + np.arange(p)[None, :]) % PROBES
+    angle = (idx + 0.5) * (2.0 * math.pi / PROBES)
+    return np.stack([np.cos(angle), np.sin(angle)], axis=2)
 
 
 class OcclusionScene:
@@ -76,78 +104,136 @@ class OcclusionScene:
         if not self._empty:
             TriangleMesh(self._scene, np.ascontiguousarray(triangles, dtype=np.float32))
 
-    def occluded(self, origins: np.ndarray, directions: np.ndarray, distances: np.ndarray) -> np.ndarray:
-        """Boolean (N,) array: is anything hit within ``distances`` along each unit direction."""
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+        """Boolean (N,): is anything hit for ``t`` in (0, tfar] along ``origin + t * direction``.
+
+        Directions need not be unit vectors (``tfar`` is in units of their length).
+        """
         n = origins.shape[0]
         if self._empty or n == 0:
             return np.zeros(n, dtype=bool)
-        out = np.empty(n, dtype=bool)
-        for start in range(0, n, RAY_CHUNK):
-            sl = slice(start, min(n, start + RAY_CHUNK))
-            res = self._scene.run(np.ascontiguousarray(origins[sl], dtype=np.float32),
-                                  np.ascontiguousarray(directions[sl], dtype=np.float32),
-                                  dists=np.ascontiguousarray(distances[sl], dtype=np.float32), query="OCCLUDED")
-            out[sl] = np.asarray(res) != -1
-        return out
+        res = self._scene.run(np.ascontiguousarray(origins, dtype=np.float32),
+                              np.ascontiguousarray(directions, dtype=np.float32),
+                              dists=np.ascontiguousarray(tfar, dtype=np.float32), query="OCCLUDED")
+        return np.asarray(res) != -1
 
 
-def light_visibility(scene: OcclusionScene, positions: np.ndarray, subpixel_index: np.ndarray, light_center: np.ndarray,
-                     light_radius: float, offsets: np.ndarray, ray_offset: float) -> np.ndarray:
-    """Visible fraction of the light from each position.
+def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndarray | None, c: np.ndarray,
+          offsets: np.ndarray, scale: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+    """Number of visible rays (N,) from points ``p`` to ``c + u*ox + v*oy`` for each (ox, oy) in ``offsets``.
+
+    ``u``/``v`` None: the rays go to ``c``.  Origins are moved ``scale`` of the ray along it.
+    """
+    n = p.shape[0]
+    visible = np.zeros(n, dtype=np.int32)
+    for start in range(0, n, RAY_CHUNK):
+        sl = slice(start, min(n, start + RAY_CHUNK))
+        ps, sc, tf = p[sl], scale[sl, None], tfar[sl]
+        for ox, oy in offsets:
+            if u is None:
+                d = c[None, :] - ps
+            else:
+                d = u[sl] * np.float32(ox)
+                d += v[sl] * np.float32(oy)
+                d += c[None, :]
+                d -= ps
+            origins = d * sc
+            origins += ps
+            visible[sl] += ~scene.occluded(origins, d, tf)
+    return visible
+
+
+def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.ndarray, supersampling: int,
+                     light_center: np.ndarray, light_radius: float, rays_per_subpixel: int,
+                     ray_offset: float) -> np.ndarray:
+    """Visible fraction of the light for every sub-pixel of a supersampled G-buffer.
 
     Parameters
     ----------
     scene
         The occluders.
     positions
-        (N, 3) float32 world positions of the pixels to shade.
-    subpixel_index
-        (N,) int index ``a*s + b`` of each pixel's place in its supersampling block
-        (selects its light samples).
+        (sh, sw, 3) float32 world positions (row 0 = top); only ``shade`` pixels are read.
+    shade
+        (sh, sw) bool: pixels that see geometry facing the light (the others keep 1).
+    supersampling
+        ``s``; ``sh`` and ``sw`` are multiples of it.
     light_center
-        (3,) float64 light position.
+        (3,) light position.
     light_radius
-        Sphere radius; 0 gives one ray to the centre.
-    offsets
-        (s*s, k, 2) disk offsets from :func:`subpixel_sample_offsets` (reshaped).
+        Sphere radius (scene units); 0 = point light.
+    rays_per_subpixel
+        ``k``: refinement rays per sub-pixel in a penumbra.
     ray_offset
-        Distance along the ray skipped at both ends (against self-intersection), scene units.
+        Length skipped at both ends of each ray against self-intersection (scene units).
 
     Returns
     -------
     numpy.ndarray
-        (N,) float32 in [0, 1].  Pixels at the light's centre (distance below
-        ``2 * ray_offset``) count as visible.
+        (sh, sw) float32 in [0, 1].  Points closer to the light centre than
+        ``2 * ray_offset`` count as visible.
     """
-    n = positions.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.float32)
-    p = positions.astype(np.float64)
-    to_c = light_center[None, :] - p
-    dist_c = np.linalg.norm(to_c, axis=1)
-    safe = np.maximum(dist_c, 1e-300)
-    w = to_c / safe[:, None]
-    k = offsets.shape[1] if light_radius > 0 else 1
-    acc = np.zeros(n, dtype=np.float32)
-    if light_radius > 0:
-        # orthonormal basis (u, v) perpendicular to w (branch-free, Duff et al. 2017)
-        sign = np.where(w[:, 2] >= 0, 1.0, -1.0)
-        a = -1.0 / (sign + w[:, 2])
-        b = w[:, 0] * w[:, 1] * a
-        u = np.stack([1.0 + sign * w[:, 0] ** 2 * a, sign * b, -sign * w[:, 0]], axis=1)
-        v = np.stack([b, sign + w[:, 1] ** 2 * a, -w[:, 1]], axis=1)
-    for j in range(k):
-        if light_radius > 0:
-            off = offsets[subpixel_index, j] * light_radius
-            target = light_center[None, :] + u * off[:, 0:1] + v * off[:, 1:2]
-            d = target - p
-            dist = np.linalg.norm(d, axis=1)
-            dirs = d / np.maximum(dist, 1e-300)[:, None]
-        else:
-            dist, dirs = dist_c, w
-        origins = p + dirs * ray_offset
-        tfar = dist - 2.0 * ray_offset
-        hit = scene.occluded(origins, dirs, np.maximum(tfar, 0.0))
-        hit &= tfar > 0
-        acc += (~hit).astype(np.float32)
-    return acc / np.float32(k)
+    sh, sw = shade.shape
+    s = supersampling
+    h, w = sh // s, sw // s
+    vis = np.ones((h, s, w, s), dtype=np.float32)
+    shade_b = shade.reshape(h, s, w, s)
+    pos_b = positions.reshape(h, s, w, s, 3)
+    c = np.asarray(light_center, dtype=np.float32)
+    r = np.float32(light_radius)
+    probes = probe_offsets(s)
+    refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
+    classes = []
+    # pass 1: per sub-pixel place (a, b): geometry, and the probes (or the single ray of a point light)
+    for a in range(s):
+        for b in range(s):
+            mask = shade_b[:, a, :, b]
+            p = pos_b[:, a, :, b][mask].astype(np.float32)
+            to_c = c[None, :] - p
+            dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
+            inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
+            scale = np.float32(ray_offset) * inv
+            tfar = np.float32(1.0) - np.float32(2.0) * scale
+            near = tfar <= 0
+            tfar = np.maximum(tfar, np.float32(0.0))
+            if r <= 0:
+                frac = _cast(scene, p, None, None, c, np.zeros((1, 2)), scale, tfar).astype(np.float32)
+                frac[near] = 1.0
+                vis[:, a, :, b][mask] = frac
+                continue
+            wd = to_c * inv[:, None]
+            sign = np.where(wd[:, 2] >= 0, np.float32(1.0), np.float32(-1.0))
+            aa = np.float32(-1.0) / (sign + wd[:, 2])
+            bb = wd[:, 0] * wd[:, 1] * aa
+            u = np.empty_like(p)
+            u[:, 0] = (1.0 + sign * wd[:, 0] ** 2 * aa) * r
+            u[:, 1] = sign * bb * r
+            u[:, 2] = -sign * wd[:, 0] * r
+            v = np.empty_like(p)
+            v[:, 0] = bb * r
+            v[:, 1] = (sign + wd[:, 1] ** 2 * aa) * r
+            v[:, 2] = -wd[:, 1] * r
+            i = a * s + b
+            frac = _cast(scene, p, u, v, c, probes[i], scale, tfar).astype(np.float32) / np.float32(probes.shape[1])
+            classes.append((a, b, mask, p, u, v, scale, tfar, near, frac))
+    if r <= 0:
+        return vis.reshape(sh, sw)
+    # per output pixel: do the probes of all its shaded sub-pixels agree?
+    lo = np.full((h, s, w, s), np.inf, dtype=np.float32)
+    hi = np.full((h, s, w, s), -np.inf, dtype=np.float32)
+    for a, b, mask, *_, frac in classes:
+        lo[:, a, :, b][mask] = frac
+        hi[:, a, :, b][mask] = frac
+    lo_b = lo.min(axis=(1, 3))
+    hi_b = hi.max(axis=(1, 3))
+    uniform_b = (lo_b == hi_b) & ((lo_b == 0) | (lo_b == 1))
+    # pass 2: refine the sub-pixels of penumbra pixels
+    for a, b, mask, p, u, v, scale, tfar, near, frac in classes:
+        rest = np.nonzero(~uniform_b[mask])[0]
+        if rest.size:
+            i = a * s + b
+            visible = _cast(scene, p[rest], u[rest], v[rest], c, refine[i], scale[rest], tfar[rest])
+            frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
+        frac[near] = 1.0
+        vis[:, a, :, b][mask] = frac
+    return vis.reshape(sh, sw)

@@ -1,0 +1,289 @@
+"""The declarative core on real generated USD stages: determinism, variants, schemas, minimality, verify."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+import ccnord_usd  # noqa: F401
+from ccnord_usd.dataset import catalogue_for, generate_dataset
+from ccnord_usd.hashing import sha256_file
+from ccnord_usd.illuminants.types import VARIANT_NAMES
+from ccnord_usd.manifest import load_manifest
+from ccnord_usd.spec import DatasetSpec, spec_from_recipe
+from ccnord_usd.usd.validate import validation_errors
+from ccnord_usd.verify import verify_dataset
+from tests.conftest import run_ccnord
+
+
+def _stages(d: Path) -> list[Path]:
+    return sorted((d / "stages").glob("scene_*.usda"))
+
+
+def _tree_hashes(d: Path) -> dict[str, str]:
+    return {p.relative_to(d).as_posix(): sha256_file(p) for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def test_layout_and_manifest(small_dataset: Path) -> None:
+    m = load_manifest(small_dataset)
+    assert [s["name"] for s in m["scenes"]] == [f"scene_{i:05d}" for i in range(6)]
+    assert len(_stages(small_dataset)) == 6
+    for s in m["scenes"]:
+        assert sha256_file(small_dataset / s["stage"]) == s["sha256"]
+        for rel in s["assets"]:
+            assert sha256_file(small_dataset / rel) == m["files"][rel]
+    assert m["spec"]["seed"] == 11 and m["spec"]["resolution"] == [160, 110]
+    for dep in ("usd-core", "numpy", "trimesh"):
+        assert m["dependencies"][dep] not in ("", "not installed")
+    # every file on disk is in the manifest and vice versa
+    on_disk = {k for k in _tree_hashes(small_dataset) if k != "manifest.json" and not k.startswith("renders/")}
+    assert on_disk == set(m["files"])
+
+
+def test_generation_is_byte_identical_across_processes_and_hash_seeds(tmp_path: Path) -> None:
+    for name, hash_seed in (("a", "0"), ("b", "12345")):
+        r = run_ccnord("generate", str(tmp_path / name), "--scenes", "3", "--seed", "5", "--resolution", "64x44", "-q",
+                       env={"PYTHONHASHSEED": hash_seed})
+        assert r.returncode == 0, r.stderr
+    assert _tree_hashes(tmp_path / "a") == _tree_hashes(tmp_path / "b")
+
+
+def test_different_seeds_give_different_scenes(tmp_path: Path) -> None:
+    a = generate_dataset(tmp_path / "a", spec_from_recipe(1, 2, resolution=(64, 44)), quiet=True).manifest
+    b = generate_dataset(tmp_path / "b", spec_from_recipe(2, 2, resolution=(64, 44)), quiet=True).manifest
+    assert a["scenes"][0]["sha256"] != b["scenes"][0]["sha256"]
+    assert a["scenes"][1]["sha256"] != b["scenes"][1]["sha256"]
+
+
+def test_every_stage_has_the_26_variants_with_the_catalogue_colours(small_dataset: Path) -> None:
+    m = load_manifest(small_dataset)
+    catalogue = catalogue_for(DatasetSpec.from_json(m["spec"]))
+    for path in _stages(small_dataset):
+        stage = Usd.Stage.Open(str(path))
+        root = stage.GetDefaultPrim()
+        assert root.GetPath() == Sdf.Path("/Scene")
+        assert UsdGeom.GetStageUpAxis(stage) == "Z" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+        vsets = root.GetVariantSets()
+        assert vsets.GetNames() == ["illuminant"]  # no variant set but illuminant
+        vset = vsets.GetVariantSet("illuminant")
+        assert vset.GetVariantNames() == sorted(VARIANT_NAMES)
+        assert vset.GetVariantSelection() == "canonical"
+        index = root.GetAttribute("ccnord:sceneIndex").Get()
+        expected = {ill.name: ill for ill in catalogue.scene_illuminants(11, index)}
+        for name in VARIANT_NAMES:
+            vset.SetVariantSelection(name)
+            light = UsdLux.SphereLight(stage.GetPrimAtPath("/Scene/Light"))
+            colour = np.array(light.GetColorAttr().Get(), dtype=np.float64)
+            np.testing.assert_allclose(colour, expected[name].rgb, rtol=0, atol=1e-7)
+            assert light.GetPrim().GetAttribute("ccnord:illuminant:family").Get() == expected[name].family
+            assert light.GetPrim().HasAPI("CCNordIlluminantAPI")
+        # Outside the variants nothing authors the colour (which would hide a variant's opinion).
+        layer = Sdf.Layer.FindOrOpen(str(path))
+        assert layer.GetAttributeAtPath("/Scene/Light.inputs:color") is None
+
+
+def test_noise_schema_exactly_where_the_policy_says(small_dataset: Path) -> None:
+    m = load_manifest(small_dataset)
+    noisy_total = 0
+    for scene in m["scenes"]:
+        stage = Usd.Stage.Open(str(small_dataset / scene["stage"]))
+        vset = stage.GetDefaultPrim().GetVariantSets().GetVariantSet("illuminant")
+        for name in VARIANT_NAMES:
+            vset.SetVariantSelection(name)
+            root = stage.GetDefaultPrim()
+            has = root.HasAPI("CCNordNoiseAPI")
+            assert has == (name in scene["noise"]), (scene["name"], name)
+            if has:
+                noisy_total += 1
+                assert root.GetAttribute("ccnord:noise:variance").Get() == scene["noise"][name]["variance"]
+                assert root.GetAttribute("ccnord:noise:seed").Get() == scene["noise"][name]["seed"]
+                assert scene["noise"][name]["variance"] in (1e-4, 2e-4)
+        assert "canonical" not in scene["noise"]
+    assert 0 < noisy_total < 6 * 25  # some images are noisy, not all
+
+
+def test_stages_pass_all_usd_validators(small_dataset: Path) -> None:
+    for path in _stages(small_dataset):
+        assert validation_errors(path) == [], path
+
+
+def test_stage_minimality(small_dataset: Path) -> None:
+    m = load_manifest(small_dataset)
+    used_files: set[str] = set()
+    for scene in m["scenes"]:
+        path = small_dataset / scene["stage"]
+        stage = Usd.Stage.Open(str(path))
+        prims = list(stage.Traverse())
+        bound = set()
+        for p in prims:
+            if p.IsA(UsdGeom.Mesh):
+                mat, _ = UsdShade.MaterialBindingAPI(p).ComputeBoundMaterial()
+                assert mat, f"{path}: {p.GetPath()} has no material"
+                bound.add(mat.GetPath())
+                assert p.GetAttribute("normals").HasValue() and p.GetAttribute("primvars:st").HasValue()
+        materials = {p.GetPath() for p in prims if p.IsA(UsdShade.Material)}
+        assert materials == bound, f"{path}: unbound materials {materials - bound}"
+        lights = [p for p in prims if p.HasAPI(UsdLux.LightAPI)]
+        assert len(lights) == 1 and lights[0].GetTypeName() == "SphereLight"
+        assert lights[0].GetAttribute("treatAsPoint").Get() is True
+        assert lights[0].GetAttribute("inputs:radius").Get() > 0
+        names = {p.GetName() for p in prims}
+        if scene["setup"] == "closeup":
+            assert "Room" not in names and "Surface" in names
+        else:
+            assert "Room" in names and "Surface" not in names
+        for p in prims:  # no empty groups
+            if p.GetTypeName() in ("Xform", "Scope") and p.GetPath() != Sdf.Path("/Scene"):
+                assert p.GetChildren(), f"{path}: empty {p.GetPath()}"
+        # the stage's dependencies are exactly the assets the manifest lists
+        layers, assets, unresolved = UsdUtils_compute(path)
+        deps = {Path(x).resolve().relative_to(small_dataset.resolve()).as_posix() for x in layers + assets}
+        deps.discard(scene["stage"])
+        assert deps == set(scene["assets"]), path
+        assert unresolved == []
+        used_files |= deps | {scene["stage"]}
+    assert used_files == set(m["files"])  # no asset written that nothing uses
+
+
+def UsdUtils_compute(path: Path):
+    from pxr import UsdUtils
+
+    layers, assets, unresolved = UsdUtils.ComputeAllDependencies(str(path))
+    return [lyr.realPath for lyr in layers], list(assets), list(unresolved)
+
+
+def test_scene_geometry_rules(small_dataset: Path) -> None:
+    """No interpenetration, the light clear of all geometry and bounding the exposure, content in view."""
+    m = load_manifest(small_dataset)
+    previous: set[str] | None = None
+    for scene in m["scenes"]:
+        stage = Usd.Stage.Open(str(small_dataset / scene["stage"]))
+        cache = UsdGeom.XformCache()
+        discs, all_points = [], []
+        for p in stage.Traverse():
+            if not p.IsA(UsdGeom.Mesh):
+                continue
+            pts = np.array(p.GetAttribute("points").Get(), dtype=np.float64)
+            mtx = np.array(cache.GetLocalToWorldTransform(p), dtype=np.float64)
+            world = pts @ mtx[:3, :3] + mtx[3, :3]
+            all_points.append(world)
+            if p.GetName().startswith("obj_"):
+                centre = mtx[3, :2]
+                discs.append((centre, np.max(np.linalg.norm(world[:, :2] - centre, axis=1))))
+                assert world[:, 2].min() == pytest.approx(0.0, abs=1e-5)  # resting on the support
+        for i in range(len(discs)):
+            for j in range(i + 1, len(discs)):
+                assert np.linalg.norm(discs[i][0] - discs[j][0]) >= discs[i][1] + discs[j][1]
+        light = stage.GetPrimAtPath("/Scene/Light")
+        lpos = np.array(cache.GetLocalToWorldTransform(light).ExtractTranslation())
+        d_min_sampled = min(np.linalg.norm(w - lpos, axis=1).min() for w in all_points)
+        intensity = light.GetAttribute("inputs:intensity").Get()
+        d_bound = math.sqrt(intensity / math.pi)
+        assert d_bound <= d_min_sampled + 1e-4  # intensity = pi * d_min^2 with d_min a true lower bound
+        assert d_bound > light.GetAttribute("inputs:radius").Get()
+        # the camera looks at the content: object centres project inside the frame
+        cam = UsdGeom.Camera(stage.GetPrimAtPath("/Scene/Camera")).GetCamera()
+        frustum = cam.frustum
+        inside = [frustum.Intersects(gf_point(c, 0.05)) for c, _ in discs]
+        if scene["setup"] == "closeup":
+            assert all(inside), scene["name"]  # close-up: every object in the frame
+        else:
+            assert sum(inside) >= (len(inside) + 1) // 2, scene["name"]  # indoor: camera inside the room faces the content
+        assets = set(scene["assets"])
+        if previous is not None:
+            assert assets - previous, f"{scene['name']} repeats every asset of the previous scene"
+        previous = assets
+
+
+def gf_point(c, z):
+    from pxr import Gf
+
+    return Gf.Vec3d(float(c[0]), float(c[1]), float(z))
+
+
+def test_verify_passes_then_names_a_changed_stage_and_asset(small_dataset: Path, tmp_path: Path) -> None:
+    d = tmp_path / "copy"
+    shutil.copytree(small_dataset, d)
+    report = verify_dataset(d)
+    assert report.ok, report.to_json()
+    r = run_ccnord("verify", str(d))
+    assert r.returncode == 0, r.stdout + r.stderr
+    stage = d / "stages" / "scene_00002.usda"
+    data = bytearray(stage.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    stage.write_bytes(bytes(data))
+    asset = sorted((d / "assets" / "textures").glob("*.png"))[0]
+    data = bytearray(asset.read_bytes())
+    data[-20] ^= 0x01
+    asset.write_bytes(bytes(data))
+    (d / "assets" / "layers" / "camera_rig.usda").unlink()
+    r = run_ccnord("verify", str(d))
+    assert r.returncode == 1
+    assert "differs: stages/scene_00002.usda" in r.stdout
+    assert f"differs: assets/textures/{asset.name}" in r.stdout
+    assert "missing: assets/layers/camera_rig.usda" in r.stdout
+    r = run_ccnord("verify", str(d), "--json")
+    assert r.returncode == 1 and not json.loads(r.stdout)["ok"]
+
+
+def test_cli_bad_input(small_dataset: Path, tmp_path: Path) -> None:
+    # refuses to overwrite a dataset without --force; nothing changes
+    before = _tree_hashes(small_dataset)
+    r = run_ccnord("generate", str(small_dataset), "--scenes", "1", "--seed", "1")
+    assert r.returncode == 2 and "already holds a dataset" in r.stderr and str(small_dataset) in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert _tree_hashes(small_dataset) == before
+    # missing, malformed and newer-format manifests
+    r = run_ccnord("verify", str(tmp_path / "nothing"))
+    assert r.returncode == 2 and "manifest.json" in r.stderr
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "manifest.json").write_text("{ not json")
+    r = run_ccnord("verify", str(bad))
+    assert r.returncode == 2 and "malformed manifest" in r.stderr
+    newer = json.loads((small_dataset / "manifest.json").read_text())
+    newer["format_version"] = 99
+    (bad / "manifest.json").write_text(json.dumps(newer))
+    r = run_ccnord("verify", str(bad))
+    assert r.returncode == 2 and "newer" in r.stderr
+    r = run_ccnord("inspect", str(tmp_path / "none.usda"))
+    assert r.returncode == 2 and "none.usda" in r.stderr
+    r = run_ccnord("generate", str(tmp_path / "x"), "--scenes", "0", "--seed", "1")
+    assert r.returncode == 2
+    r = run_ccnord("generate", str(tmp_path / "x"), "--scenes", "1", "--seed", "1", "--resolution", "abc")
+    assert r.returncode == 2
+
+
+def test_force_replaces(tmp_path: Path) -> None:
+    d = tmp_path / "d"
+    assert run_ccnord("generate", str(d), "--scenes", "2", "--seed", "3", "--resolution", "64x44", "-q").returncode == 0
+    r = run_ccnord("generate", str(d), "--scenes", "1", "--seed", "4", "--resolution", "64x44", "-q", "--force")
+    assert r.returncode == 0, r.stderr
+    report = verify_dataset(d)
+    assert len(_stages(d)) == 1 and report.ok, report.to_json()
+
+
+def test_inspect_lists_variants_and_noise(small_dataset: Path) -> None:
+    r = run_ccnord("inspect", str(small_dataset / "stages" / "scene_00000.usda"), "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert len(info["variants"]) == 26 and info["defaultVariant"] == "canonical"
+    assert info["resolution"] == [160, 110]
+    assert info["light"]["treatAsPoint"] is True
+    m = load_manifest(small_dataset)
+    noisy = {v["name"] for v in info["variants"] if v["noise"]}
+    assert noisy == set(m["scenes"][0]["noise"])
+    r = run_ccnord("inspect", str(small_dataset / "stages" / "scene_00000.usda"))
+    assert r.returncode == 0 and "cluster_17" in r.stdout
+
+
+def test_help_on_every_command() -> None:
+    for cmd in ("generate", "verify", "inspect"):
+        r = run_ccnord(cmd, "--help")
+        assert r.returncode == 0 and "usage" in r.stdout

@@ -1,0 +1,59 @@
+"""``ccnord benchmark DIR --backend vtk [--methods NAME,...] [--json]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "benchmark",
+        help="evaluate colour-constancy methods on a rendered dataset",
+        description=(
+            "Run illuminant estimators over DIR/renders/BACKEND (ground_truth.csv and its EXR images) and write "
+            "DIR/reports/benchmark.csv, benchmark.md, error_vs_runtime.png and per_image.csv. Methods: built-in "
+            "names, entry points of the 'ccnord_usd.estimators' group, or module:function strings."
+        ),
+    )
+    p.add_argument("dataset", metavar="DIR", help="dataset folder")
+    p.add_argument("--backend", default="vtk", help="which renders to evaluate (default: vtk)")
+    p.add_argument("--methods", default=None, help="comma-separated method names (default: every built-in method)")
+    p.add_argument("--list-methods", action="store_true", help="list the available methods and exit")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ccnord_usd.constancy.registry import BUILTIN_METHODS, entry_point_methods
+
+    if args.list_methods:
+        rows = [(m.name, m.label, m.kind, m.reference) for m in BUILTIN_METHODS.values()]
+        rows += [(name, name, "plugin", ep.value) for name, ep in sorted(entry_point_methods().items())]
+        if args.json:
+            print(json.dumps([dict(zip(("name", "label", "kind", "reference"), r)) for r in rows], indent=2))
+        else:
+            for r in rows:
+                print(f"{r[0]:20s} {r[1]:10s} {r[2]:12s} {r[3]}")
+        return 0
+
+    from ccnord_usd.constancy.benchmark import run_benchmark
+
+    result = run_benchmark(
+        args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True
+    )
+    if args.json:
+        summary = {
+            "dataset": str(result.dataset),
+            "backend": result.backend,
+            "images": len(result.images),
+            "methods": [m.spec.name for m in result.methods],
+            "reports": {k: str(v) for k, v in result.reports.items()},
+            "rows": result.rows(),
+        }
+        print(json.dumps(summary, indent=2))
+    else:
+        for k, v in result.reports.items():
+            print(f"wrote {v}")
+    return 0

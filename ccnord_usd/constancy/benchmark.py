@@ -1,0 +1,454 @@
+"""Run colour-constancy methods over a rendered dataset and write the reports.
+
+Input: ``DIR/renders/<backend>/ground_truth.csv`` (columns scene, variant, file,
+r, g, b, noise_variance, noise_seed; ``file`` relative to that folder) and the
+EXR images it names.  Every non-canonical variant is a test image; the
+scene's ``canonical`` variant (white light) is the exposure reference and the
+counted-pixel mask of CIEDE2000 (:func:`ccnord_usd.constancy.metrics.delta_e_corrected`).
+
+Subsets: ``all``, ``cluster`` (cluster_00..17), ``offctc`` (offctc_00..06),
+``clean`` (noise_variance 0), ``noisy`` (noise_variance > 0); empty subsets are
+left out of the reports.  Metrics: ``recovery`` and ``reproduction`` angular
+error (degrees) and ``ciede2000``.
+
+Learning methods (:mod:`ccnord_usd.constancy.learning`) are cross-fitted by
+scene: scenes are dealt into K = min(5, number of scenes) folds in sorted order;
+each fold is predicted by a model trained on the *cluster* images of the other
+folds.  With one scene there is nothing to hold out: the model is trained on
+that scene's cluster images and tested on all of them (marked "in-sample").
+
+Run time: wall-clock seconds per image of the estimate alone (for learning
+methods: feature extraction plus prediction; training is reported separately),
+``time.perf_counter``, one thread of this machine.  Run times are the only
+non-deterministic numbers in the reports.
+
+Outputs (atomic writes): ``DIR/reports/benchmark.csv``,
+``DIR/reports/benchmark.md``, ``DIR/reports/error_vs_runtime.png`` and
+``DIR/reports/per_image.csv`` (one row per method and image).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ccnord_usd.atomic import atomic_path, atomic_write_text
+from ccnord_usd.constancy.learning import HistogramRegressor
+from ccnord_usd.constancy.metrics import (
+    delta_e_corrected,
+    recovery_angular_error,
+    reference_for,
+    reproduction_angular_error,
+)
+from ccnord_usd.constancy.registry import MethodSpec, checked_estimate, resolve_methods
+from ccnord_usd.constancy.statistics import summarize
+from ccnord_usd.errors import InputError
+
+GROUND_TRUTH_COLUMNS = ("scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed")
+SUBSETS = ("all", "cluster", "offctc", "clean", "noisy")
+METRICS = ("recovery", "reproduction", "ciede2000")
+CSV_COLUMNS = ("method", "metric", "subset", "mean", "median", "trimean", "best25", "worst25", "runtime_s")
+_VARIANT = re.compile(r"^(canonical|cluster_(0\d|1[0-7])|offctc_0[0-6])$")
+
+
+@dataclass(frozen=True)
+class ImageRecord:
+    """One row of ``ground_truth.csv``."""
+
+    scene: str
+    variant: str
+    path: Path
+    rgb: tuple[float, float, float]
+    noise_variance: float
+
+    @property
+    def family(self) -> str:
+        return self.variant.split("_", 1)[0]
+
+    @property
+    def noisy(self) -> bool:
+        return self.noise_variance > 0.0
+
+    def subsets(self) -> tuple[str, ...]:
+        return ("all", self.family, "noisy" if self.noisy else "clean")
+
+
+@dataclass
+class MethodResult:
+    """Per-image errors and timings of one method."""
+
+    spec: MethodSpec
+    errors: dict[str, list[float]] = field(default_factory=lambda: {m: [] for m in METRICS})
+    seconds: list[float] = field(default_factory=list)
+    estimates: list[np.ndarray] = field(default_factory=list)
+    training_s: float = 0.0
+    note: str = ""
+
+    @property
+    def runtime_s(self) -> float:
+        return float(np.mean(self.seconds)) if self.seconds else 0.0
+
+
+@dataclass
+class BenchmarkResult:
+    dataset: Path
+    backend: str
+    images: list[ImageRecord]
+    methods: list[MethodResult]
+    reports: dict[str, Path] = field(default_factory=dict)
+
+    def rows(self) -> list[dict[str, object]]:
+        """The summary rows of ``benchmark.csv``."""
+        out: list[dict[str, object]] = []
+        for mr in self.methods:
+            for metric in METRICS:
+                values = np.asarray(mr.errors[metric])
+                for subset in SUBSETS:
+                    sel = np.array([subset in rec.subsets() for rec in self.images], dtype=bool)
+                    if not sel.any():
+                        continue
+                    s = summarize(values[sel])
+                    out.append(
+                        {
+                            "method": mr.spec.name,
+                            "metric": metric,
+                            "subset": subset,
+                            "n": s.n,
+                            "mean": s.mean,
+                            "median": s.median,
+                            "trimean": s.trimean,
+                            "best25": s.best25,
+                            "worst25": s.worst25,
+                            "runtime_s": mr.runtime_s,
+                        }
+                    )
+        return out
+
+
+def _float(row: dict[str, str], key: str, where: str) -> float:
+    try:
+        v = float(row[key])
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: column {key!r} is not a number ({row.get(key)!r})") from None
+    if not math.isfinite(v):
+        raise InputError(f"{where}: column {key!r} is not finite ({row[key]!r})")
+    return v
+
+
+def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Path]]:
+    """Test images (non-canonical, sorted by scene then variant) and each scene's canonical image.
+
+    Raises
+    ------
+    InputError
+        Missing or malformed ``ground_truth.csv``, a missing image, an unknown
+        variant name, or a non-positive illuminant.
+    """
+    gt_path = render_dir / "ground_truth.csv"
+    if not gt_path.is_file():
+        raise InputError(f"{gt_path}: no such file (render the dataset first: ccnord render)")
+    with open(gt_path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in GROUND_TRUTH_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise InputError(f"{gt_path}: missing column(s) {', '.join(missing)}")
+        rows = list(reader)
+    images: list[ImageRecord] = []
+    canonical: dict[str, Path] = {}
+    for i, row in enumerate(rows, start=2):
+        where = f"{gt_path}:{i}"
+        variant = (row["variant"] or "").strip()
+        if not _VARIANT.match(variant):
+            raise InputError(f"{where}: unknown variant {variant!r}")
+        path = render_dir / (row["file"] or "").strip()
+        if not path.is_file():
+            raise InputError(f"{where}: image {path} does not exist")
+        rgb = (_float(row, "r", where), _float(row, "g", where), _float(row, "b", where))
+        if min(rgb) < 0 or not max(rgb) > 0:
+            raise InputError(f"{where}: illuminant {rgb} must be non-negative and not all 0")
+        scene = row["scene"].strip()
+        if variant == "canonical":
+            canonical[scene] = path
+            continue
+        images.append(ImageRecord(scene, variant, path, rgb, _float(row, "noise_variance", where)))
+    if not images:
+        raise InputError(f"{gt_path}: no non-canonical images to evaluate")
+    images.sort(key=lambda r: (r.scene, r.variant))
+    return images, canonical
+
+
+def _folds(scenes: Sequence[str]) -> dict[str, int]:
+    uniq = sorted(set(scenes))
+    k = min(5, len(uniq))
+    return {s: i % k for i, s in enumerate(uniq)}
+
+
+def _evaluate(mr: MethodResult, rec: ImageRecord, img: np.ndarray, est: np.ndarray, ref) -> None:
+    truth = np.asarray(rec.rgb)
+    mr.estimates.append(est)
+    mr.errors["recovery"].append(float(recovery_angular_error(est, truth)))
+    mr.errors["reproduction"].append(float(reproduction_angular_error(est, truth)))
+    mr.errors["ciede2000"].append(delta_e_corrected(img, est, truth, reference_lab=ref))
+
+
+def run_benchmark(
+    dataset: str | Path,
+    *,
+    backend: str = "vtk",
+    methods: str | list[str] | None = None,
+    quiet: bool = True,
+    write: bool = True,
+) -> BenchmarkResult:
+    """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
+
+    Returns the :class:`BenchmarkResult` (with ``reports`` paths when written).
+    """
+    from ccnord_usd.exr import read_exr
+    from ccnord_usd.progress import progress
+
+    root = Path(dataset)
+    if not root.is_dir():
+        raise InputError(f"{root}: no such dataset folder")
+    render_dir = root / "renders" / backend
+    if not render_dir.is_dir():
+        raise InputError(f"{render_dir}: no renders for backend {backend!r}")
+    specs = resolve_methods(methods)
+    images, canonical = read_ground_truth(render_dir)
+    results = [MethodResult(s) for s in specs]
+    direct = [r for r in results if r.spec.kind != "learning"]
+    learned = [r for r in results if r.spec.kind == "learning"]
+    regressors = {r.spec.name: HistogramRegressor(r.spec.model or "ridge") for r in learned}
+    features: dict[str, list[np.ndarray]] = {r.spec.name: [] for r in learned}
+    feature_s: dict[str, list[float]] = {r.spec.name: [] for r in learned}
+
+    def load(rec: ImageRecord, cache: dict[str, np.ndarray | None]):
+        img, _ = read_exr(rec.path)
+        if not np.isfinite(img).all():
+            raise InputError(f"{rec.path}: image contains NaN or Inf")
+        if rec.scene not in cache:
+            cpath = canonical.get(rec.scene)
+            cache.clear()
+            cache[rec.scene] = read_exr(cpath)[0] if cpath is not None else None
+        return img, cache[rec.scene]
+
+    cache: dict[str, np.ndarray | None] = {}
+    for rec in progress(images, total=len(images), desc="benchmark", quiet=quiet):
+        img, can = load(rec, cache)
+        ref = reference_for(img, np.asarray(rec.rgb), can)
+        for mr in direct:
+            assert mr.spec.estimate is not None
+            t0 = time.perf_counter()
+            raw = mr.spec.estimate(img)
+            dt = time.perf_counter() - t0
+            est = checked_estimate(mr.spec.name, raw)
+            mr.seconds.append(dt)
+            _evaluate(mr, rec, img, est / np.linalg.norm(est), ref)
+        for mr in learned:
+            t0 = time.perf_counter()
+            features[mr.spec.name].append(regressors[mr.spec.name].features(img))
+            feature_s[mr.spec.name].append(time.perf_counter() - t0)
+
+    if learned:
+        fold_of = _folds([r.scene for r in images])
+        n_folds = len(set(fold_of.values()))
+        folds = np.array([fold_of[r.scene] for r in images])
+        is_cluster = np.array([r.family == "cluster" for r in images])
+        truths = np.array([r.rgb for r in images])
+        predictions: dict[str, np.ndarray] = {}
+        for mr in learned:
+            x = np.array(features[mr.spec.name])
+            preds = np.empty((len(images), 3))
+            pred_s = np.zeros(len(images))
+            t_train = 0.0
+            for f in range(n_folds):
+                test = folds == f
+                train = is_cluster & (folds != f) if n_folds > 1 else is_cluster
+                if not train.any():
+                    train = is_cluster if is_cluster.any() else np.ones(len(images), dtype=bool)
+                model = HistogramRegressor(mr.spec.model or "ridge")
+                t0 = time.perf_counter()
+                model.fit(x[train], truths[train])
+                t_train += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                preds[test] = model.predict(x[test])
+                pred_s[test] = (time.perf_counter() - t0) / max(int(test.sum()), 1)
+            mr.training_s = t_train
+            mr.note = (
+                f"trained on cluster images only, {n_folds}-fold by scene"
+                if n_folds > 1
+                else "trained on this scene's cluster images (in-sample: only one scene)"
+            )
+            mr.seconds = list(np.asarray(feature_s[mr.spec.name]) + pred_s)
+            predictions[mr.spec.name] = preds
+        cache = {}
+        for i, rec in enumerate(progress(images, total=len(images), desc="learned", quiet=quiet)):
+            img, can = load(rec, cache)
+            ref = reference_for(img, np.asarray(rec.rgb), can)
+            for mr in learned:
+                _evaluate(mr, rec, img, predictions[mr.spec.name][i], ref)
+
+    result = BenchmarkResult(root, backend, images, results)
+    if write:
+        write_reports(result)
+    return result
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6f}"
+
+
+def benchmark_csv(result: BenchmarkResult) -> str:
+    """``benchmark.csv``: one row per method, metric and subset."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for row in result.rows():
+        w.writerow([row[c] if c in ("method", "metric", "subset") else _fmt(float(row[c])) for c in CSV_COLUMNS])
+    return buf.getvalue()
+
+
+def per_image_csv(result: BenchmarkResult) -> str:
+    """``per_image.csv``: each method's estimate and errors on each image."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        ["method", "scene", "variant", "noise_variance", "est_r", "est_g", "est_b", *METRICS, "seconds"]
+    )
+    for mr in result.methods:
+        for i, rec in enumerate(result.images):
+            e = mr.estimates[i]
+            w.writerow(
+                [
+                    mr.spec.name,
+                    rec.scene,
+                    rec.variant,
+                    repr(rec.noise_variance),
+                    *(_fmt(float(v)) for v in e),
+                    *(_fmt(mr.errors[m][i]) for m in METRICS),
+                    _fmt(mr.seconds[i]),
+                ]
+            )
+    return buf.getvalue()
+
+
+def _table(result: BenchmarkResult, subset: str, title: str) -> list[str]:
+    idx = {(r["method"], r["metric"], r["subset"]): r for r in result.rows()}
+    lines = [
+        f"### {title}",
+        "",
+        "| Method | AE mean | AE med. | AE tri. | AE B.25% | AE W.25% | RE mean | RE med. | \u0394E00 mean | "
+        "\u0394E00 med. | \u0394E00 B.25% | \u0394E00 W.25% | Run time (s) | Table I run time (s) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    any_row = False
+    for mr in result.methods:
+        ae = idx.get((mr.spec.name, "recovery", subset))
+        re_ = idx.get((mr.spec.name, "reproduction", subset))
+        de = idx.get((mr.spec.name, "ciede2000", subset))
+        if ae is None or re_ is None or de is None:
+            continue
+        any_row = True
+        paper = f"{mr.spec.table1_runtime_s:.3f}" if mr.spec.table1_runtime_s is not None else "\u2013"
+        cells = [
+            ae["mean"], ae["median"], ae["trimean"], ae["best25"], ae["worst25"],
+            re_["mean"], re_["median"],
+            de["mean"], de["median"], de["best25"], de["worst25"],
+        ]
+        lines.append(
+            f"| {mr.spec.label} | " + " | ".join(f"{float(c):.3f}" for c in cells) + f" | {mr.runtime_s:.3f} | {paper} |"
+        )
+    lines.append("")
+    return lines if any_row else []
+
+
+def benchmark_markdown(result: BenchmarkResult) -> str:
+    """``benchmark.md``: Table I-style tables for each non-empty subset."""
+    n = len(result.images)
+    scenes = len({r.scene for r in result.images})
+    counts = {s: sum(1 for r in result.images if s in r.subsets()) for s in SUBSETS}
+    lines = [
+        f"# Colour-constancy benchmark: {result.dataset.name} ({result.backend} renders)",
+        "",
+        f"{n} test images from {scenes} scene(s): "
+        + ", ".join(f"{s} {counts[s]}" for s in SUBSETS)
+        + ". AE = recovery angular error, RE = reproduction angular error (degrees); "
+        "\u0394E00 = mean CIEDE2000 between the image corrected with the estimate and with the ground truth "
+        "(von Kries, same mean luminance as the canonical render, lit pixels; see docs/benchmark.md). "
+        "B.25% / W.25% = mean of the best / worst quarter. Run time = seconds per image on this machine "
+        "(one thread); Table I's run times are the paper's (Intel i7 2.7 GHz).",
+        "",
+    ]
+    titles = {
+        "all": "All test images",
+        "cluster": "Cluster illuminants (the 18 standard lights)",
+        "offctc": "Off-CTC illuminants (the 7 out-of-ordinary lights)",
+        "clean": "Noise-free images",
+        "noisy": "Noisy images",
+    }
+    for subset in SUBSETS:
+        lines += _table(result, subset, titles[subset])
+    notes = [f"- {mr.spec.label}: {mr.note}; training {mr.training_s:.3f} s in all" for mr in result.methods if mr.note]
+    if notes:
+        lines += ["### Learning-based baselines", "", *notes, ""]
+    lines += ["### Methods", ""]
+    lines += [f"- {mr.spec.label} (`{mr.spec.name}`, {mr.spec.kind}): {mr.spec.reference}" for mr in result.methods]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_plot(result: BenchmarkResult, path: Path) -> None:
+    """Median and worst-25 % recovery error (all images) against seconds per image, log time axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = {(r["method"], r["metric"], r["subset"]): r for r in result.rows()}
+    fig, ax = plt.subplots(figsize=(8.0, 5.5), dpi=110)
+    for mr in result.methods:
+        row = idx.get((mr.spec.name, "recovery", "all"))
+        if row is None:
+            continue
+        t = max(mr.runtime_s, 1e-6)
+        med, worst = float(row["median"]), float(row["worst25"])
+        ax.plot([t, t], [med, worst], color="0.8", lw=1, zorder=1)
+        ax.scatter([t], [med], marker="o", color="tab:blue", zorder=2)
+        ax.scatter([t], [worst], marker="^", color="tab:red", zorder=2)
+        ax.annotate(mr.spec.label, (t, med), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.scatter([], [], marker="o", color="tab:blue", label="median")
+    ax.scatter([], [], marker="^", color="tab:red", label="worst 25 %")
+    ax.set_xscale("log")
+    ax.set_xlabel("run time per image (s, log scale)")
+    ax.set_ylabel("recovery angular error (degrees)")
+    ax.set_title(f"Error against run time: {result.dataset.name} ({len(result.images)} images)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", metadata={"Software": None})
+    plt.close(fig)
+
+
+def write_reports(result: BenchmarkResult) -> dict[str, Path]:
+    """Write the four report files under ``DATASET/reports`` atomically; return their paths."""
+    out = result.dataset / "reports"
+    paths = {
+        "csv": out / "benchmark.csv",
+        "markdown": out / "benchmark.md",
+        "plot": out / "error_vs_runtime.png",
+        "per_image": out / "per_image.csv",
+    }
+    atomic_write_text(paths["csv"], benchmark_csv(result))
+    atomic_write_text(paths["per_image"], per_image_csv(result))
+    atomic_write_text(paths["markdown"], benchmark_markdown(result))
+    write_plot(result, paths["plot"])
+    result.reports = paths
+    return paths

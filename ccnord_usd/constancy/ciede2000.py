@@ -1,0 +1,214 @@
+"""Vectorised CIEDE2000 colour difference and linear Rec.709 -> CIELAB conversion.
+
+:func:`delta_e_ciede2000` follows Sharma, Wu and Dalal (2005) exactly,
+including their conventions for achromatic colours (hue 0 when a' = b = 0;
+hue difference 0 and mean hue h1' + h2' when C1' C2' = 0).  It works on any
+(..., 3) float arrays in float64 and agrees with ``colour.delta_E(...,
+method="CIE 2000")`` to round-off (tested to 1e-9); it avoids ``np.select``
+and repeated temporaries, which makes it several times faster over a full
+image (see ``bench/bench_ciede2000.py``).
+
+References
+----------
+G. Sharma, W. Wu, E. N. Dalal, "The CIEDE2000 color-difference formula:
+implementation notes, supplementary test data, and mathematical observations",
+Color Research & Application 30(1), 2005.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Rec.709 primaries and the D65 white point (CIE 1931 xy).
+REC709_PRIMARIES_XY = ((0.64, 0.33), (0.30, 0.60), (0.15, 0.06))
+D65_XY = (0.3127, 0.3290)
+
+_25_POW_7 = 25.0**7
+_DEG = 180.0 / math.pi
+_RAD = math.pi / 180.0
+
+
+def rgb_to_xyz_matrix(primaries_xy=REC709_PRIMARIES_XY, white_xy=D65_XY) -> np.ndarray:
+    """The normalised primary matrix: linear RGB -> XYZ with RGB (1,1,1) -> white with Y = 1."""
+    p = np.array([[x / y, 1.0, (1.0 - x - y) / y] for x, y in primaries_xy]).T  # columns: XYZ of primaries
+    wx, wy = white_xy
+    w = np.array([wx / wy, 1.0, (1.0 - wx - wy) / wy])
+    s = np.linalg.solve(p, w)
+    return p * s
+
+
+RGB_TO_XYZ: np.ndarray = rgb_to_xyz_matrix()
+RGB_TO_XYZ.setflags(write=False)
+#: XYZ of the white RGB (1, 1, 1): the CIELAB reference white.
+WHITE_XYZ: np.ndarray = RGB_TO_XYZ.sum(axis=1)
+WHITE_XYZ.setflags(write=False)
+
+_EPSILON = 216.0 / 24389.0
+_KAPPA = 24389.0 / 27.0
+
+
+def rec709_luminance(rgb: np.ndarray) -> np.ndarray:
+    """Relative luminance Y of linear Rec.709 RGB (..., 3)."""
+    return np.asarray(rgb, dtype=np.float64) @ RGB_TO_XYZ[1]
+
+
+def linear_rec709_to_lab(rgb: np.ndarray) -> np.ndarray:
+    """Linear Rec.709 / D65 RGB (..., 3) -> CIELAB (L*, a*, b*) with white RGB (1, 1, 1).
+
+    CIE 15 with the exact constants epsilon = 216/24389 and kappa = 24389/27.
+    Values are not clipped: negative or > 1 RGB give L* < 0 or > 100.
+    """
+    xyz = np.asarray(rgb, dtype=np.float64) @ (RGB_TO_XYZ / WHITE_XYZ[:, None]).T
+    big = xyz > _EPSILON
+    f = np.where(big, np.cbrt(xyz), (_KAPPA * xyz + 16.0) / 116.0)
+    lab = np.empty_like(f)
+    lab[..., 0] = 116.0 * f[..., 1] - 16.0
+    lab[..., 1] = 500.0 * (f[..., 0] - f[..., 1])
+    lab[..., 2] = 200.0 * (f[..., 1] - f[..., 2])
+    return lab
+
+
+def _hue_deg(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Hue angle in degrees in [0, 360); 0 where a = b = 0 (Sharma's convention)."""
+    h = np.arctan2(b, a) * _DEG
+    h[h < 0] += 360.0
+    h[(a == 0) & (b == 0)] = 0.0
+    return h
+
+
+def _pow7(x: np.ndarray) -> np.ndarray:
+    x2 = x * x
+    x3 = x2 * x
+    return x3 * x3 * x
+
+
+# cos / sin of the constant angles in T = 1 - 0.17 cos(h - 30) + 0.24 cos(2h) + 0.32 cos(3h + 6) - 0.20 cos(4h - 63)
+_C30, _S30 = math.cos(30 * _RAD), math.sin(30 * _RAD)
+_C6, _S6 = math.cos(6 * _RAD), math.sin(6 * _RAD)
+_C63, _S63 = math.cos(63 * _RAD), math.sin(63 * _RAD)
+
+
+def delta_e_ciede2000(
+    lab1: np.ndarray, lab2: np.ndarray, *, k_l: float = 1.0, k_c: float = 1.0, k_h: float = 1.0
+) -> np.ndarray:
+    """CIEDE2000 colour difference between CIELAB arrays of shape (..., 3).
+
+    Returns an array of the broadcast leading shape (float64).  NaN in gives NaN out.
+
+    Notes
+    -----
+    Algebraically identical to Sharma et al.'s equations, arranged to need one
+    arctan2 per pixel instead of two and no cosines of multiple angles:
+
+    * the hue difference term ``2 sqrt(C1' C2') sin(dh'/2)`` equals
+      ``sqrt(2) x / sqrt(P + d)`` with ``P = C1' C2'``, ``x = a1' b2 - a2' b1``
+      and ``d = a1' a2' + b1 b2`` (stable for ``d >= 0``), and
+      ``sign(x) sqrt(2 (P - d))`` (stable for ``d < 0``);
+    * the mean hue (Sharma's rule: the middle of the shorter arc; the
+      chromatic colour's hue when one colour is achromatic) is the direction
+      of the sum of the two unit hue vectors;
+    * T is evaluated from cos and sin of the mean hue with multiple-angle
+      identities.
+
+    Exactly opposite hues (``x = 0``, ``d < 0``) fall back to the textbook
+    formulas for those pixels.
+    """
+    x1 = np.asarray(lab1, dtype=np.float64)
+    x2 = np.asarray(lab2, dtype=np.float64)
+    shape = np.broadcast_shapes(x1.shape, x2.shape)
+    if shape[-1:] != (3,):
+        raise ValueError(f"CIELAB arrays need a last axis of length 3, got {x1.shape} and {x2.shape}")
+    x1 = np.broadcast_to(x1, shape).reshape(-1, 3)
+    x2 = np.broadcast_to(x2, shape).reshape(-1, 3)
+    n = x1.shape[0]
+    out = np.empty(n)
+    for start in range(0, n, CHUNK):  # cache-sized chunks: the chain of temporaries stays in L2
+        stop = min(start + CHUNK, n)
+        out[start:stop] = _ciede2000_planes(x1[start:stop].T, x2[start:stop].T, k_l, k_c, k_h)
+    return out.reshape(shape[:-1])
+
+
+#: Pixels per chunk in :func:`delta_e_ciede2000`.
+CHUNK = 8192
+
+
+def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_h: float) -> np.ndarray:
+    """CIEDE2000 of (3, N) channel-first CIELAB arrays (views are fine)."""
+    l1, a1, b1 = x1
+    l2, a2, b2 = x2
+
+    c7 = _pow7(0.5 * (np.sqrt(a1 * a1 + b1 * b1) + np.sqrt(a2 * a2 + b2 * b2)))
+    g1 = 1.0 + 0.5 * (1.0 - np.sqrt(c7 / (c7 + _25_POW_7)))
+    ap1 = a1 * g1
+    ap2 = a2 * g1
+    cp1 = np.sqrt(ap1 * ap1 + b1 * b1)
+    cp2 = np.sqrt(ap2 * ap2 + b2 * b2)
+
+    # Hue difference term dH' = 2 sqrt(P) sin(dh'/2); dH'^2 = 2 (P - d) = 2 x^2 / (P + d).
+    prod = cp1 * cp2
+    dot = ap1 * ap2 + b1 * b2
+    cross = ap1 * b2 - ap2 * b1
+    arg = np.where(dot >= 0.0, 2.0 * cross * cross / np.maximum(prod + dot, 1e-300), 2.0 * (prod - dot))
+    d_hp = np.copysign(np.sqrt(arg), cross)
+
+    # Mean hue direction: unit hue vectors summed (an achromatic colour contributes nothing).
+    inv1 = np.divide(1.0, cp1, out=np.zeros_like(cp1), where=cp1 > 0.0)
+    inv2 = np.divide(1.0, cp2, out=np.zeros_like(cp2), where=cp2 > 0.0)
+    mc = ap1 * inv1 + ap2 * inv2
+    ms = b1 * inv1 + b2 * inv2
+    special = cross == 0.0  # achromatic or exactly (anti)parallel hues: check the rare cases
+    if special.any():
+        mc[special & (cp1 == 0.0) & (cp2 == 0.0)] = 1.0  # both achromatic: h_bar = 0
+        opposite = special & (prod > 0.0) & (dot < 0.0)
+        if opposite.any():
+            _opposite_fix(opposite, ap1, b1, ap2, b2, prod, mc, ms, d_hp)
+    inv_m = 1.0 / np.sqrt(mc * mc + ms * ms)
+    ch = mc * inv_m
+    sh = ms * inv_m
+    h_bar = np.arctan2(sh, ch) * _DEG
+    h_bar[h_bar < 0.0] += 360.0
+
+    c2h = 2.0 * ch * ch - 1.0
+    s2h = 2.0 * sh * ch
+    c3h = ch * (4.0 * ch * ch - 3.0)
+    s3h = sh * (3.0 - 4.0 * sh * sh)
+    c4h = 2.0 * c2h * c2h - 1.0
+    s4h = 2.0 * s2h * c2h
+    t = (
+        1.0
+        - 0.17 * (ch * _C30 + sh * _S30)
+        + 0.24 * c2h
+        + 0.32 * (c3h * _C6 - s3h * _S6)
+        - 0.20 * (c4h * _C63 + s4h * _S63)
+    )
+
+    l_bar = 0.5 * (l1 + l2)
+    c_bar_p = 0.5 * (cp1 + cp2)
+    lm50 = (l_bar - 50.0) ** 2
+    s_l = 1.0 + 0.015 * lm50 / np.sqrt(20.0 + lm50)
+    s_c = 1.0 + 0.045 * c_bar_p
+    s_h = 1.0 + 0.015 * c_bar_p * t
+    cbp7 = _pow7(c_bar_p)
+    r_c = 2.0 * np.sqrt(cbp7 / (cbp7 + _25_POW_7))
+    z = (h_bar - 275.0) * (1.0 / 25.0)
+    d_theta = 30.0 * np.exp(-(z * z))
+    r_t = -np.sin(2.0 * d_theta * _RAD) * r_c
+
+    dl = (l2 - l1) / (k_l * s_l)
+    dc = (cp2 - cp1) / (k_c * s_c)
+    dhh = d_hp / (k_h * s_h)
+    return np.sqrt(dl * dl + dc * dc + dhh * dhh + r_t * dc * dhh)
+
+
+def _opposite_fix(sel, ap1, b1, ap2, b2, prod, mc, ms, d_hp) -> None:
+    """Exactly opposite hues: Sharma's degree formulas for the hue difference and mean hue."""
+    h1 = _hue_deg(b1[sel], ap1[sel])
+    h2 = _hue_deg(b2[sel], ap2[sel])
+    dh = h2 - h1  # |dh| = 180 exactly: no wrap
+    d_hp[sel] = 2.0 * np.sqrt(prod[sel]) * np.sin(dh * (0.5 * _RAD))
+    hs = h1 + h2
+    hb = np.where(np.abs(h1 - h2) > 180.0, np.where(hs < 360.0, (hs + 360.0) * 0.5, (hs - 360.0) * 0.5), hs * 0.5)
+    mc[sel] = np.cos(hb * _RAD)
+    ms[sel] = np.sin(hb * _RAD)

@@ -1,0 +1,184 @@
+"""Illuminant-estimation errors and the image correction used for CIEDE2000.
+
+Angular errors (degrees)
+------------------------
+* Recovery error: ``arccos(e . e_hat / (|e| |e_hat|))`` (Hordley & Finlayson 2006).
+* Reproduction error (Finlayson & Zakizadeh 2014): the angle between the
+  white surface reproduced with the estimate, ``e / e_hat``, and (1, 1, 1):
+  ``arccos(sum(e / e_hat) / (|e / e_hat| sqrt(3)))``.
+
+Vectors are divided by their largest component before any product (no
+overflow or underflow for huge or tiny vectors); cosines are clipped to
+[-1, 1] (parallel vectors give exactly 0, never NaN).  An all-zero *estimate*
+is treated as the neutral estimate (1, 1, 1), as the estimators' own fallback;
+estimate channels are floored at ``CHANNEL_FLOOR`` times the largest channel
+before dividing (an estimate with a zero channel gives a large but finite
+reproduction error).  A ground truth that is zero, negative or not finite,
+and a non-finite estimate, raise ``ValueError``.
+
+Correction for CIEDE2000 (see :func:`delta_e_corrected`)
+--------------------------------------------------------
+Von Kries diagonal correction ``I_c / e_c`` of the *test image* with the
+estimate and with the ground truth; each corrected image is scaled so that its
+mean Rec.709 luminance over the counted pixels equals the reference's (the
+canonical white-light render when given, else the ground-truth-corrected
+image), so the score measures colour, not brightness.  Linear Rec.709 / D65
+RGB -> CIE XYZ (matrix from the Rec.709 primaries and the D65 white point) ->
+CIELAB with the white (1, 1, 1) (Y = 1); values are not clipped (negatives
+from noise go through CIELAB's linear segment).  Counted pixels: finite in
+the test image and the reference, and with reference luminance above
+``LUMINANCE_FLOOR`` times the reference's largest luminance (unlit pixels:
+black shadows and background, would only add zeros); if none qualifies,
+every finite pixel counts.  The score is the mean CIEDE2000 over the counted
+pixels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+
+#: Estimate channels below this fraction of the largest channel are raised to it before dividing.
+CHANNEL_FLOOR = 1e-6
+#: Pixels darker than this fraction of the reference's largest luminance are not counted in CIEDE2000.
+LUMINANCE_FLOOR = 1e-3
+
+
+def _as_vectors(v: np.ndarray, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape[-1:] != (3,):
+        raise ValueError(f"{name} must have a last axis of length 3, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} contains NaN or Inf")
+    return a
+
+
+def _scaled_truth(truth: np.ndarray) -> np.ndarray:
+    t = _as_vectors(truth, "ground truth")
+    if (t < 0).any():
+        raise ValueError("ground-truth illuminant has a negative component")
+    m = t.max(axis=-1, keepdims=True)
+    if not (m > 0).all():
+        raise ValueError("ground-truth illuminant is a zero vector")
+    return t / m
+
+
+def _scaled_estimate(estimate: np.ndarray) -> np.ndarray:
+    e = _as_vectors(estimate, "estimate")
+    m = np.abs(e).max(axis=-1, keepdims=True)
+    zero = m == 0
+    e = np.where(zero, 1.0, e / np.where(zero, 1.0, m))
+    return e
+
+
+def _angle_deg(cos: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def recovery_angular_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray | float:
+    """Recovery angular error in degrees; broadcasts over leading axes."""
+    e = _scaled_estimate(estimate)
+    t = _scaled_truth(truth)
+    cos = (e * t).sum(axis=-1) / (np.sqrt((e * e).sum(axis=-1)) * np.sqrt((t * t).sum(axis=-1)))
+    out = _angle_deg(cos)
+    return float(out) if out.ndim == 0 else out
+
+
+def floored_estimate(estimate: np.ndarray) -> np.ndarray:
+    """Estimate scaled to max 1 with every channel at least ``CHANNEL_FLOOR`` (safe divisor)."""
+    e = _scaled_estimate(estimate)
+    return np.maximum(e, CHANNEL_FLOOR)
+
+
+def reproduction_angular_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray | float:
+    """Reproduction angular error in degrees (Finlayson & Zakizadeh 2014)."""
+    e = floored_estimate(estimate)
+    t = _scaled_truth(truth)
+    w = t / e
+    w = w / w.max(axis=-1, keepdims=True)
+    cos = w.sum(axis=-1) / (np.sqrt((w * w).sum(axis=-1)) * math.sqrt(3.0))
+    out = _angle_deg(cos)
+    return float(out) if out.ndim == 0 else out
+
+
+def von_kries_correct(image: np.ndarray, illuminant: np.ndarray) -> np.ndarray:
+    """Diagonal (von Kries) correction ``image / illuminant`` per channel, float64.
+
+    The illuminant is scaled to max 1 and floored (:func:`floored_estimate`), so a
+    zero channel never divides by zero.
+    """
+    img = np.asarray(image, dtype=np.float64)
+    return img / floored_estimate(illuminant)
+
+
+def delta_e_corrected(
+    image: np.ndarray,
+    estimate: np.ndarray,
+    truth: np.ndarray,
+    canonical: np.ndarray | None = None,
+    *,
+    reference_lab: tuple[np.ndarray, np.ndarray, float] | None = None,
+) -> float:
+    """Mean CIEDE2000 between the image corrected with the estimate and with the ground truth.
+
+    See the module docstring for the exact definition.
+
+    Parameters
+    ----------
+    image
+        (H, W, 3) linear test image.
+    estimate, truth
+        Illuminant RGB vectors (any scale).
+    canonical
+        Optional (H, W, 3) white-light render of the same scene: the exposure
+        reference and the source of the counted-pixel mask.
+    reference_lab
+        Optional cache from :func:`reference_for` (same image, truth and canonical).
+    """
+    ref = reference_lab if reference_lab is not None else reference_for(image, truth, canonical)
+    lab_ref, counted, target_y = ref
+    img = np.asarray(image, dtype=np.float64).reshape(-1, 3)[counted]
+    corr = img / floored_estimate(estimate)
+    y = float(rec709_luminance(corr).mean())
+    if y > 0:
+        corr *= target_y / y
+    lab = linear_rec709_to_lab(corr)
+    return float(delta_e_ciede2000(lab, lab_ref).mean())
+
+
+def reference_for(
+    image: np.ndarray, truth: np.ndarray, canonical: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Lab of the ground-truth-corrected counted pixels, the counted-pixel indices and the target luminance."""
+    img = np.asarray(image, dtype=np.float64)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) image, got shape {img.shape}")
+    flat = img.reshape(-1, 3)
+    gt = flat / floored_estimate(truth)
+    if canonical is not None:
+        can = np.asarray(canonical, dtype=np.float64)
+        if can.shape != img.shape:
+            raise ValueError(f"canonical image shape {can.shape} differs from the test image's {img.shape}")
+        refimg = can.reshape(-1, 3)
+    else:
+        refimg = gt
+    finite = np.isfinite(flat).all(axis=1) & np.isfinite(refimg).all(axis=1)
+    if not finite.any():
+        raise ValueError("no finite pixels to compare")
+    ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
+    top = float(ref_y[finite].max())
+    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
+    if not counted.any():
+        counted = finite
+    idx = np.flatnonzero(counted)
+    target_y = float(ref_y[idx].mean())
+    gt_c = gt[idx]
+    y = float(rec709_luminance(gt_c).mean())
+    if y > 0 and target_y > 0:
+        gt_c = gt_c * (target_y / y)
+    else:
+        target_y = y
+    return linear_rec709_to_lab(gt_c), idx, target_y

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import io
+import os
 import struct
+import subprocess
+import sys
 import zlib
 
 import numpy as np
@@ -98,6 +101,15 @@ def test_meshes_are_deterministic_and_vary_with_the_seed(kind):
         x, y = getattr(a, name), getattr(b, name)
         assert x.dtype == y.dtype and x.tobytes() == y.tobytes()
     assert a.points.shape != c.points.shape or not np.array_equal(a.points, c.points)
+
+
+def test_mesh_arrays_are_read_only():
+    m = make_mesh("box", rng(0))
+    with pytest.raises(ValueError):
+        m.points[0, 0] = 1.0
+    source = np.zeros((3, 3), np.float32)
+    meshes.MeshData("x", source, np.arange(3, dtype=np.int32), np.tile([0, 0, 1], (3, 1)).astype(np.float32), np.zeros((3, 2), np.float32))
+    source[0, 0] = 1.0  # the caller's array stays writable (MeshData keeps its own copy)
 
 
 def test_make_mesh_draws_only_from_the_given_generator():
@@ -545,3 +557,29 @@ def test_bad_images_raise_input_error_naming_the_file(tmp_path, name):
     assert name in str(info.value) and "\n" not in str(info.value)
     with pytest.raises(InputError, match="absent.png"):
         user_assets.load_user_texture(tmp_path / "absent.png")
+
+
+# ------------------------------------------------------------------------------ across processes
+
+_DIGEST_SCRIPT = """
+import hashlib, numpy as np
+from ccnord_usd.scene.meshes import MESH_KINDS, make_mesh
+from ccnord_usd.scene.textures import TEXTURE_KINDS, make_texture, encode_png
+h = hashlib.sha256()
+for k in MESH_KINDS:
+    m = make_mesh(k, np.random.Generator(np.random.PCG64(9)))
+    for a in (m.points, m.face_vertex_indices, m.normals, m.st):
+        h.update(a.tobytes())
+for k in TEXTURE_KINDS:
+    h.update(encode_png(make_texture(k, np.random.Generator(np.random.PCG64(9)), 64)))
+print(h.hexdigest())
+"""
+
+
+def test_assets_are_identical_across_processes_and_hash_seeds():
+    digests = set()
+    for hash_seed in ("0", "4242"):
+        env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+        out = subprocess.run([sys.executable, "-c", _DIGEST_SCRIPT], env=env, capture_output=True, text=True, check=True)
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1 and len(digests.pop()) == 64

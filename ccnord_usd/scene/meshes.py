@@ -58,9 +58,12 @@ UV_TILE_MIN_M = 0.05
 UV_TILE_MAX_M = 0.5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MeshData:
     """A triangle mesh ready for a USD ``Mesh`` prim (faceVarying normals and UVs).
+
+    The arrays are made read-only (a pooled mesh is shared by many scenes); instances compare
+    and hash by identity (compare arrays explicitly).
 
     Attributes
     ----------
@@ -81,6 +84,14 @@ class MeshData:
     face_vertex_indices: np.ndarray
     normals: np.ndarray
     st: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("points", "face_vertex_indices", "normals", "st"):
+            array = getattr(self, name)
+            if array.flags.writeable:  # keep a private read-only copy
+                array = np.array(array, copy=True)
+                array.flags.writeable = False
+                object.__setattr__(self, name, array)
 
     @property
     def triangle_count(self) -> int:

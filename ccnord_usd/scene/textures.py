@@ -4,7 +4,8 @@
 motifs and patterns": :data:`TEXTURE_KINDS` are
 
 ``uniform``       one colour;
-``gradient``      a smooth cosine ramp between two or three colours along an integer wave vector;
+``gradient``      a smooth ramp between two or three colours: a cosine wave along an integer wave
+                  vector, or (30 %) radial around a random centre (distance on the torus);
 ``smooth_noise``  Gaussian-filtered white noise (FFT, periodic) mapped onto two or three colours;
 ``sharp``         piecewise-constant regions with hard edges: Voronoi cells or random rectangles;
 ``motif``         repeated shapes (dots, rings, stars, diamonds, squares, crosses) on a ground;
@@ -173,20 +174,29 @@ def _uniform(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 def _gradient(rng: np.random.Generator, size: int) -> np.ndarray:
+    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
+    table = _mix_table(colours, MIX_LEVELS)
+    ii = np.arange(size)[:, None]
+    jj = np.arange(size)[None, :]
+    if rng.random() < 0.3:  # radial: distance on the torus from a random centre
+        cy, cx = rng.random(2) * size
+        dy = np.abs(ii + 0.5 - cy)
+        dx = np.abs(jj + 0.5 - cx)
+        dy = np.minimum(dy, size - dy)
+        dx = np.minimum(dx, size - dx)
+        t = np.sqrt(dx * dx + dy * dy) / (size / np.sqrt(2.0))
+        return _paint(np.rint(np.clip(t, 0.0, 1.0) * (MIX_LEVELS - 1)).astype(np.int64), table)
+    # a cosine wave along an integer wave vector: the value depends only on
+    # m = (kx*j + ky*i) mod size, so a table of `size` entries is painted
     while True:
         kx, ky = (int(v) for v in rng.integers(-2, 3, size=2))
         if kx or ky:
             break
     phase = rng.random() * 2.0 * np.pi
-    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
-    # the value depends only on m = (kx*i + ky*j) mod size: a table of `size` entries
     m = np.arange(size)
     t = 0.5 - 0.5 * np.cos(2.0 * np.pi * m / size + phase)
     levels = np.rint(t * (MIX_LEVELS - 1)).astype(np.int64)
-    table = _mix_table(colours, MIX_LEVELS)[levels]
-    ii = np.arange(size)[:, None]
-    jj = np.arange(size)[None, :]
-    return _paint((kx * jj + ky * ii) % size, table)
+    return _paint((kx * jj + ky * ii) % size, table[levels])
 
 
 def _smooth_noise(rng: np.random.Generator, size: int) -> np.ndarray:

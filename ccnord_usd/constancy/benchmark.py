@@ -168,7 +168,8 @@ def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Pa
         variant = (row["variant"] or "").strip()
         if not _VARIANT.match(variant):
             raise InputError(f"{where}: unknown variant {variant!r}")
-        path = render_dir / (row["file"] or "").strip()
+        # ``file`` is relative to the dataset folder (as the manifest's image keys are).
+        path = render_dir.parent.parent / (row["file"] or "").strip()
         if not path.is_file():
             raise InputError(f"{where}: image {path} does not exist")
         rgb = (_float(row, "r", where), _float(row, "g", where), _float(row, "b", where))

@@ -8,8 +8,9 @@ Angular errors (degrees)
   ``arccos(sum(e / e_hat) / (|e / e_hat| sqrt(3)))``.
 
 Vectors are divided by their largest component before any product (no
-overflow or underflow for huge or tiny vectors); cosines are clipped to
-[-1, 1] (parallel vectors give exactly 0, never NaN).  An all-zero *estimate*
+overflow or underflow for huge or tiny vectors); the angle is computed as
+``atan2(|a x b|, a . b)``, equal to the arccos of the cosine clipped to
+[-1, 1] but accurate near 0 (parallel vectors give exactly 0, never NaN).  An all-zero *estimate*
 is treated as the neutral estimate (1, 1, 1), as the estimators' own fallback;
 estimate channels are floored at ``CHANNEL_FLOOR`` times the largest channel
 before dividing (an estimate with a zero channel gives a large but finite
@@ -34,8 +35,6 @@ pixels.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -74,16 +73,24 @@ def _scaled_estimate(estimate: np.ndarray) -> np.ndarray:
     return e
 
 
-def _angle_deg(cos: np.ndarray) -> np.ndarray:
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+def _angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between vectors (..., 3) in degrees as atan2(|a x b|, a . b).
+
+    Mathematically arccos of the clipped cosine, but accurate near 0 and 180
+    degrees (parallel vectors give exactly 0, where arccos(1 - 1e-16) would
+    give about 1e-6 degrees).
+    """
+    cross = np.cross(a, b)
+    s = np.sqrt((cross * cross).sum(axis=-1))
+    c = (a * b).sum(axis=-1)
+    return np.degrees(np.arctan2(s, c))
 
 
 def recovery_angular_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray | float:
     """Recovery angular error in degrees; broadcasts over leading axes."""
     e = _scaled_estimate(estimate)
     t = _scaled_truth(truth)
-    cos = (e * t).sum(axis=-1) / (np.sqrt((e * e).sum(axis=-1)) * np.sqrt((t * t).sum(axis=-1)))
-    out = _angle_deg(cos)
+    out = _angle_between_deg(e, t)
     return float(out) if out.ndim == 0 else out
 
 
@@ -99,8 +106,7 @@ def reproduction_angular_error(estimate: np.ndarray, truth: np.ndarray) -> np.nd
     t = _scaled_truth(truth)
     w = t / e
     w = w / w.max(axis=-1, keepdims=True)
-    cos = w.sum(axis=-1) / (np.sqrt((w * w).sum(axis=-1)) * math.sqrt(3.0))
-    out = _angle_deg(cos)
+    out = _angle_between_deg(w, np.ones_like(w))
     return float(out) if out.ndim == 0 else out
 
 

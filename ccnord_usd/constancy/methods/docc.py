@@ -5,20 +5,24 @@ docs/benchmark.md), so this is our reconstruction of the model the paper
 describes, with our parameter choices:
 
 1. Single-opponent (SO) cells with unbalanced cone weights: from the image
-   smoothed with a Gaussian of ``sigma`` (1 px), four SO channels
-   R + w G, G + w R, B + w Y, Y + w B with Y = (R + G) / 2 and ``w = -0.6``
-   (unbalanced: |w| < 1, which keeps the transform invertible).
+   smoothed with a Gaussian of ``sigma`` (1 px), the opponent channels
+   R + w G, G + w R and B + w Y with Y = (R + G) / 2 and ``w = -0.6``
+   (unbalanced: |w| < 1 keeps the transform invertible).
 2. Double-opponent (DO) cells: centre-surround on each SO channel,
-   ``DO = SO - k * G_{3 sigma} * SO`` with ``k = 1`` (uniform regions give 0:
-   DO cells respond to colour edges), half-wave rectified (ON-centre cells).
-3. The rectified DO responses are transformed back to R, G, B with the
-   inverse of the 2 x 2 cone-weight transforms (Y's share goes back to R and G),
-   and the illuminant is the Minkowski ``p``-norm (p = 2) of their absolute
-   values per channel over the kept pixels (not saturated, 3x3 dilated).
+   ``DO = SO - k * G_{3 sigma} * SO`` with ``k = 1``: uniform regions give 0,
+   DO cells respond to colour edges.
+3. The DO responses are transformed back to R, G, B with the inverse of the
+   cone-weight transform, and the illuminant is the Minkowski ``p``-norm
+   (``p = 2``) of their absolute values per channel over the kept pixels (not
+   saturated, 3x3 dilated; user mask).
 
-On a gray scene under any light every DO response is the light times a
-common edge signal, so the estimate is exact; on coloured scenes it behaves
-like a rectified difference-of-Gaussians Gray-Edge.
+With linear cells, step 3's inverse undoes step 1 exactly, so the estimate
+equals the pooled centre-surround (difference-of-Gaussians) response of each
+channel; this implementation computes that directly, which is why ``w`` does
+not appear below.  (We tried half-wave rectified ON cells before the inverse:
+for strongly coloured lights an opponent coefficient changes sign and the
+inverse mixes ON and OFF responses, giving errors of ~9 degrees on gray
+scenes, so we kept the cells linear.)
 
 References
 ----------
@@ -27,6 +31,8 @@ Double-Opponency", IEEE TPAMI 37(10), 2015.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy import ndimage
@@ -44,7 +50,6 @@ def docc(
     mask: np.ndarray | None = None,
     *,
     sigma: float = 1.0,
-    cone_weight: float = -0.6,
     surround_ratio: float = 3.0,
     surround_weight: float = 1.0,
     p: float = 2.0,
@@ -55,51 +60,30 @@ def docc(
     Parameters
     ----------
     sigma
-        Receptive-field scale of the SO cells (pixels, > 0).
-    cone_weight
-        ``w`` in (-1, 0]: weight of the opponent cone input.
+        Receptive-field (centre) scale of the cells, pixels (> 0).
     surround_ratio, surround_weight
-        DO surround scale (x sigma) and weight ``k``.
+        Surround scale as a multiple of ``sigma`` (> 1) and its weight ``k``.
     p
         Minkowski norm of the pooling.
     """
-    if not -1.0 < cone_weight <= 0.0:
-        raise ValueError(f"cone_weight must be in (-1, 0], got {cone_weight}")
     if not sigma > 0:
         raise ValueError(f"sigma must be > 0, got {sigma}")
+    if not surround_ratio > 1:
+        raise ValueError(f"surround_ratio must be > 1, got {surround_ratio}")
     img = as_linear_image(image, planes=True)
     keep = kept_pixels(img, mask, saturation_level, 0)
     peak = float(img.max())
     if not peak > 0.0:
         return finish(np.zeros(3))
-    img /= peak
-    w = float(cone_weight)
-    # The SO/DO stages are linear up to the rectification, so filter R, G, B and
-    # Y = (R+G)/2 once: DoG(a R + b G) = a DoG(R) + b DoG(G).
-    dog = np.empty_like(img)
+    img *= 1.0 / peak
+    # The surround G_{3 sigma} is applied to the centre-smoothed signal as G_{sigma'} with
+    # sigma'^2 = (3 sigma)^2 - sigma^2 (Gaussians compose by adding variances).
+    extra = sigma * math.sqrt(surround_ratio**2 - 1.0)
+    everything = bool(keep.all())
+    est = np.empty(3)
     for c in range(3):
         centre = _smooth(img[c], sigma)
-        dog[c] = centre - surround_weight * _smooth(centre, sigma * np.sqrt(surround_ratio**2 - 1.0))
-    if keep.all():
-        r, g, b = dog[0].ravel(), dog[1].ravel(), dog[2].ravel()
-    else:
-        r, g, b = dog[0][keep], dog[1][keep], dog[2][keep]
-    y = 0.5 * (r + g)
-    rg = np.maximum(r + w * g, 0.0)
-    gr = np.maximum(g + w * r, 0.0)
-    by = np.maximum(b + w * y, 0.0)
-    yb = np.maximum(y + w * b, 0.0)
-    det = 1.0 - w * w
-    r_back = (rg - w * gr) / det
-    g_back = (gr - w * rg) / det
-    b_back = (by - w * yb) / det
-    y_back = (yb - w * by) / det
-    # Y = (R + G) / 2: its recovered part goes back to R and G equally.
-    est = np.array(
-        [
-            minkowski_mean(np.abs(r_back) + 0.5 * np.abs(y_back), p),
-            minkowski_mean(np.abs(g_back) + 0.5 * np.abs(y_back), p),
-            minkowski_mean(np.abs(b_back), p),
-        ]
-    )
+        do = centre - surround_weight * _smooth(centre, extra)
+        np.abs(do, out=do)
+        est[c] = minkowski_mean(do.ravel() if everything else do[keep], p)
     return finish(est)

@@ -81,6 +81,10 @@ def general_cc(
         raise ValueError(f"sigma must be >= 0, got {sigma}")
     img = as_linear_image(image, planes=True)
     keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1)
+    peak = float(img.max())
+    if not peak > 0.0:
+        return finish(np.zeros(3))
+    img *= 1.0 / peak  # scale-free from here on: derivative squares cannot overflow for HDR input
     everything = bool(keep.all())
     est = np.empty(3)
     for c in range(3):

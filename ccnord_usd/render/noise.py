@@ -114,4 +114,6 @@ def add_noise(image: np.ndarray, variance: float, seed: int) -> np.ndarray:
         are kept (see the module docstring); NaN or Inf pixels stay NaN or Inf.
     """
     img = np.asarray(image, dtype=np.float32)
-    return img + noise_field(img.shape, variance, seed)
+    noisy = noise_field(img.shape, variance, seed)
+    noisy += img  # the same float32 sum as img + noise, without another (H, W, 3) buffer
+    return noisy

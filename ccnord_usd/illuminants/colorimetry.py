@@ -161,6 +161,11 @@ def into_rendering_gamut(rgb: ArrayLike, min_channel: float = MIN_CHANNEL) -> tu
     return out, mapped[..., 0]
 
 
+_NEIGHBOURS = np.array([-1, 0, 1], dtype=np.int64)
+_T_LO = CCT_MIN_K * (1.0 - CCT_RANGE_SLACK)
+_T_HI = CCT_MAX_K * (1.0 + CCT_RANGE_SLACK)
+
+
 @functools.cache
 def _planckian() -> tuple[NDArray[np.float64], object]:
     """colour-science's Ohno (2013) Planckian table (T, u, v) and a KD-tree over its uv."""
@@ -198,43 +203,37 @@ def uv_to_CCT_Duv(uv: ArrayLike) -> NDArray[np.float64]:
     shape = uv.shape
     pts = uv.reshape(-1, 2)
     table, tree = _planckian()
-    finite = np.all(np.isfinite(pts), axis=-1)
+    finite = np.isfinite(pts).all(axis=-1)
     safe = np.where(finite[:, None], pts, table[len(table) // 2, 1:3])
     _, idx = tree.query(safe)
     idx = np.clip(np.asarray(idx, dtype=np.int64), 1, len(table) - 2)
-    Tp, up, vp = table[idx - 1].T
-    Ti, ui, vi = table[idx].T
-    Tn, un, vn = table[idx + 1].T
-    dp = np.hypot(up - safe[:, 0], vp - safe[:, 1])
-    di = np.hypot(ui - safe[:, 0], vi - safe[:, 1])
-    dn = np.hypot(un - safe[:, 0], vn - safe[:, 1])
+    rows = table[idx[:, None] + _NEIGHBOURS]  # (n, 3 neighbours: previous, nearest, next; T u v)
+    T3 = rows[..., 0]
+    d3 = np.hypot(rows[..., 1] - safe[:, :1], rows[..., 2] - safe[:, 1:])
+    Tp, Ti, Tn = T3.T
+    dp, di, dn = d3.T
     # triangular solution
-    length = np.hypot(un - up, vn - vp)
-    x = (dp**2 - dn**2 + length**2) / (2.0 * length)
-    T_t = Tp + (Tn - Tp) * (x / length)
-    v_tx = vp + (vn - vp) * (x / length)
-    sign = np.sign(safe[:, 1] - v_tx)
-    with np.errstate(invalid="ignore"):
-        D_t = np.sqrt(np.maximum(dp**2 - x**2, 0.0)) * sign
+    du = rows[:, 2, 1] - rows[:, 0, 1]
+    dv = rows[:, 2, 2] - rows[:, 0, 2]
+    length = np.hypot(du, dv)
+    x_l = (dp * dp - dn * dn + length * length) / (2.0 * length * length)  # x / l
+    sign = np.sign(safe[:, 1] - (rows[:, 0, 2] + dv * x_l))
+    T_t = Tp + (Tn - Tp) * x_l
+    x = x_l * length
+    D_t = np.sqrt(np.maximum(dp * dp - x * x, 0.0)) * sign
     # parabolic solution
     X = (Tn - Ti) * (Tp - Tn) * (Ti - Tp)
     a = (Tp * (dn - di) + Ti * (dp - dn) + Tn * (di - dp)) / X
-    b = -(Tp**2 * (dn - di) + Ti**2 * (dp - dn) + Tn**2 * (di - dp)) / X
+    b = -(Tp * Tp * (dn - di) + Ti * Ti * (dp - dn) + Tn * Tn * (di - dp)) / X
     c = -(dp * (Tn - Ti) * Ti * Tn + di * (Tp - Tn) * Tp * Tn + dn * (Ti - Tp) * Tp * Ti) / X
     with np.errstate(divide="ignore", invalid="ignore"):
         T_p = -b / (2.0 * a)
-        D_p = (a * T_p**2 + b * T_p + c) * sign
+        D_p = (a * T_p * T_p + b * T_p + c) * sign
     use_p = np.abs(D_t) >= 0.002
     T = np.where(use_p, T_p, T_t)
     D = np.where(use_p, D_p, D_t)
-    ok = (
-        finite
-        & np.isfinite(T)
-        & np.isfinite(D)
-        & (T >= CCT_MIN_K * (1.0 - CCT_RANGE_SLACK))
-        & (T <= CCT_MAX_K * (1.0 + CCT_RANGE_SLACK))
-    )
-    out = np.stack([np.where(ok, T, np.nan), np.where(ok, D, np.nan)], axis=-1)
+    ok = finite & (T >= _T_LO) & (T <= _T_HI) & np.isfinite(D)  # NaN T fails the comparisons
+    out = np.where(ok[:, None], np.stack([T, D], axis=-1), np.nan)
     return out.reshape(shape)
 
 

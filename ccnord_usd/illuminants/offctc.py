@@ -21,7 +21,7 @@ offctc_06    rose          2500       -0.050   rose/pink: retail (meat, bakery) 
 
 The nominal uv is the Planckian point offset by Duv along the locus normal
 (colour-science's ``CCT_to_uv_Ohno2013``).  Rec.709 cannot reproduce every one of
-them: ``locus-start`` (like every Planckian light below about 1900 K) lies
+them: ``locus-start`` (like every Planckian light below 1910 K) lies
 outside the triangle and has negative blue.  Such lights go through
 :func:`ccnord_usd.illuminants.colorimetry.into_rendering_gamut` (desaturate
 towards D65 along the straight xy line until the smallest channel is 1% of the

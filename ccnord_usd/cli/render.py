@@ -59,7 +59,8 @@ def _options(args: argparse.Namespace):
 
 
 def _run_render(args: argparse.Namespace) -> int:
-    from ccnord_usd.render.pipeline import RenderFailed, render_dataset
+    from ccnord_usd.render.pipeline import render_dataset
+    from render_backends.base import BackendError
 
     if args.list_backends:
         from render_backends.base import available_backends
@@ -81,7 +82,7 @@ def _run_render(args: argparse.Namespace) -> int:
             workers=workers,
             quiet=quiet,
         )
-    except RenderFailed as exc:
+    except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
         raise InputError(str(exc)) from exc
     if args.json:
         print(json.dumps(summary.to_dict(), sort_keys=True, indent=1))
@@ -94,11 +95,12 @@ def _run_render(args: argparse.Namespace) -> int:
 
 
 def _run_render_stage(args: argparse.Namespace) -> int:
-    from ccnord_usd.render.pipeline import RenderFailed, render_stage_file
+    from ccnord_usd.render.pipeline import render_stage_file
+    from render_backends.base import BackendError
 
     try:
         info = render_stage_file(args.stage, args.output, backend=args.backend, variant=args.variant, options=_options(args), force=args.force)
-    except RenderFailed as exc:
+    except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
         raise InputError(str(exc)) from exc
     if args.json:
         print(json.dumps(info, sort_keys=True, indent=1))

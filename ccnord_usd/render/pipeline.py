@@ -39,6 +39,7 @@ import json
 import re
 import time
 from collections.abc import Callable, Iterable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -524,6 +525,8 @@ def render_dataset(
             results[res.scene] = res
             if on_scene is not None:
                 on_scene(res)
+    except BrokenProcessPool as exc:
+        raise RenderFailed(f"{folder}: a worker process died (crashed or was killed) after {len(results)} of {len(jobs)} scenes; rerun to resume") from exc
     finally:
         if own_executor:
             ex.close()

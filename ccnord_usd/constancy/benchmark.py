@@ -1,8 +1,8 @@
 """Run colour-constancy methods over a rendered dataset and write the reports.
 
 Input: ``DIR/renders/<backend>/ground_truth.csv`` (columns scene, variant, file,
-r, g, b, noise_variance, noise_seed; ``file`` relative to that folder) and the
-EXR images it names.  Every non-canonical variant is a test image; the
+r, g, b, noise_variance, noise_seed; ``file`` relative to ``DIR``, or else to
+``DIR/renders/<backend>``) and the EXR images it names.  Every non-canonical variant is a test image; the
 scene's ``canonical`` variant (white light) is the exposure reference and the
 counted-pixel mask of CIEDE2000 (:func:`ccnord_usd.constancy.metrics.delta_e_corrected`).
 
@@ -168,9 +168,14 @@ def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Pa
         variant = (row["variant"] or "").strip()
         if not _VARIANT.match(variant):
             raise InputError(f"{where}: unknown variant {variant!r}")
-        # ``file`` is relative to the dataset folder (as the manifest's image keys are).
-        path = render_dir.parent.parent / (row["file"] or "").strip()
-        if not path.is_file():
+        # ``file`` is relative to the dataset folder (as the manifest's image keys are,
+        # e.g. renders/vtk/scene_00000/cluster_03.exr); a path relative to the
+        # render folder itself is accepted too.
+        rel = (row["file"] or "").strip()
+        path = render_dir.parent.parent / rel
+        if not path.is_file() and (render_dir / rel).is_file():
+            path = render_dir / rel
+        if not rel or not path.is_file():
             raise InputError(f"{where}: image {path} does not exist")
         rgb = (_float(row, "r", where), _float(row, "g", where), _float(row, "b", where))
         if min(rgb) < 0 or not max(rgb) > 0:

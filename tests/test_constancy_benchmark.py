@@ -1,0 +1,216 @@
+"""``ccnord benchmark`` on small datasets of real EXR files: reports, determinism, plug-ins, errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ccnord_usd.constancy.benchmark import CSV_COLUMNS, SUBSETS, run_benchmark
+from ccnord_usd.constancy.registry import DEFAULT_METHODS, resolve_method, resolve_methods
+from ccnord_usd.errors import InputError
+from ccnord_usd.exr import write_exr
+from tests.conftest import run_ccnord
+from tests.test_constancy_scenes import mondrian, rng
+
+VARIANTS = ("cluster_00", "cluster_04", "cluster_09", "cluster_17", "offctc_00", "offctc_06")
+
+
+def write_synthetic_dataset(root: Path, scenes: int = 3, h: int = 40, w: int = 56) -> Path:
+    """A dataset folder in the render pipeline's layout: canonical Mondrian x light (+ noise), real EXR files."""
+    rd = root / "renders" / "vtk"
+    rows = [["scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed"]]
+    for s in range(scenes):
+        scene = f"scene_{s:05d}"
+        can = mondrian(h, w, 8, purpose=f"bench:{s}") * np.linspace(0.5, 1.0, w)[None, :, None]
+        can[: h // 4, : w // 4] = 0.0  # an unlit corner
+        write_exr(rd / scene / "canonical.exr", can)
+        rows.append([scene, "canonical", f"renders/vtk/{scene}/canonical.exr", "1.0", "1.0", "1.0", "0", ""])
+        g = rng(f"bench-lights:{s}")
+        for v in VARIANTS:
+            light = g.uniform(0.15, 1.0, 3)
+            light /= light.max()
+            noisy = v in ("cluster_04", "offctc_06")
+            img = can * light
+            var = 1e-4 if noisy else 0.0
+            if noisy:
+                img = img + rng(f"noise:{s}:{v}").normal(0, math.sqrt(var), img.shape)
+            write_exr(rd / scene / f"{v}.exr", img)
+            rows.append([scene, v, f"renders/vtk/{scene}/{v}.exr", *(repr(float(x)) for x in light), repr(var), "7" if noisy else ""])
+    with open(rd / "ground_truth.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    return root
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    return write_synthetic_dataset(tmp_path_factory.mktemp("bench") / "ds")
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_cli_benchmark_writes_three_reports_with_finite_numbers(dataset):
+    r = run_ccnord("benchmark", str(dataset), "--backend", "vtk", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["images"] == 3 * len(VARIANTS)
+    assert summary["methods"] == list(DEFAULT_METHODS)
+    reports = dataset / "reports"
+    rows = _read_csv(reports / "benchmark.csv")
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    for row in rows:
+        for c in ("mean", "median", "trimean", "best25", "worst25", "runtime_s"):
+            assert math.isfinite(float(row[c])), row
+        assert float(row["best25"]) <= float(row["median"]) <= float(row["worst25"]) + 1e-9
+    got = {(row["method"], row["metric"], row["subset"]) for row in rows}
+    for m in DEFAULT_METHODS:
+        for metric in ("recovery", "reproduction", "ciede2000"):
+            for subset in SUBSETS:
+                assert (m, metric, subset) in got
+    md = (reports / "benchmark.md").read_text()
+    assert "| GW |" in md and "| LCH-Ridge |" in md and "Off-CTC" in md
+    png = (reports / "error_vs_runtime.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    per_image = _read_csv(reports / "per_image.csv")
+    assert len(per_image) == len(DEFAULT_METHODS) * 3 * len(VARIANTS)
+    assert not list(reports.glob(".tmp-*"))
+
+
+def test_exact_methods_on_scaled_canonical_images(dataset):
+    # Images are canonical x light: an estimator that returns the true light scores 0 everywhere,
+    # and the clean subset of Gray World equals Gray World's own definition.
+    res = run_benchmark(dataset, methods="gray_world,shades_of_gray", write=False)
+    gw = res.methods[0]
+    assert len(gw.errors["recovery"]) == 3 * len(VARIANTS)
+    clean = [i for i, rec in enumerate(res.images) if not rec.noisy]
+    from ccnord_usd.constancy.methods import gray_world
+    from ccnord_usd.constancy.metrics import recovery_angular_error
+    from ccnord_usd.exr import read_exr
+
+    for i in clean[:3]:
+        rec = res.images[i]
+        img, _ = read_exr(rec.path)
+        assert gw.errors["recovery"][i] == pytest.approx(float(recovery_angular_error(gray_world(img), np.array(rec.rgb))), abs=1e-12)
+
+
+def test_same_inputs_give_the_same_numbers(dataset, tmp_path):
+    a = run_benchmark(dataset, methods="gray_edge_1,msgp,lch_ridge,lch_trees", write=False)
+    b = run_benchmark(dataset, methods="gray_edge_1,msgp,lch_ridge,lch_trees", write=False)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
+    assert strip(a.rows()) == strip(b.rows())
+
+
+def test_learning_baselines_are_cross_fitted_on_cluster_images(dataset):
+    res = run_benchmark(dataset, methods="lch_ridge", write=False)
+    mr = res.methods[0]
+    assert "3-fold" in mr.note and "cluster" in mr.note
+    assert all(math.isfinite(x) for x in mr.errors["recovery"])
+
+
+def test_plugin_by_module_function_string(dataset):
+    res = run_benchmark(dataset, methods="ccnord_usd.constancy.methods:gray_world,gray_world", write=False)
+    plug, builtin = res.methods
+    assert plug.spec.kind == "plugin"
+    assert plug.errors["recovery"] == builtin.errors["recovery"]
+
+
+def test_plugin_by_entry_point(tmp_path, monkeypatch):
+    # A real installed-distribution layout on sys.path: importlib.metadata discovers its entry point.
+    pkg = tmp_path / "site"
+    (pkg / "my_estimators.py").parent.mkdir(parents=True)
+    (pkg / "my_estimators.py").write_text(
+        textwrap.dedent(
+            """
+            import numpy as np
+
+            def constant(image):
+                return [1.0, 0.5, 0.25]
+
+            class Broken:
+                def __call__(self, image):
+                    return [float("nan"), 1.0, 1.0]
+            """
+        )
+    )
+    dist = pkg / "my_estimators-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-estimators\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(
+        "[ccnord_usd.estimators]\nconst_light = my_estimators:constant\nbroken = my_estimators:Broken\n"
+    )
+    monkeypatch.syspath_prepend(str(pkg))
+    spec = resolve_method("const_light")
+    assert spec.kind == "plugin"
+    assert list(spec.estimate(np.ones((2, 2, 3)))) == [1.0, 0.5, 0.25]
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=16, w=16)
+    res = run_benchmark(ds, methods="const_light", write=False)
+    assert len(res.methods[0].errors["recovery"]) == len(VARIANTS)
+    with pytest.raises(InputError, match="broken"):
+        run_benchmark(ds, methods="broken", write=False)
+    monkeypatch.delitem(sys.modules, "my_estimators", raising=False)
+
+
+def test_unknown_methods_and_bad_plugins_are_input_errors():
+    with pytest.raises(InputError, match="unknown method"):
+        resolve_methods("gray_world,nope")
+    with pytest.raises(InputError, match="cannot import"):
+        resolve_method("no_such_module_xyz:f")
+    with pytest.raises(InputError, match="no attribute"):
+        resolve_method("ccnord_usd.constancy.methods:nope")
+    with pytest.raises(InputError):
+        resolve_methods(" , ")
+
+
+def test_cli_errors_are_one_line_exit_2(tmp_path, dataset):
+    r = run_ccnord("benchmark", str(tmp_path / "missing"))
+    assert r.returncode == 2 and "no such dataset folder" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    (tmp_path / "empty" / "renders" / "vtk").mkdir(parents=True)
+    r = run_ccnord("benchmark", str(tmp_path / "empty"))
+    assert r.returncode == 2 and "ground_truth.csv" in r.stderr
+    r = run_ccnord("benchmark", str(dataset), "--methods", "nope")
+    assert r.returncode == 2 and "unknown method" in r.stderr
+    bad = tmp_path / "bad" / "renders" / "vtk"
+    bad.mkdir(parents=True)
+    (bad / "ground_truth.csv").write_text("scene,variant,file\nscene_00000,cluster_00,x.exr\n")
+    r = run_ccnord("benchmark", str(tmp_path / "bad"))
+    assert r.returncode == 2 and "missing column" in r.stderr
+    assert not (tmp_path / "bad" / "reports").exists()
+
+
+def test_image_with_nan_is_an_input_error(tmp_path):
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=12, w=12)
+    img = np.full((12, 12, 3), 0.5, np.float32)
+    img[0, 0, 0] = np.nan
+    write_exr(ds / "renders" / "vtk" / "scene_00000" / "cluster_00.exr", img)
+    with pytest.raises(InputError, match="NaN"):
+        run_benchmark(ds, methods="gray_world", write=False)
+
+
+def test_list_methods():
+    r = run_ccnord("benchmark", "--list-methods", "x")
+    assert r.returncode == 0 and "weighted_gray_edge" in r.stdout and "lch_trees" in r.stdout
+
+
+@pytest.mark.slow
+def test_benchmark_on_a_tiny_real_rendered_dataset(tmp_path):
+    d = tmp_path / "real"
+    r = run_ccnord("generate", str(d), "--scenes", "2", "--seed", "5", "--resolution", "64x44", "-q")
+    assert r.returncode == 0, r.stderr
+    r = run_ccnord("render", str(d), "--workers", "1", "--variants", "canonical,cluster_00,cluster_07,offctc_00,offctc_05")
+    assert r.returncode == 0, r.stderr
+    r = run_ccnord("benchmark", str(d), "--backend", "vtk", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["images"] == 2 * 4
+    for row in summary["rows"]:
+        assert all(math.isfinite(float(row[c])) for c in ("mean", "median", "worst25"))
+    assert (d / "reports" / "error_vs_runtime.png").is_file()

@@ -70,3 +70,11 @@ def test_malformed_file_exit_2_names_file_and_line(tmp_path: Path, capsys) -> No
     assert main(["illuminants", "--illuminant-source", f"intel-tau={p}"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{p}:3: column 3 is NaN" in err
+
+
+def test_unwritable_plot_path_exit_2(tmp_path: Path, capsys) -> None:
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("not a folder")
+    assert main(["illuminants", "--plot", str(blocker / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write the plot" in err

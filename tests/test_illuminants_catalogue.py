@@ -234,7 +234,7 @@ def test_parse_illuminant_sources(tmp_path: Path) -> None:
         ([f"gehler={f}"], "unknown source 'gehler'"),
         ([f"rec={f}", f"rec={f}"], "given twice"),
         ([f"rec={tmp_path / 'no.csv'}"], "not found"),
-        ([f"rec={tmp_path}"], "not found"),
+        ([f"rec={tmp_path}"], "is a directory"),
     ):
         with pytest.raises(InputError, match=msg):
             parse_illuminant_sources(bad)

@@ -306,6 +306,8 @@ def parse_illuminant_sources(values: Sequence[str] | None) -> dict[str, Path]:
         if name in out:
             raise InputError(f"--illuminant-source {value!r}: source {name!r} given twice")
         p = Path(path)
+        if p.is_dir():
+            raise InputError(f"{p}: is a directory, expected an illuminant CSV file (from --illuminant-source {name}=...)")
         if not p.is_file():
             raise InputError(f"{p}: illuminant file not found (from --illuminant-source {name}=...)")
         out[name] = p

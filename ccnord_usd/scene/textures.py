@@ -161,7 +161,16 @@ def _mix_table(colours: np.ndarray, levels: int) -> np.ndarray:
 
 
 def _paint(index: np.ndarray, table_linear: np.ndarray) -> np.ndarray:
-    return _to_u8(table_linear)[index]
+    """``(H, W, 3)`` uint8: the sRGB encoding of ``table_linear[index]``.
+
+    The table rows are packed into 32-bit words so the gather is one 1-D ``take``.
+    """
+    table = _to_u8(table_linear)
+    packed = np.zeros((table.shape[0], 4), dtype=np.uint8)
+    packed[:, :3] = table
+    words = packed.view(np.uint32).reshape(-1)
+    gathered = np.take(words, index.astype(np.intp, copy=False))
+    return np.ascontiguousarray(gathered.view(np.uint8).reshape(index.shape + (4,))[..., :3])
 
 
 # --------------------------------------------------------------------------------------------
@@ -228,10 +237,19 @@ def _sharp(rng: np.random.Generator, size: int) -> np.ndarray:
         coord = np.arange(size, dtype=np.float32) + np.float32(0.5)
         dx = np.abs(coord[None, :] - seeds[:, 0:1].astype(np.float32))
         dy = np.abs(coord[None, :] - seeds[:, 1:2].astype(np.float32))
-        dx = np.minimum(dx, size - dx)
-        dy = np.minimum(dy, size - dy)
-        dist = dy[:, :, None] ** 2 + dx[:, None, :] ** 2  # (cells, row, column)
-        return _paint(cell_colour[np.argmin(dist, axis=0)], colours)
+        dx = np.minimum(dx, size - dx) ** 2
+        dy = np.minimum(dy, size - dy) ** 2
+        # nearest seed, one cell at a time (cache-friendly; ties go to the lower cell index)
+        best = dy[0][:, None] + dx[0][None, :]
+        nearest = np.zeros((size, size), dtype=np.int64)
+        dist = np.empty_like(best)
+        closer = np.empty(best.shape, dtype=bool)
+        for c in range(1, cells):
+            np.add(dy[c][:, None], dx[c][None, :], out=dist)
+            np.less(dist, best, out=closer)
+            np.copyto(best, dist, where=closer)
+            nearest[closer] = c
+        return _paint(cell_colour[nearest], colours)
     # random rectangles (wrapping around the tile) over a ground colour
     count = int(rng.integers(5, 20))
     colours = _distinct_albedos(rng, int(rng.integers(3, 7)), 0.15)
@@ -254,35 +272,41 @@ def _motif(rng: np.random.Generator, size: int) -> np.ndarray:
     stagger = n % 2 == 0 and rng.random() < 0.5
     radius = 0.2 + 0.22 * rng.random()  # in cell units
     colours = _distinct_albedos(rng, 1 + int(rng.integers(1, 3)), 0.2)  # ground + 1-2 motif colours
-    ii = np.arange(size)[:, None]
-    jj = np.arange(size)[None, :]
-    row = (ii * n) // size
-    y = ((ii * n) % size + 0.5) / size - 0.5  # cell-local coordinates in [-0.5, 0.5)
-    shift = np.where(stagger & (row % 2 == 1), size // (2 * n) if size % (2 * n) == 0 else 0, 0)
-    jx = (jj + shift) % size
-    col = (jx * n) // size
-    x = ((jx * n) % size + 0.5) / size - 0.5
-    r = np.sqrt(x * x + y * y)
+    # cell-local coordinates in [-0.5, 0.5): per row (y) and per column for even / odd rows (x)
+    k = np.arange(size)
+    row = (k * n) // size
+    y = (((k * n) % size + 0.5) / size - 0.5).astype(np.float32)[:, None]
+    half = size // (2 * n) if stagger and size % (2 * n) == 0 else 0
+    odd = (row % 2 == 1)[:, None]
+    col_even, col_odd = (k * n) // size, (((k + half) % size) * n) // size
+    x_even = (((k * n) % size + 0.5) / size - 0.5).astype(np.float32)
+    x_odd = (((((k + half) % size) * n) % size + 0.5) / size - 0.5).astype(np.float32)
+    x = np.where(odd, x_odd[None, :], x_even[None, :])
+    col = np.where(odd, col_odd[None, :], col_even[None, :])
+    row = row[:, None]
+    r2 = x * x + y * y
+    rad = np.float32(radius)
     if shape == "dot":
-        inside = r <= radius
+        inside = r2 <= rad * rad
     elif shape == "ring":
-        inside = (r <= radius) & (r >= 0.6 * radius)
+        inside = (r2 <= rad * rad) & (r2 >= np.float32(0.36) * rad * rad)
     elif shape == "star":
         points = 5
-        theta = np.arctan2(y, x) + 0.5 * np.pi
-        tri = np.abs(((theta * points / (2.0 * np.pi)) % 1.0) * 2.0 - 1.0)  # 1 at the points
-        inside = r <= radius * (0.45 + 0.55 * tri)
+        theta = np.arctan2(y, x) + np.float32(0.5 * np.pi)
+        tri = np.abs(((theta * np.float32(points / (2.0 * np.pi))) % np.float32(1.0)) * 2 - 1)  # 1 at the points
+        inside = np.sqrt(r2) <= rad * (np.float32(0.45) + np.float32(0.55) * tri)
     elif shape == "diamond":
-        inside = np.abs(x) + np.abs(y) <= radius * 1.2
+        inside = np.abs(x) + np.abs(y) <= rad * np.float32(1.2)
     elif shape == "square":
-        inside = np.maximum(np.abs(x), np.abs(y)) <= radius * 0.85
+        inside = np.maximum(np.abs(x), np.abs(y)) <= rad * np.float32(0.85)
     else:  # cross
-        arm = 0.3 * radius
-        inside = ((np.abs(x) <= arm) & (np.abs(y) <= radius)) | ((np.abs(y) <= arm) & (np.abs(x) <= radius))
+        arm = np.float32(0.3) * rad
+        ax, ay = np.abs(x), np.abs(y)
+        inside = ((ax <= arm) & (ay <= rad)) | ((ay <= arm) & (ax <= rad))
     if colours.shape[0] == 3:
         motif_index = 1 + (row + col) % 2  # alternate the two motif colours
     else:
-        motif_index = np.ones_like(row + col)
+        motif_index = np.ones((size, size), dtype=np.int64)
     index = np.where(inside, motif_index, 0)
     return _paint(index, colours)
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections import OrderedDict
 from pathlib import Path
 
@@ -37,7 +38,7 @@ import numpy as np
 from render_backends.base import BackendError, RenderOptions
 from render_backends.usd_scene import MeshData, SceneData, TextureData, load_texture_pixels, read_scene
 from render_backends.vtk_backend.gl_probe import install_hint, probe_egl
-from render_backends.vtk_backend.shadows import OcclusionScene, light_visibility
+from render_backends.vtk_backend.shadows import DepthUnprojector, OcclusionScene, light_visibility
 
 #: Default number of light samples per *output* pixel for a light with radius > 0.
 DEFAULT_LIGHT_SAMPLES: int = 16
@@ -52,10 +53,9 @@ _GL_RGBA32F = 0x8814
 _GL_RGBA = 0x1908
 _GL_FLOAT = 0x1406
 
-_POSITION_VS_DEC = "//VTK::PositionVC::Dec\nvarying vec3 ccnordWorldPosition;"
-_POSITION_VS_IMPL = "//VTK::PositionVC::Impl\n  ccnordWorldPosition = vertexMC.xyz;"
-_POSITION_FS_DEC = "//VTK::PositionVC::Dec\nvarying vec3 ccnordWorldPosition;"
-_POSITION_FS_LIGHT = "gl_FragData[0] = vec4(ccnordWorldPosition, 1.0);"
+def _matrix(m) -> np.ndarray:
+    """A vtkMatrix4x4 as a (4, 4) float64 array."""
+    return np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)], dtype=np.float64)
 
 
 def _prepare_environment() -> None:
@@ -71,13 +71,18 @@ def _driver_error(detail: str) -> BackendError:
 def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
     """Average ``factor x factor`` blocks of an (H*f, W*f, C) image, in float64, returned as float32.
 
-    NaN in a block gives NaN; infinities propagate.
+    The block sum is accumulated in float64 over the ``f^2`` strided sub-images (a fixed order, so
+    the result is deterministic), then divided by ``f^2``.  NaN in a block gives NaN; infinities
+    propagate.
     """
     if factor == 1:
         return np.ascontiguousarray(image, dtype=np.float32)
-    h, w, c = image.shape
-    blocks = image.reshape(h // factor, factor, w // factor, factor, c).astype(np.float64)
-    return np.ascontiguousarray(blocks.mean(axis=(1, 3)), dtype=np.float32)
+    acc = np.zeros((image.shape[0] // factor, image.shape[1] // factor, image.shape[2]), dtype=np.float64)
+    for a in range(factor):
+        for b in range(factor):
+            acc += image[a::factor, b::factor]
+    acc /= factor * factor
+    return acc.astype(np.float32)
 
 
 _SHARED_GL: dict[str, object] = {}
@@ -186,6 +191,8 @@ class VTKBackend:
         self._textures = _TextureCache(TEXTURE_CACHE_BYTES)
         self._vtk_textures: OrderedDict[tuple, object] = OrderedDict()
         self._closed = False
+        #: Seconds spent in each step of the last render (and the shaded fraction of sub-pixels).
+        self.last_timings: dict[str, float] = {}
 
     # ------------------------------------------------------------------ GL set-up
 
@@ -218,18 +225,19 @@ class VTKBackend:
             old.ReleaseGraphicsResources(window)
         _SHARED_GL.update(target=tex, target_size=(width, height))
 
-    def _grab(self, width: int, height: int) -> np.ndarray:
-        """Render and read the float attachment, (H, W, 4) float32, row 0 = top."""
+    def _grab(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """Render; read the float attachment (H, W, 4) and the depth buffer (H, W), float32, row 0 = top."""
         from vtkmodules.util.numpy_support import vtk_to_numpy
         from vtkmodules.vtkCommonCore import vtkFloatArray
 
         self._window.Render()
-        arr = vtkFloatArray()
-        self._window.GetRGBAPixelData(0, 0, width - 1, height - 1, 0, arr, 0)
-        img = vtk_to_numpy(arr)
-        if img.size != width * height * 4:
-            raise BackendError(f"vtk backend: read back {img.size} values, expected {width * height * 4}")
-        return img.reshape(height, width, 4)[::-1]
+        rgba, z = vtkFloatArray(), vtkFloatArray()
+        self._window.GetRGBAPixelData(0, 0, width - 1, height - 1, 0, rgba, 0)
+        self._window.GetZbufferData(0, 0, width - 1, height - 1, z)
+        img, depth = vtk_to_numpy(rgba), vtk_to_numpy(z)
+        if img.size != width * height * 4 or depth.size != width * height:
+            raise BackendError(f"vtk backend: read back {img.size} colour and {depth.size} depth values for {width}x{height}")
+        return img.reshape(height, width, 4)[::-1], depth.reshape(height, width)[::-1]
 
     # ------------------------------------------------------------------ scene
 
@@ -294,43 +302,29 @@ class VTKBackend:
         return pd
 
     def _build(self, scene: SceneData, width: int, height: int):
-        """Actors of both passes, light and camera for ``scene`` at ``width`` x ``height``."""
+        """Actors, light and camera for ``scene`` at ``width`` x ``height``."""
         from vtkmodules.vtkRenderingCore import vtkActor, vtkLight
         from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 
         ren = self._renderer
         ren.RemoveAllViewProps()
         ren.RemoveAllLights()
-        lit_actors, pos_actors = [], []
         for mesh in scene.meshes:
-            pd = self._polydata(mesh)
-            for pass_name in ("lit", "position"):
-                mapper = vtkOpenGLPolyDataMapper()
-                mapper.SetInputData(pd)
-                mapper.ScalarVisibilityOff()
-                mapper.SetVBOShiftScaleMethod(0)  # vertexMC must be the world position
-                actor = vtkActor()
-                actor.SetMapper(mapper)
-                prop = actor.GetProperty()
-                prop.SetInterpolationToPhong()
-                prop.SetAmbient(0.0)
-                prop.SetDiffuse(1.0)
-                prop.SetSpecular(0.0)
-                prop.BackfaceCullingOff()
-                if pass_name == "lit":
-                    prop.SetDiffuseColor(*mesh.material.diffuse_color)
-                    if mesh.material.texture is not None:
-                        actor.SetTexture(self._vtk_texture(mesh.material.texture))
-                    lit_actors.append(actor)
-                else:
-                    prop.LightingOff()
-                    sp = actor.GetShaderProperty()
-                    sp.AddVertexShaderReplacement("//VTK::PositionVC::Dec", True, _POSITION_VS_DEC, False)
-                    sp.AddVertexShaderReplacement("//VTK::PositionVC::Impl", True, _POSITION_VS_IMPL, False)
-                    sp.AddFragmentShaderReplacement("//VTK::PositionVC::Dec", True, _POSITION_FS_DEC, False)
-                    sp.AddFragmentShaderReplacement("//VTK::Light::Impl", True, _POSITION_FS_LIGHT, False)
-                    pos_actors.append(actor)
-                ren.AddActor(actor)
+            mapper = vtkOpenGLPolyDataMapper()
+            mapper.SetInputData(self._polydata(mesh))
+            mapper.ScalarVisibilityOff()
+            actor = vtkActor()
+            actor.SetMapper(mapper)
+            prop = actor.GetProperty()
+            prop.SetInterpolationToPhong()
+            prop.SetAmbient(0.0)
+            prop.SetDiffuse(1.0)
+            prop.SetSpecular(0.0)
+            prop.BackfaceCullingOff()
+            prop.SetDiffuseColor(*mesh.material.diffuse_color)
+            if mesh.material.texture is not None:
+                actor.SetTexture(self._vtk_texture(mesh.material.texture))
+            ren.AddActor(actor)
         # light: VTK multiplies by intensity * colour; UsdLux radiometry needs the 1/pi of a Lambertian BSDF
         radiant = scene.light.radiant_intensity / math.pi
         peak = float(np.max(np.abs(radiant)))
@@ -358,7 +352,6 @@ class VTKBackend:
         h_ap, v_ap = cam.conformed_apertures(width, height)
         vcam.SetWindowCenter(2.0 * cam.horizontal_aperture_offset_mm / h_ap, 2.0 * cam.vertical_aperture_offset_mm / v_ap)
         vcam.SetClippingRange(*cam.clipping_range)
-        return lit_actors, pos_actors
 
     # ------------------------------------------------------------------ public API
 
@@ -383,33 +376,44 @@ class VTKBackend:
         s = int(options.supersampling)
         if s < 1 or s != options.supersampling:
             raise BackendError(f"vtk backend: supersampling must be a positive integer, got {options.supersampling!r}")
+        t0 = time.perf_counter()
         scene = read_scene(stage_path, variant, texture_loader=self._textures.load)
+        t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:
             raise BackendError(f"vtk backend: bad resolution {width}x{height}")
         sw, sh = width * s, height * s
-        light_samples = int(options.extra.get("light_samples", DEFAULT_LIGHT_SAMPLES)) if options.extra else DEFAULT_LIGHT_SAMPLES
+        try:
+            light_samples = int((options.extra or {}).get("light_samples", DEFAULT_LIGHT_SAMPLES))
+        except ValueError:
+            raise BackendError(f"vtk backend: light_samples must be an integer, got {options.extra['light_samples']!r}") from None
+        if light_samples < 1:
+            raise BackendError(f"vtk backend: light_samples must be at least 1, got {light_samples}")
         self._ensure_window()
         max_size = 16384
         if sw > max_size or sh > max_size:
             raise BackendError(f"vtk backend: {sw}x{sh} supersampled image exceeds {max_size} pixels a side")
         self._attach_float_target(sw, sh)
-        lit_actors, pos_actors = self._build(scene, sw, sh)
-        for a in pos_actors:
-            a.VisibilityOff()
-        lit = self._grab(sw, sh)[..., :3].copy()
-        for a in lit_actors:
-            a.VisibilityOff()
-        for a in pos_actors:
-            a.VisibilityOn()
-        gbuf = self._grab(sw, sh)
+        self._build(scene, sw, sh)
+        lit, depth = self._grab(sw, sh)
         self._renderer.RemoveAllViewProps()
-        shade = (gbuf[..., 3] > 0.5) & np.any(lit != 0.0, axis=2)
-        vis = self._visibility(scene, gbuf, shade, s, light_samples)
-        lit *= vis[..., None]
-        return box_filter(lit, s)
+        vcam = self._renderer.GetActiveCamera()
+        unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
+                                     _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
+        t2 = time.perf_counter()
+        shade = (lit[..., 3] > 0.5) & ((lit[..., 0] != 0) | (lit[..., 1] != 0) | (lit[..., 2] != 0))
+        vis = self._visibility(scene, depth, unproject, shade, s, light_samples)
+        rgb = lit[..., :3]
+        rgb *= vis[..., None]
+        t3 = time.perf_counter()
+        out = box_filter(rgb, s)
+        t4 = time.perf_counter()
+        self.last_timings = {"read_stage_s": t1 - t0, "rasterise_s": t2 - t1, "shadows_s": t3 - t2, "filter_s": t4 - t3,
+                             "shaded_fraction": float(shade.mean()), "triangles": scene.triangle_count}
+        return out
 
-    def _visibility(self, scene: SceneData, gbuf: np.ndarray, shade: np.ndarray, s: int, light_samples: int) -> np.ndarray:
+    def _visibility(self, scene: SceneData, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray, s: int,
+                    light_samples: int) -> np.ndarray:
         """(sh, sw) float32 visible fraction of the light (1 where not shaded)."""
         if not scene.meshes or not shade.any():
             return np.ones(shade.shape, dtype=np.float32)
@@ -420,11 +424,11 @@ class VTKBackend:
         tris = np.concatenate([m.positions for m in scene.meshes]).astype(np.float32).reshape(-1, 3, 3)
         occ = OcclusionScene(self._embree_device, tris)
         lo, hi = scene.bounds()
-        diag = float(np.linalg.norm(np.concatenate([hi, scene.light.position]) - np.concatenate([lo, scene.light.position])))
-        diag = max(diag, float(np.linalg.norm(hi - lo)), 1e-6)
+        lo, hi = np.minimum(lo, scene.light.position), np.maximum(hi, scene.light.position)
+        diag = max(float(np.linalg.norm(hi - lo)), 1e-6)
         radius = float(scene.light.radius)
         k = max(1, math.ceil(light_samples / (s * s)))
-        return light_visibility(occ, gbuf[..., :3], shade, s, scene.light.position, radius, k, RAY_OFFSET_FRACTION * diag)
+        return light_visibility(occ, depth, unproject, shade, s, scene.light.position, radius, k, RAY_OFFSET_FRACTION * diag)
 
     def versions(self) -> dict[str, str]:
         """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels)."""

@@ -1,8 +1,8 @@
 """Shadow-ray visibility of the SphereLight, per G-buffer sub-pixel, with Embree.
 
-VTK rasterises each pixel's world position (a float G-buffer); here every lit
-sub-pixel casts occlusion rays towards the light and the visible fraction
-multiplies it.
+VTK rasterises the lit image and its depth buffer; each lit sub-pixel's world
+position is recovered from the depth (:class:`DepthUnprojector`), casts
+occlusion rays towards the light, and the visible fraction multiplies it.
 
 * Point light (radius 0): one ray to the centre per sub-pixel; exact up to the
   ray offset.
@@ -143,8 +143,53 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
     return visible
 
 
-def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.ndarray, supersampling: int,
-                     light_center: np.ndarray, light_radius: float, rays_per_subpixel: int,
+class DepthUnprojector:
+    """World positions of pixel centres from a perspective camera's [0, 1] depth buffer.
+
+    Built from the camera's world-to-NDC matrix ``world_to_ndc`` (OpenGL convention, z in
+    [-1, 1]) and the image size.  The eye-space distance ``d = B / (z_ndc + A)`` is computed
+    in float64 (it cancels near the far plane); the ray ``eye + d * D(x, y)``, with ``D``
+    the direction of unit forward component through the pixel centre, in float32.
+    """
+
+    def __init__(self, world_to_ndc: np.ndarray, projection: np.ndarray, width: int, height: int):
+        m_inv = np.linalg.inv(np.asarray(world_to_ndc, dtype=np.float64))
+        self.a = float(projection[2, 2])
+        self.b = float(projection[2, 3])
+
+        def unproject(nx, ny, nz):
+            v = m_inv @ np.array([nx, ny, nz, 1.0])
+            return v[:3] / v[3]
+
+        near = unproject(0.0, 0.0, -1.0)
+        far = unproject(0.0, 0.0, 1.0)
+        # eye: where the rays through (0,0) and (1,0) meet = the point the near/far points recede from
+        dn, df = self.b / (-1.0 + self.a), self.b / (1.0 + self.a)
+        axis = (far - near) / (df - dn)
+        self.eye = near - dn * axis
+        # D at NDC (nx, ny) = (unproject(nx, ny, -1) - eye) / dn, linear in nx, ny
+        d0 = (near - self.eye) / dn
+        dx = (unproject(1.0, 0.0, -1.0) - self.eye) / dn - d0
+        dy = (unproject(0.0, 1.0, -1.0) - self.eye) / dn - d0
+        nx = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
+        ny = 1.0 - (np.arange(height) + 0.5) * (2.0 / height)
+        self.col_term = (nx[:, None] * dx[None, :]).astype(np.float32)
+        self.row_term = (d0[None, :] + ny[:, None] * dy[None, :]).astype(np.float32)
+        self.eye32 = self.eye.astype(np.float32)
+
+    def __call__(self, depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """(N, 3) float32 world positions of pixels ``(rows, cols)`` (row 0 = top) of ``depth``."""
+        nz = depth[rows, cols].astype(np.float64) * 2.0 - 1.0
+        dist = (self.b / (nz + self.a)).astype(np.float32)
+        p = self.row_term[rows]
+        p += self.col_term[cols]
+        p *= dist[:, None]
+        p += self.eye32
+        return p
+
+
+def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray,
+                     supersampling: int, light_center: np.ndarray, light_radius: float, rays_per_subpixel: int,
                      ray_offset: float) -> np.ndarray:
     """Visible fraction of the light for every sub-pixel of a supersampled G-buffer.
 
@@ -152,8 +197,10 @@ def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.nda
     ----------
     scene
         The occluders.
-    positions
-        (sh, sw, 3) float32 world positions (row 0 = top); only ``shade`` pixels are read.
+    depth
+        (sh, sw) float32 depth buffer in [0, 1] (row 0 = top); only ``shade`` pixels are read.
+    unproject
+        Maps depth to world positions (:class:`DepthUnprojector`).
     shade
         (sh, sw) bool: pixels that see geometry facing the light (the others keep 1).
     supersampling
@@ -178,7 +225,6 @@ def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.nda
     h, w = sh // s, sw // s
     vis = np.ones((h, s, w, s), dtype=np.float32)
     shade_b = shade.reshape(h, s, w, s)
-    pos_b = positions.reshape(h, s, w, s, 3)
     c = np.asarray(light_center, dtype=np.float32)
     r = np.float32(light_radius)
     probes = probe_offsets(s)
@@ -188,7 +234,8 @@ def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.nda
     for a in range(s):
         for b in range(s):
             mask = shade_b[:, a, :, b]
-            p = pos_b[:, a, :, b][mask].astype(np.float32)
+            rows, cols = np.nonzero(mask)
+            p = unproject(depth, rows * s + a, cols * s + b)
             to_c = c[None, :] - p
             dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
             inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
@@ -219,13 +266,14 @@ def light_visibility(scene: OcclusionScene, positions: np.ndarray, shade: np.nda
     if r <= 0:
         return vis.reshape(sh, sw)
     # per output pixel: do the probes of all its shaded sub-pixels agree?
-    lo = np.full((h, s, w, s), np.inf, dtype=np.float32)
-    hi = np.full((h, s, w, s), -np.inf, dtype=np.float32)
+    lo_b = np.full((h, w), np.inf, dtype=np.float32)
+    hi_b = np.full((h, w), -np.inf, dtype=np.float32)
     for a, b, mask, *_, frac in classes:
-        lo[:, a, :, b][mask] = frac
-        hi[:, a, :, b][mask] = frac
-    lo_b = lo.min(axis=(1, 3))
-    hi_b = hi.max(axis=(1, 3))
+        cls = np.full((h, w), np.inf, dtype=np.float32)
+        cls[mask] = frac
+        np.minimum(lo_b, cls, out=lo_b)
+        cls[~mask] = -np.inf
+        np.maximum(hi_b, cls, out=hi_b)
     uniform_b = (lo_b == hi_b) & ((lo_b == 0) | (lo_b == 1))
     # pass 2: refine the sub-pixels of penumbra pixels
     for a, b, mask, p, u, v, scale, tfar, near, frac in classes:

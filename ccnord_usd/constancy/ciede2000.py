@@ -154,13 +154,21 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     d_hp = np.copysign(np.sqrt(arg), cross)
 
     # Mean hue direction: unit hue vectors summed (an achromatic colour contributes nothing).
-    inv1 = np.divide(1.0, cp1, out=np.zeros_like(cp1), where=cp1 > 0.0)
-    inv2 = np.divide(1.0, cp2, out=np.zeros_like(cp2), where=cp2 > 0.0)
-    mc = ap1 * inv1 + ap2 * inv2
-    ms = b1 * inv1 + b2 * inv2
-    special = cross == 0.0  # achromatic or exactly (anti)parallel hues: check the rare cases
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv1 = 1.0 / cp1
+        inv2 = 1.0 / cp2
+        mc = ap1 * inv1 + ap2 * inv2
+        ms = b1 * inv1 + b2 * inv2
+    special = cross == 0.0  # achromatic or exactly (anti)parallel hues: fix the rare cases
     if special.any():
-        mc[special & (cp1 == 0.0) & (cp2 == 0.0)] = 1.0  # both achromatic: h_bar = 0
+        idx = np.flatnonzero(special)
+        c1, c2 = cp1[idx], cp2[idx]
+        u1 = np.where(c1 > 0.0, 1.0 / np.where(c1 > 0.0, c1, 1.0), 0.0)
+        u2 = np.where(c2 > 0.0, 1.0 / np.where(c2 > 0.0, c2, 1.0), 0.0)
+        mc[idx] = ap1[idx] * u1 + ap2[idx] * u2
+        ms[idx] = b1[idx] * u1 + b2[idx] * u2
+        grey = idx[(c1 == 0.0) & (c2 == 0.0)]
+        mc[grey] = 1.0  # both achromatic: h_bar = 0
         opposite = special & (prod > 0.0) & (dot < 0.0)
         if opposite.any():
             _opposite_fix(opposite, ap1, b1, ap2, b2, prod, mc, ms, d_hp)

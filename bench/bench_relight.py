@@ -78,6 +78,7 @@ def pick_stages(args) -> list[Path]:
     from ccnord_usd.spec import spec_from_recipe
 
     tmp = Path(tempfile.mkdtemp(prefix="ccnord-bench-relight-"))
+    args.cleanup = tmp
     generate_dataset(tmp / "ds", spec_from_recipe(args.seed, args.scenes), quiet=True)
     return sorted((tmp / "ds" / "stages").glob("scene_*.usda"))
 
@@ -209,6 +210,10 @@ def main(argv: list[str] | None = None) -> int:
             out["supersampling_sweep"] = {"reference": args.sweep_reference, "rows": sweep}
     finally:
         backend.close()
+        if getattr(args, "cleanup", None):
+            import shutil
+
+            shutil.rmtree(args.cleanup, ignore_errors=True)
     print(f"machine: {out['machine']['cpu']}, {out['machine']['cores']} cores; backend {args.backend} {out.get('versions', {})}")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")

@@ -257,7 +257,7 @@ def test_ground_truth_csv_and_hashes(relit):
     assert list(rows[0]) == ["scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed"]
     assert [(r["scene"], r["variant"]) for r in rows] == sorted((f"scene_{k:05d}", v) for k in range(2) for v in ("canonical", "cluster_00", "cluster_01", "offctc_00"))
     by_key = {(r["scene"], r["variant"]): r for r in rows}
-    assert by_key[("scene_00001", "cluster_00")] | {} == {
+    assert by_key[("scene_00001", "cluster_00")] == {
         "scene": "scene_00001", "variant": "cluster_00", "file": f"renders/{backend_folder_name()}/scene_00001/cluster_00.exr",
         "r": "1.0", "g": "0.6", "b": "0.25", "noise_variance": "0", "noise_seed": "",
     }

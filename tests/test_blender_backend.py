@@ -69,8 +69,8 @@ def plane_closed_form(
     return value, inside
 
 
-def write_plane_override(tmp_path: Path, exposure: float, intensity: float, radius: float) -> Path:
-    """A stage that sublayers the analytic plane and changes its light."""
+def write_plane_override(tmp_path: Path, exposure: float, intensity: float, radius: float, camera_z: float | None = None) -> Path:
+    """A stage that sublayers the analytic plane and changes its light (and camera height)."""
     from pxr import Sdf
 
     layer = Sdf.Layer.CreateNew(str(tmp_path / "plane_override.usda"))
@@ -83,6 +83,11 @@ def write_plane_override(tmp_path: Path, exposure: float, intensity: float, radi
     light = Sdf.PrimSpec(scene, "Light", Sdf.SpecifierOver)
     for name, value in (("inputs:exposure", exposure), ("inputs:intensity", intensity), ("inputs:radius", radius)):
         Sdf.AttributeSpec(light, name, Sdf.ValueTypeNames.Float).default = value
+    if camera_z is not None:
+        from pxr import Gf
+
+        camera = Sdf.PrimSpec(scene, "Camera", Sdf.SpecifierOver)
+        Sdf.AttributeSpec(camera, "xformOp:translate", Sdf.ValueTypeNames.Double3).default = Gf.Vec3d(0, 0, camera_z)
     layer.Save()
     return Path(layer.realPath)
 
@@ -100,6 +105,14 @@ def test_plane_matches_closed_form(backend, tmp_path):
     rel2 = img2[inside] / ref[inside, None] - 1.0
     # Sampling the sphere adds noise (measured max 6.3e-3, std about 1e-3 at 64 samples), no bias.
     assert np.abs(rel2).max() < 1.5e-2 and rel2.std() < 3e-3 and abs(rel2.mean()) < 1e-4, (np.abs(rel2).max(), rel2.std(), rel2.mean())
+
+
+def test_background_is_black(backend, tmp_path):
+    """No hidden world light: seen from 10 m, everything around the 4 m plane is exactly 0."""
+    high = write_plane_override(tmp_path, exposure=0.0, intensity=math.pi, radius=0.0, camera_z=10.0)
+    img = backend.render(high, "canonical", RenderOptions(samples=4, threads=2, resolution=(48, 32)))
+    assert np.all(img[:, :6] == 0) and np.all(img[:, -6:] == 0) and np.all(img[:3] == 0)
+    assert img[16, 24].min() > 0.7
 
 
 def test_resolution_override_keeps_the_horizontal_field_of_view(backend):
@@ -348,3 +361,38 @@ def test_worker_dying_mid_job_is_retried_once(monkeypatch, tmp_path):
     msg = str(info.value)
     assert "failed twice" in msg and "Segmentation fault" in msg and "orange" in msg and "\n" not in msg
     assert calls.read_text().count("started") == 2
+
+
+def test_garbage_collection_ends_the_subprocess():
+    import gc
+
+    b = get_backend("blender")()
+    b.render(PLANE, "canonical", RenderOptions(samples=1, resolution=(8, 8)))
+    proc, workdir = b._worker.proc, b._workdir
+    assert proc.poll() is None and workdir.is_dir()
+    del b
+    gc.collect()
+    assert proc.poll() is not None  # ended and reaped
+    assert not workdir.exists()
+
+
+def test_backend_switch_on_an_existing_dataset(tmp_path):
+    """Render a generated dataset with VTK, then with Blender: both sets of images and ground truth."""
+    from ccnord_usd.cli import main
+    from ccnord_usd.exr import read_exr
+
+    ds = tmp_path / "ds"
+    assert main(["generate", str(ds), "--scenes", "1", "--seed", "5", "--resolution", "40x28", "-q"]) == 0
+    common = ["--variants", "canonical,cluster_00", "--workers", "1"]
+    assert main(["render", str(ds), "--backend", "vtk", *common]) == 0
+    assert main(["render", str(ds), "--backend", "blender", "--samples", "16", *common]) == 0
+    for name in ("vtk", "blender"):
+        root = ds / "renders" / name
+        assert (root / "ground_truth.csv").is_file()
+        images = sorted((root / "scene_00000").glob("*.exr"))
+        assert [p.stem for p in images] == ["canonical", "cluster_00"]
+    v, _ = read_exr(ds / "renders" / "vtk" / "scene_00000" / "canonical.exr")
+    b, hdr = read_exr(ds / "renders" / "blender" / "scene_00000" / "canonical.exr")
+    assert hdr["ccnord:backend"] == "blender" and b.shape == v.shape == (28, 40, 3)
+    # Same physics at bounces 0: the image means agree closely (per-pixel statistics: bench/bench_cross_backend.py).
+    assert abs(float(b.mean()) / float(v.mean()) - 1.0) < 0.05

@@ -64,7 +64,7 @@ def _principled_to_diffuse(material) -> int:
     sheen to switch off.  The base colour (constant or linked texture) and a linked
     normal are carried over.  Returns the number of nodes replaced.
     """
-    if not material.use_nodes or material.node_tree is None:
+    if material.node_tree is None:
         return 0
     tree = material.node_tree
     replaced = 0
@@ -196,7 +196,7 @@ def prepare_scene(job: dict) -> dict:
 
     # World: black, no hidden ambient light.
     world = bpy.data.worlds.new("ccnord_black")
-    if not world.use_nodes:  # Blender 5 worlds have node trees already (use_nodes is deprecated)
+    if world.node_tree is None:  # Blender 5 worlds have node trees already (use_nodes is deprecated)
         world.use_nodes = True
     bg = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
     bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)

@@ -371,3 +371,22 @@ def test_cli_render_stage_hand_written_stage_and_overwrite_refusal(tmp_path):
     canonical, header = read_exr(out)
     assert header["ccnord:variant"] == "canonical"
     np.testing.assert_allclose(orange, canonical * np.array([1, 0.6, 0.25], np.float32), rtol=RELIGHT_RTOL, atol=RELIGHT_ATOL)
+
+
+def test_generated_dataset_renders_into_the_manifest_and_verifies(tmp_path):
+    """A dataset from the generator: images on the [0, 1] scale, hashes in the manifest, verify passes."""
+    from ccnord_usd.dataset import generate_dataset
+    from ccnord_usd.manifest import load_manifest
+    from ccnord_usd.render.pipeline import render_dataset
+    from ccnord_usd.spec import spec_from_recipe
+
+    root = tmp_path / "gen"
+    generate_dataset(root, spec_from_recipe(3, 1), quiet=True)
+    summary = render_dataset(root, backend=BACKEND, variants="canonical,offctc", options=RenderOptions(supersampling=1, resolution=(70, 48)), workers=1, quiet=True)
+    assert summary.images_written == 8 and summary.manifest_updated
+    record = load_manifest(root)["renders"][backend_folder_name()]
+    assert record["images"] == images_of(root) and len(record["images"]) == 8
+    canonical, _ = read_exr(root / "renders" / backend_folder_name() / "scene_00000" / "canonical.exr")
+    assert 0.0 < canonical.max() <= 1.0 + 1e-6  # the generator's exposure keeps the canonical image in [0, 1]
+    r = subprocess.run([*CCNORD, "verify", str(root)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr

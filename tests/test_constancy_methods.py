@@ -87,7 +87,7 @@ def test_gray_edge_recovers_light_when_edges_average_gray(order, fn):
     e = _interior(_edges(refl, order), 3).reshape(-1, 3)
     refl = refl / ((e**5).mean(axis=0) ** (1 / 5))  # channel scaling scales derivatives linearly
     refl *= 0.8 / refl.max()
-    assert angle_deg(fn(refl * LIGHT), LIGHT) < 1e-8
+    assert angle_deg(fn(refl * LIGHT), LIGHT) < 1e-4  # derivatives are computed in float32
 
 
 def test_gray_edge_ignores_a_uniform_colour_cast_offset_free_scene():

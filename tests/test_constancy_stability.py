@@ -15,6 +15,8 @@ from ccnord_usd.errors import InputError
 from tests.test_constancy_scenes import LIGHT, angle_deg, mondrian, rng, under
 
 NAMES = [n for n in M.__all__ if n != "general_cc"]
+#: Methods that filter in float32 (estimates accurate to about 1e-6 degrees).
+FLOAT32 = ["gray_edge_1", "gray_edge_2", "weighted_gray_edge", "docc", "grayness_index", "msgp"]
 #: Methods without absolute thresholds: their estimate does not change when the image is scaled.
 SCALE_FREE = ["gray_world", "shades_of_gray", "gray_edge_1", "gray_edge_2", "weighted_gray_edge", "pca", "lsrs", "docc", "bb_cc"]
 
@@ -45,7 +47,7 @@ def test_constant_image(name):
     c = np.array([0.5, 0.3, 0.2])
     est = _ok(getattr(M, name)(np.broadcast_to(c, (20, 24, 3)).copy()))
     if name in ("gray_world", "shades_of_gray", "pca", "lsrs", "bb_cc", "grayness_index", "msgp"):
-        assert angle_deg(est, c) < 1e-9  # the only colour in the image
+        assert angle_deg(est, c) < (1e-5 if name in FLOAT32 else 1e-9)  # the only colour in the image
     # edge-based methods see no edge: neutral fallback (or the colour) -- either way finite
 
 
@@ -63,7 +65,7 @@ def test_hdr_values_far_above_one(name):
     if name in SCALE_FREE:
         a = getattr(M, name)(img, saturation_level=None)
         b = getattr(M, name)(_scene(), saturation_level=None)
-        assert angle_deg(a, b) < 1e-6
+        assert angle_deg(a, b) < (1e-4 if name in FLOAT32 else 1e-9)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -71,7 +73,7 @@ def test_tiny_values(name):
     img = _scene().astype(np.float64) * 1e-8
     est = _ok(getattr(M, name)(img))
     if name in SCALE_FREE:
-        assert angle_deg(est, getattr(M, name)(_scene())) < 1e-6
+        assert angle_deg(est, getattr(M, name)(_scene())) < (1e-4 if name in FLOAT32 else 1e-9)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -37,6 +37,16 @@ class InvalidImageError(InputError, ValueError):
     """An image that no estimator accepts (wrong shape, empty, NaN or Inf)."""
 
 
+def _check_finite(arr: np.ndarray) -> None:
+    """Raise InvalidImageError if ``arr`` holds NaN or Inf (max and min propagate both: no mask array)."""
+    if arr.dtype.kind in "iub":
+        return
+    if np.isfinite(arr.max()) and np.isfinite(arr.min()):
+        return
+    bad = int(np.count_nonzero(~np.isfinite(arr)))
+    raise InvalidImageError(f"image contains {bad} NaN or Inf value(s); estimators need finite linear RGB")
+
+
 def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bool = False) -> np.ndarray:
     """Validate an (H, W, 3) linear RGB image and return it as a float64 copy.
 
@@ -62,13 +72,43 @@ def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bo
         raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
         raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
+    _check_finite(arr)
     out = np.array(arr.transpose(2, 0, 1) if planes else arr, dtype=np.float64, order="C", copy=True)
-    if not np.isfinite(out).all():
-        bad = int(np.count_nonzero(~np.isfinite(out)))
-        raise InvalidImageError(f"image contains {bad} NaN or Inf value(s); estimators need finite linear RGB")
     if clip_negative:
         np.maximum(out, 0.0, out=out)
     return out
+
+
+def as_scaled_planes(image: np.ndarray) -> tuple[np.ndarray, float]:
+    """Validated (3, H, W) float32 planes divided by the image's peak, and the peak.
+
+    For methods that filter whole images: float32 halves the memory traffic
+    (the rendered EXRs are float32 already) and statistics are accumulated in
+    float64.  Dividing by the peak (largest absolute value; 1 for a black
+    image) first means huge values cannot overflow and tiny ones do not become
+    subnormal.  Absolute thresholds of a method (saturation level, dark level)
+    must be divided by the returned peak.  Negatives are clipped to 0; NaN / Inf
+    raise :class:`InvalidImageError` as in :func:`as_linear_image`.
+    """
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
+        raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
+    _check_finite(arr)
+    peak = max(float(arr.max()), -float(arr.min()))
+    if not peak > 0.0:
+        return np.zeros((3, *arr.shape[:2]), dtype=np.float32), 1.0
+    src = arr.transpose(2, 0, 1)
+    if arr.dtype == np.float32 and 1e-30 < peak < 1e30:
+        out = np.array(src, dtype=np.float32, order="C", copy=True)
+        out *= np.float32(1.0 / peak)
+    else:
+        out = np.array(np.asarray(src, dtype=np.float64) * (1.0 / peak), dtype=np.float32, order="C")
+    np.maximum(out, np.float32(0.0), out=out)
+    return out, peak
 
 
 def as_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
@@ -91,15 +131,18 @@ def channel_sum(planes: np.ndarray) -> np.ndarray:
     return planes[0] + planes[1] + planes[2]
 
 
-def saturation_keep(planes: np.ndarray, level: float | None, *, dilate: bool = True) -> np.ndarray:
+def saturation_keep(
+    planes: np.ndarray, level: float | None, *, dilate: bool = True, scale: float = 1.0
+) -> np.ndarray:
     """True where a pixel of a (3, H, W) image is *not* saturated (max channel < ``level``).
 
     Optionally dilated 3x3, following van de Weijer's ``general_cc``: neighbours
     of a clipped pixel are removed too.  ``level=None`` keeps every pixel.
+    ``scale``: the planes are the image divided by ``scale`` (see :func:`as_scaled_planes`).
     """
     if level is None:
         return np.ones(planes.shape[1:], dtype=bool)
-    sat = channel_max(planes) >= float(level)
+    sat = channel_max(planes) >= float(level) / scale
     if dilate and sat.any():
         sat = ndimage.binary_dilation(sat, structure=np.ones((3, 3), dtype=bool))
     return ~sat
@@ -183,6 +226,6 @@ def minkowski_mean(values: np.ndarray, p: float, weights: np.ndarray | None = No
         return 0.0
     if math.isinf(p):
         return m
-    scaled = v / m
-    mean = float(np.mean(integer_power(scaled, p)))
+    scaled = v * (1.0 / m) if v.dtype == np.float64 else v * np.float32(1.0 / m)
+    mean = float(np.mean(integer_power(scaled, p), dtype=np.float64))
     return m * mean ** (1.0 / p)

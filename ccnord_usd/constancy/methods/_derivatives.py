@@ -40,7 +40,10 @@ def second_order_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
     gxx = gaussian_derivative(channel, sigma, 2, 0)
     gyy = gaussian_derivative(channel, sigma, 0, 2)
     gxy = gaussian_derivative(channel, sigma, 1, 1)
-    out = gxx * gxx
-    out += gyy * gyy
-    out += 4.0 * gxy * gxy
-    return np.sqrt(out, out=out)
+    np.multiply(gxx, gxx, out=gxx)
+    np.multiply(gyy, gyy, out=gyy)
+    np.multiply(gxy, gxy, out=gxy)
+    gxy *= gxy.dtype.type(4.0)
+    gxx += gyy
+    gxx += gxy
+    return np.sqrt(gxx, out=gxx)

@@ -37,7 +37,7 @@ def log_chroma_grayness(img: np.ndarray, sigma: float = 0.5) -> tuple[np.ndarray
     sm = np.empty_like(img)
     for c in range(3):
         sm[c] = box7(img[c])
-    np.maximum(sm, TINY, out=sm)
+    np.maximum(sm, sm.dtype.type(TINY), out=sm)
     contrast = np.maximum.reduce([gradient_magnitude(sm[c], sigma) for c in range(3)])
     log_norm = np.log(sm[0] + sm[1] + sm[2])
     lr = np.log(sm[0]) - log_norm
@@ -62,7 +62,7 @@ def angular_grayness(img: np.ndarray, sigma: float = 0.5) -> tuple[np.ndarray, n
     for c in range(3):
         m[c] = gradient_magnitude(np.log(np.maximum(img[c], TINY)), sigma)
     flat = (m[0] < TINY) & (m[1] < TINY) & (m[2] < TINY)
-    np.maximum(m, TINY, out=m)
+    np.maximum(m, m.dtype.type(TINY), out=m)
     norm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
     cosang = (m[0] + m[1] + m[2]) / (norm * math.sqrt(3.0))
     np.clip(cosang, -1.0, 1.0, out=cosang)

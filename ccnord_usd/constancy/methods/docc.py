@@ -37,7 +37,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from ccnord_usd.constancy._image import as_linear_image, finish, minkowski_mean
+from ccnord_usd.constancy._image import as_scaled_planes, finish, minkowski_mean
 from ccnord_usd.constancy.methods.general import kept_pixels
 
 
@@ -70,12 +70,10 @@ def docc(
         raise ValueError(f"sigma must be > 0, got {sigma}")
     if not surround_ratio > 1:
         raise ValueError(f"surround_ratio must be > 1, got {surround_ratio}")
-    img = as_linear_image(image, planes=True)
-    keep = kept_pixels(img, mask, saturation_level, 0)
-    peak = float(img.max())
-    if not peak > 0.0:
+    img, scale = as_scaled_planes(image)  # float32, divided by the peak
+    keep = kept_pixels(img, mask, saturation_level, 0, scale)
+    if not float(img.max()) > 0.0:
         return finish(np.zeros(3))
-    img *= 1.0 / peak
     # The surround G_{3 sigma} is applied to the centre-smoothed signal as G_{sigma'} with
     # sigma'^2 = (3 sigma)^2 - sigma^2 (Gaussians compose by adding variances).
     extra = sigma * math.sqrt(surround_ratio**2 - 1.0)

@@ -21,6 +21,7 @@ import numpy as np
 
 from ccnord_usd.constancy._image import (
     as_linear_image,
+    as_scaled_planes,
     as_mask,
     finish,
     minkowski_mean,
@@ -31,10 +32,15 @@ from ccnord_usd.constancy._image import (
 from ccnord_usd.constancy.methods._derivatives import gaussian_derivative, gradient_magnitude, second_order_magnitude
 
 
-def kept_pixels(img: np.ndarray, mask: np.ndarray | None, saturation_level: float | None, border: int) -> np.ndarray:
-    """User mask AND not saturated AND not in the border of a (3, H, W) image; all pixels if that is empty."""
+def kept_pixels(
+    img: np.ndarray, mask: np.ndarray | None, saturation_level: float | None, border: int, scale: float = 1.0
+) -> np.ndarray:
+    """User mask AND not saturated AND not in the border of a (3, H, W) image; all pixels if that is empty.
+
+    ``scale``: ``img`` is the image divided by ``scale`` (see ``as_scaled_planes``).
+    """
     keep = as_mask(mask, img.shape[1:])
-    keep &= saturation_keep(img, saturation_level)
+    keep &= saturation_keep(img, saturation_level, scale=scale)
     remove_border(keep, border)
     return or_all(keep)
 
@@ -69,6 +75,12 @@ def general_cc(
         reference uses the clip level of the data (255 for 8-bit); the rendered
         datasets are exposure-scaled to [0, 1], so the default is 1.0.
 
+    Notes
+    -----
+    With derivatives or smoothing (``njet > 0`` or ``sigma > 0``) the image is
+    filtered in float32 after division by its peak (statistics in float64);
+    Gray World / Shades of Gray / White Patch work in float64.
+
     Returns
     -------
     (3,) float64 unit-norm estimate.
@@ -79,12 +91,15 @@ def general_cc(
         raise ValueError(f"Minkowski norm p must be > 0, got {p}")
     if sigma < 0:
         raise ValueError(f"sigma must be >= 0, got {sigma}")
-    img = as_linear_image(image, planes=True)
-    keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1)
-    peak = float(img.max())
-    if not peak > 0.0:
+    if njet == 0 and sigma == 0:
+        img = as_linear_image(image, planes=True)  # plain statistics: float64, exact
+        scale = 1.0
+    else:
+        # Filtering: float32 planes divided by the peak (derivative squares cannot overflow).
+        img, scale = as_scaled_planes(image)
+    keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1, scale)
+    if not float(img.max()) > 0.0:
         return finish(np.zeros(3))
-    img *= 1.0 / peak  # scale-free from here on: derivative squares cannot overflow for HDR input
     everything = bool(keep.all())
     est = np.empty(3)
     for c in range(3):

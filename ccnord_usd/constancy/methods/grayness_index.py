@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_linear_image, as_mask, channel_max, channel_sum, finish, or_all
+from ccnord_usd.constancy._image import as_mask, as_scaled_planes, channel_max, channel_sum, finish, or_all
 from ccnord_usd.constancy.methods._grayness import box7, log_chroma_grayness, smallest
 
 
@@ -40,13 +40,13 @@ def grayness_index(
     """Grayness Index estimate (unit-norm RGB)."""
     if not 0 < npre_percent <= 100:
         raise ValueError(f"npre_percent must be in (0, 100], got {npre_percent}")
-    img = as_linear_image(image, planes=True)
+    img, scale = as_scaled_planes(image)  # float32, divided by the peak: thresholds scale too
     keep = as_mask(mask, img.shape[1:])
     if saturation_level is not None:
-        keep &= channel_max(img) < saturation_level
-    keep &= channel_sum(img) > dark_level
+        keep &= channel_max(img) < saturation_level / scale
+    keep &= channel_sum(img) > dark_level / scale
     gi, contrast = log_chroma_grayness(img)
-    keep &= contrast > delta
+    keep &= contrast > delta / scale
     keep = or_all(keep)
     top = float(gi.max())
     gi[~keep] = top
@@ -54,5 +54,5 @@ def grayness_index(
     n = gi.size
     k = int(np.floor(npre_percent * n / 100.0))
     chosen = smallest(gi.ravel(), k)
-    est = img.reshape(3, -1)[:, chosen].mean(axis=1)
+    est = img.reshape(3, -1)[:, chosen].mean(axis=1, dtype=np.float64)
     return finish(est)

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_linear_image, as_mask, channel_max, channel_sum, finish, or_all
+from ccnord_usd.constancy._image import as_mask, as_scaled_planes, channel_max, channel_sum, finish, or_all
 from ccnord_usd.constancy.methods._grayness import angular_grayness, box7, smallest
 
 
@@ -44,7 +44,7 @@ def mean_shift_mode(
     bandwidth: float,
     *,
     max_iterations: int = 100,
-    tolerance: float = 1e-7,
+    tolerance: float = 1e-3,
 ) -> tuple[np.ndarray | None, int]:
     """Flat-kernel weighted mean shift on unit vectors; the heaviest mode.
 
@@ -58,6 +58,8 @@ def mean_shift_mode(
         (S, 3) starting unit vectors.
     bandwidth
         Kernel radius (chord distance).
+    tolerance
+        A seed stops when it moves less than ``tolerance * bandwidth``.
 
     Returns
     -------
@@ -69,32 +71,32 @@ def mean_shift_mode(
     modes = np.array(seeds, dtype=np.float64, copy=True)
     alive = np.ones(len(modes), dtype=bool)
     moving = alive.copy()
-    h2 = float(bandwidth) ** 2
+    cos_min = 1.0 - 0.5 * float(bandwidth) ** 2  # chord <= h  <=>  cosine >= 1 - h^2 / 2
+    tol = float(tolerance) * float(bandwidth)
+    # float32 BLAS products: window tests and weighted sums over all candidates at once
+    p32 = np.ascontiguousarray(points, dtype=np.float32)
+    wp32 = np.ascontiguousarray(np.column_stack([points * weights[:, None], weights]), dtype=np.float32)
     it = 0
     for it in range(1, int(max_iterations) + 1):
-        d2 = 2.0 - 2.0 * (modes @ points.T)  # (S, N) squared chord distances
-        win = (d2 <= h2) * weights[None, :]
-        wsum = win.sum(axis=1)
-        dead = moving & ~(wsum > 0.0)
-        alive &= ~dead
-        moving &= ~dead
-        if not moving.any():
-            break
-        new = win @ points
+        idx = np.flatnonzero(moving)
+        win = ((modes[idx].astype(np.float32) @ p32.T) >= cos_min).astype(np.float32)  # (S, N)
+        acc = (win @ wp32).astype(np.float64)  # weighted sums of points, and of weights
+        new, wsum = acc[:, :3], acc[:, 3]
         norms = np.sqrt((new * new).sum(axis=1))
-        ok = moving & (norms > 0.0)
-        alive &= ~(moving & ~ok)
-        moving &= ok
-        new[ok] /= norms[ok, None]
-        shift = np.sqrt(((new - modes) ** 2).sum(axis=1))
-        modes[ok] = new[ok]
-        moving &= shift > tolerance
+        ok = (wsum > 0.0) & (norms > 0.0)
+        # a window without weight (dark, isolated seed): drop the seed instead of dividing 0 by 0
+        alive[idx[~ok]] = False
+        moving[idx[~ok]] = False
+        idx, new, norms = idx[ok], new[ok], norms[ok]
+        new /= norms[:, None]
+        shift = np.sqrt(((new - modes[idx]) ** 2).sum(axis=1))
+        modes[idx] = new
+        moving[idx[shift <= tol]] = False
         if not moving.any():
             break
     if not alive.any():
         return None, it
-    d2 = 2.0 - 2.0 * (modes[alive] @ points.T)
-    mass = ((d2 <= h2) * weights[None, :]).sum(axis=1)
+    mass = ((modes[alive] @ points.T) >= cos_min) @ weights
     best = modes[alive][int(np.argmax(mass))]
     return best, it
 
@@ -115,15 +117,16 @@ def msgp(
         raise ValueError(f"npre_percent must be in (0, 100], got {npre_percent}")
     if not bandwidth > 0:
         raise ValueError(f"bandwidth must be > 0, got {bandwidth}")
-    img = as_linear_image(image, planes=True)
+    img, scale = as_scaled_planes(image)  # float32, divided by the peak: thresholds scale too
     keep = as_mask(mask, img.shape[1:])
     if saturation_level is not None:
-        keep &= channel_max(img) < saturation_level
-    keep &= channel_sum(img) > dark_level
+        keep &= channel_max(img) < saturation_level / scale
+    keep &= channel_sum(img) > dark_level / scale
     angle, flat = angular_grayness(img)
     keep &= ~flat
     keep = or_all(keep)
-    angle = angle / (float(angle.max()) + 1e-300)
+    top = float(angle.max())
+    angle = angle * np.float32(1.0 / top) if top > 0.0 else np.zeros_like(angle)
     angle[~keep] = 1.0
     angle = box7(angle)
     n = angle.size
@@ -131,7 +134,7 @@ def msgp(
     flat_angle = angle.ravel()
     chosen = smallest(flat_angle, k)
     chosen = chosen[np.argsort(flat_angle[chosen], kind="stable")]  # grayest first
-    rgb = img.reshape(3, -1)[:, chosen].T
+    rgb = img.reshape(3, -1)[:, chosen].T.astype(np.float64)
     peak = float(rgb.max())
     if not peak > 0.0:
         return finish(np.zeros(3))

@@ -43,21 +43,23 @@ def pca(
     keep = as_mask(mask, img.shape[1:]) & saturation_keep(img, saturation_level, dilate=False)
     keep &= channel_max(img) > 0.0
     keep = or_all(keep)
-    x = img.reshape(3, -1) if keep.all() else img[:, keep]  # (3, N)
+    x = img.reshape(3, -1)  # (3, N), no copy
+    kf = keep.ravel()
+    n = int(kf.sum())
     peak = float(x.max())
     if not peak > 0.0:
         return finish(np.zeros(3))
-    x = x * (1.0 / peak)  # scale-free: X^T X cannot overflow for HDR or underflow for tiny values
-    gw = x.mean(axis=1)
+    x *= 1.0 / peak  # scale-free: X^T X cannot overflow for HDR or underflow for tiny values
+    gw = x @ kf.astype(np.float64) / n  # Gray World of the kept pixels
     gw /= math.sqrt(float(gw @ gw))
     proj = gw @ x
-    n = x.shape[1]
     k = max(1, int(math.ceil(n * percent / 100.0)))
     if 2 * k < n:
-        order = np.argpartition(proj, (k - 1, n - k))
-        sel = x[:, np.concatenate([order[:k], order[n - k :]])]
+        low = np.where(kf, proj, np.inf)  # excluded pixels are never selected
+        high = np.where(kf, -proj, np.inf)
+        sel = x[:, np.concatenate([np.argpartition(low, k - 1)[:k], np.argpartition(high, k - 1)[:k]])]
     else:
-        sel = x
+        sel = x[:, kf]
     gram = sel @ sel.T
     _, vecs = np.linalg.eigh(gram)
     v = vecs[:, -1]

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_linear_image, finish, integer_power, minkowski_mean
+from ccnord_usd.constancy._image import as_scaled_planes, finish, integer_power, minkowski_mean
 from ccnord_usd.constancy.methods._derivatives import gaussian_derivative
 from ccnord_usd.constancy.methods.general import kept_pixels
 
@@ -62,31 +62,31 @@ def weighted_gray_edge(
     """
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
-    img = as_linear_image(image, planes=True)
-    keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1)
-    # Derivatives of the kept pixels only (1-D arrays), computed once.
-    dx = np.empty((3, int(keep.sum())))
+    img, scale = as_scaled_planes(image)  # float32, divided by the peak
+    keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1, scale)
+    # Derivatives of the kept pixels only (1-D float32 arrays), computed once.
+    dx = np.empty((3, int(keep.sum())), dtype=np.float32)
     dy = np.empty_like(dx)
     for c in range(3):
         dx[c] = gaussian_derivative(img[c], sigma, 1, 0)[keep]
         dy[c] = gaussian_derivative(img[c], sigma, 0, 1)[keep]
     scale = max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)))
-    if not scale > 0.0:  # no edges at all: nothing to weigh
+    if not scale > 0.0 or not scale >= 1e-30:  # no edges at all: nothing to weigh
         return finish(np.zeros(3))
-    dx /= scale  # normalised: squares below cannot overflow or underflow to 0 for the strongest edge
-    dy /= scale
+    dx *= np.float32(1.0 / scale)  # strongest edge 1: squares cannot overflow or underflow to 0
+    dy *= np.float32(1.0 / scale)
     mag2 = dx * dx + dy * dy  # per channel squared edge strength
     mag = np.sqrt(mag2)
     total = np.ones(3)  # cumulative illuminant (product of the iterations' estimates)
     cos_tol = math.cos(math.radians(tolerance_deg))
     for _ in range(int(max_iterations)):
-        inv = 1.0 / np.maximum(total, 1e-12)
+        inv = (1.0 / np.maximum(total, 1e-12)).astype(np.float32)
         sx = (dx[0] * inv[0] + dx[1] * inv[1] + dx[2] * inv[2]) * _INV_SQRT3
         sy = (dy[0] * inv[0] + dy[1] * inv[1] + dy[2] * inv[2]) * _INV_SQRT3
         spec2 = sx * sx + sy * sy
         grad2 = mag2[0] * inv[0] ** 2 + mag2[1] * inv[1] ** 2 + mag2[2] * inv[2] ** 2
         ratio2 = np.divide(spec2, grad2, out=np.zeros_like(spec2), where=grad2 > 0.0)
-        np.minimum(ratio2, 1.0, out=ratio2)
+        np.minimum(ratio2, np.float32(1.0), out=ratio2)
         weight = integer_power(ratio2, kappa / 2.0) if kappa > 0 else np.ones_like(ratio2)
         est = np.array([minkowski_mean(weight * mag[c] * inv[c], p) for c in range(3)])
         if not (np.isfinite(est).all() and est.max() > 0.0):

@@ -160,3 +160,20 @@ def test_all_methods_recover_light_on_a_gray_world_scene():
             continue
         est = getattr(M, name)(img)
         assert angle_deg(est, LIGHT) < 0.05, name
+
+
+def test_every_method_recovers_the_light_of_a_rendered_gray_scene(tmp_path):
+    # The hand-written example stage (a gray Lambertian plane under a point light), rendered by the
+    # real VTK backend under its 'orange' variant: a gray scene satisfies every method's assumption.
+    from ccnord_usd.exr import read_exr
+    from tests.conftest import REPO, run_ccnord
+
+    out = tmp_path / "orange.exr"
+    r = run_ccnord("render-stage", str(REPO / "stages" / "examples" / "plane_point_light.usda"), "-o", str(out), "--variant", "orange")
+    assert r.returncode == 0, r.stderr
+    img, _ = read_exr(out)
+    light = np.array([1.0, 0.6, 0.25])
+    for name in M.__all__:
+        if name == "general_cc":
+            continue
+        assert angle_deg(getattr(M, name)(img), light) < 1e-3, name

@@ -10,7 +10,9 @@ The two setups of the CC-NORD paper:
 Objects rest on the support plane at random positions and yaw; their footprint
 discs never overlap, so objects never interpenetrate.  A single point light is
 placed at a random position above the content on the camera's side (close-up) or
-anywhere in the room above the furniture (indoor), clear of all geometry.
+anywhere in the room above the furniture (indoor), clear of all geometry: of 24
+random candidate positions the one farthest from all geometry is kept, which gives
+the best-exposed image under the exposure rule (see :class:`LightDescription`).
 
 Consecutive scenes always differ in at least one asset: the first object of scene
 ``i`` is its setup's pool entry ``i mod P`` ("lead asset"), and no scene places the
@@ -42,6 +44,11 @@ FOCAL_LENGTH_MM = 35.0
 HORIZONTAL_APERTURE_MM = 36.0
 
 _GAP_M = 0.01  # clearance between footprints of neighbouring objects
+
+#: Random light positions tried per scene; the one farthest from all geometry is kept.  The
+#: exposure rule (intensity = pi * d_min^2, see LightDescription) bounds every canonical
+#: pixel by 1; a light close to some surface would leave the rest of the image dark.
+LIGHT_CANDIDATES = 24
 
 
 def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, index: int) -> SceneDescription:
@@ -179,14 +186,14 @@ def _closeup_camera_and_light(rng, centre, radius, half_fov, boxes, vertical_ape
         clipping_range=(0.01, 100.0),
     )
     light_radius = float(rng.uniform(0.01, 0.05))
-    for _attempt in range(100):
+    candidates = []
+    for _attempt in range(LIGHT_CANDIDATES):
         light_az = azimuth + math.radians(float(rng.uniform(-80.0, 80.0)))
         light_el = math.radians(float(rng.uniform(35.0, 75.0)))
         light_pos = target + float(rng.uniform(0.6, 1.6)) * _direction(light_az, light_el)
         d_min = min(float(light_pos[2]), *(_box_distance(light_pos, lo, hi) for lo, hi in boxes))
-        if d_min > light_radius + 0.05:
-            break
-    return camera, _light(light_pos, light_radius, d_min)
+        candidates.append((d_min, light_pos))
+    return camera, _pick_light(candidates, light_radius)
 
 
 def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture):
@@ -212,7 +219,8 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
     )
     light_radius = float(rng.uniform(0.03, 0.12))
     top = max(float(hi[2]) for _, hi in boxes)
-    for _attempt in range(100):
+    candidates = []
+    for _attempt in range(LIGHT_CANDIDATES):
         light_pos = np.array([
             rng.uniform(-width / 2 + 0.4, width / 2 - 0.4),
             rng.uniform(-depth / 2 + 0.4, depth / 2 - 0.4),
@@ -220,9 +228,14 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
         ])
         walls = (light_pos[0] + width / 2, width / 2 - light_pos[0], light_pos[1] + depth / 2, depth / 2 - light_pos[1])
         d_min = min(float(light_pos[2]), *walls, *(_box_distance(light_pos, lo, hi) for lo, hi in boxes))
-        if d_min > light_radius + 0.1:
-            break
-    return camera, _light(light_pos, light_radius, d_min)
+        candidates.append((d_min, light_pos))
+    return camera, _pick_light(candidates, light_radius)
+
+
+def _pick_light(candidates: list[tuple[float, np.ndarray]], radius: float) -> LightDescription:
+    """The candidate farthest from all geometry (the brightest well-exposed image, see below)."""
+    d_min, position = max(candidates, key=lambda c: c[0])
+    return _light(position, min(radius, 0.5 * d_min), d_min)
 
 
 def _light(position: np.ndarray, radius: float, d_min: float) -> LightDescription:

@@ -88,6 +88,18 @@ def _pow7(x: np.ndarray) -> np.ndarray:
 _C30, _S30 = math.cos(30 * _RAD), math.sin(30 * _RAD)
 _C6, _S6 = math.cos(6 * _RAD), math.sin(6 * _RAD)
 _C63, _S63 = math.cos(63 * _RAD), math.sin(63 * _RAD)
+# T = 1 - 0.17 cos(h-30) + 0.24 cos 2h + 0.32 cos(3h+6) - 0.20 cos(4h-63), with cos 2h = 2q-1,
+# cos 3h = c(4q-3), sin 3h = s(4q-1), cos 4h = 8q^2-8q+1, sin 4h = 4sc(2q-1), q = c^2:
+# T = TA0 + TA1 q + TA2 q^2 + c (TB0 + TB1 q) + s (TC0 + TC1 q) + s c (TD0 + TD1 q).
+_TA0 = 1.0 - 0.24 - 0.20 * _C63
+_TA1 = 0.48 + 1.6 * _C63
+_TA2 = -1.6 * _C63
+_TB0 = -0.17 * _C30 - 0.96 * _C6
+_TB1 = 1.28 * _C6
+_TC0 = -0.17 * _S30 + 0.32 * _S6
+_TC1 = -1.28 * _S6
+_TD0 = 0.8 * _S63
+_TD1 = -1.6 * _S63
 
 
 def delta_e_ciede2000(
@@ -109,8 +121,8 @@ def delta_e_ciede2000(
     * the mean hue (Sharma's rule: the middle of the shorter arc; the
       chromatic colour's hue when one colour is achromatic) is the direction
       of the sum of the two unit hue vectors;
-    * T is evaluated from cos and sin of the mean hue with multiple-angle
-      identities.
+    * T is a polynomial in cos and sin of the mean hue (multiple-angle
+      identities).
 
     Exactly opposite hues (``x = 0``, ``d < 0``) fall back to the textbook
     formulas for those pixels.
@@ -175,22 +187,13 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     inv_m = 1.0 / np.sqrt(mc * mc + ms * ms)
     ch = mc * inv_m
     sh = ms * inv_m
-    h_bar = np.arctan2(sh, ch) * _DEG
-    h_bar[h_bar < 0.0] += 360.0
+    h_bar = np.arctan2(sh, ch)
+    h_bar *= _DEG
+    np.add(h_bar, 360.0, out=h_bar, where=h_bar < 0.0)
 
-    c2h = 2.0 * ch * ch - 1.0
-    s2h = 2.0 * sh * ch
-    c3h = ch * (4.0 * ch * ch - 3.0)
-    s3h = sh * (3.0 - 4.0 * sh * sh)
-    c4h = 2.0 * c2h * c2h - 1.0
-    s4h = 2.0 * s2h * c2h
-    t = (
-        1.0
-        - 0.17 * (ch * _C30 + sh * _S30)
-        + 0.24 * c2h
-        + 0.32 * (c3h * _C6 - s3h * _S6)
-        - 0.20 * (c4h * _C63 + s4h * _S63)
-    )
+    # T as a polynomial in c = cos(h_bar), s = sin(h_bar), q = c^2 (multiple-angle identities).
+    q = ch * ch
+    t = (_TA0 + q * (_TA1 + q * _TA2)) + ch * (_TB0 + _TB1 * q) + sh * ((_TC0 + _TC1 * q) + ch * (_TD0 + _TD1 * q))
 
     l_bar = 0.5 * (l1 + l2)
     c_bar_p = 0.5 * (cp1 + cp2)

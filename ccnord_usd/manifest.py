@@ -35,6 +35,13 @@ def dependency_versions(names: tuple[str, ...] = OUTPUT_DEPENDENCIES) -> dict[st
             out[name] = version(name)
         except PackageNotFoundError:
             out[name] = "not installed"
+    # PNG bytes depend on the zlib that Pillow was built with.
+    try:
+        from PIL import features
+
+        out["zlib (Pillow)"] = str(features.version("zlib"))
+    except Exception:  # Pillow absent or without zlib: recorded as such
+        out["zlib (Pillow)"] = "unknown"
     return out
 
 

@@ -287,3 +287,28 @@ def test_help_on_every_command() -> None:
     for cmd in ("generate", "verify", "inspect"):
         r = run_ccnord(cmd, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+def test_user_meshes_and_textures_join_the_pools(tmp_path: Path) -> None:
+    import trimesh
+    from PIL import Image
+
+    meshes, textures = tmp_path / "meshes", tmp_path / "textures"
+    meshes.mkdir()
+    textures.mkdir()
+    trimesh.creation.icosphere(subdivisions=2, radius=3.0).export(meshes / "ball.obj")
+    trimesh.creation.box(extents=(1.0, 2.0, 0.5)).export(meshes / "brick.ply")
+    rng = np.random.default_rng(0)
+    Image.fromarray(rng.integers(0, 255, (40, 60, 3), dtype=np.uint8)).save(textures / "noise.png")
+    d = tmp_path / "d"
+    r = run_ccnord("generate", str(d), "--scenes", "8", "--seed", "9", "--resolution", "64x44", "-q",
+                   "--user-meshes", str(meshes), "--user-textures", str(textures))
+    assert r.returncode == 0, r.stderr
+    m = load_manifest(d)
+    files = set(m["files"])
+    assert m["spec"]["user_meshes"] == str(meshes) and m["spec"]["user_textures"] == str(textures)
+    assert any(f.startswith("assets/textures/user_tex_") for f in files) or any(
+        f.startswith("assets/meshes/user_mesh_") for f in files)
+    assert verify_dataset(d).ok
+    r = run_ccnord("generate", str(tmp_path / "e"), "--scenes", "1", "--seed", "9", "--user-meshes", str(tmp_path / "nope"))
+    assert r.returncode == 2 and "nope" in r.stderr

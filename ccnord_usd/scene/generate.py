@@ -50,6 +50,9 @@ _GAP_M = 0.01  # clearance between footprints of neighbouring objects
 #: pixel by 1; a light close to some surface would leave the rest of the image dark.
 LIGHT_CANDIDATES = 24
 
+#: With user folders, the expected share of objects (and surfaces) that take a user mesh (texture).
+USER_ASSET_SHARE = 0.5
+
 
 def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, index: int) -> SceneDescription:
     """The description of scene ``index`` of the dataset ``spec`` (pure, deterministic)."""
@@ -61,11 +64,22 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
     excluded = {lead}
     if index + 1 < spec.scenes and scene_setup(spec, index + 1) == setup:
         excluded.add(_lead_asset(spec, pool, index + 1))
-    candidates = [m for m in pool.mesh_ids(setup) if m not in excluded]
-    textures = pool.texture_ids()
+    all_ids = pool.mesh_ids(setup)
+    candidates = [m for m in all_ids if m not in excluded and not m.startswith("user_")]
+    user_meshes = [m for m in all_ids if m not in excluded and m.startswith("user_")]
+    procedural_textures = [t for t in pool.texture_ids() if not t.startswith("user_")]
+    user_textures = [t for t in pool.texture_ids() if t.startswith("user_")]
+
+    def pick_texture() -> str:
+        # With a user folder, half the surfaces (on average) show a user image.
+        if user_textures and rng.random() < USER_ASSET_SHARE:
+            return user_textures[int(rng.integers(len(user_textures)))]
+        return procedural_textures[int(rng.integers(len(procedural_textures)))]
 
     n_objects = int(rng.integers(3, 8))
-    picks = [lead] + [candidates[int(k)] for k in rng.choice(len(candidates), size=n_objects - 1, replace=False)]
+    n_user = min(int(rng.binomial(n_objects - 1, USER_ASSET_SHARE)), len(user_meshes)) if user_meshes else 0
+    picks = [lead] + [user_meshes[int(k)] for k in rng.choice(len(user_meshes), size=n_user, replace=False)] if n_user else [lead]
+    picks += [candidates[int(k)] for k in rng.choice(len(candidates), size=n_objects - 1 - n_user, replace=False)]
 
     if setup == "closeup":
         region = float(rng.uniform(0.22, 0.4))
@@ -73,7 +87,7 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         support = PlacedObject(
             name="Surface",
             mesh=surface_asset_id(),
-            textures=(("", textures[int(rng.integers(len(textures)))]),),
+            textures=(("", pick_texture()),),
             transform=_translation((0.0, 0.0, 0.0)),
         )
         room = None
@@ -82,8 +96,8 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         depth = 3.0 + 0.5 * int(rng.integers(0, 7))
         height = (2.5, 2.75, 3.0)[int(rng.integers(0, 3))]
         half_extent = (width / 2 - 0.35, depth / 2 - 0.35)
-        wall_tex = textures[int(rng.integers(len(textures)))]
-        floor_tex = textures[int(rng.integers(len(textures)))]
+        wall_tex = pick_texture()
+        floor_tex = pick_texture()
         parts = pool.parts(room_asset_id(width, depth, height))
         support = PlacedObject(
             name="Room",
@@ -115,7 +129,7 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
             PlacedObject(
                 name=f"obj_{k:02d}",
                 mesh=mesh_id,
-                textures=(("", textures[int(rng.integers(len(textures)))]),),
+                textures=(("", pick_texture()),),
                 transform=transform,
             )
         )

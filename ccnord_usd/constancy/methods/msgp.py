@@ -73,14 +73,16 @@ def mean_shift_mode(
     moving = alive.copy()
     cos_min = 1.0 - 0.5 * float(bandwidth) ** 2  # chord <= h  <=>  cosine >= 1 - h^2 / 2
     tol = float(tolerance) * float(bandwidth)
-    # float32 BLAS products: window tests and weighted sums over all candidates at once
-    p32 = np.ascontiguousarray(points, dtype=np.float32)
-    wp32 = np.ascontiguousarray(np.column_stack([points * weights[:, None], weights]), dtype=np.float32)
+    # float32 products over all candidates at once, with numpy's own einsum loops: multithreaded
+    # BLAS on these small matrices was 40x slower on a loaded machine (thread wake-ups).
+    p32 = np.ascontiguousarray(points.T, dtype=np.float32)  # (3, N)
+    wp32 = np.ascontiguousarray(np.column_stack([points * weights[:, None], weights]).T, dtype=np.float32)  # (4, N)
     it = 0
     for it in range(1, int(max_iterations) + 1):
         idx = np.flatnonzero(moving)
-        win = ((modes[idx].astype(np.float32) @ p32.T) >= cos_min).astype(np.float32)  # (S, N)
-        acc = (win @ wp32).astype(np.float64)  # weighted sums of points, and of weights
+        cos = np.einsum("sk,kn->sn", modes[idx].astype(np.float32), p32)  # (S, N)
+        win = (cos >= cos_min).astype(np.float32)
+        acc = np.einsum("sn,kn->sk", win, wp32).astype(np.float64)  # weighted sums of points, and of weights
         new, wsum = acc[:, :3], acc[:, 3]
         norms = np.sqrt((new * new).sum(axis=1))
         ok = (wsum > 0.0) & (norms > 0.0)
@@ -96,7 +98,8 @@ def mean_shift_mode(
             break
     if not alive.any():
         return None, it
-    mass = ((modes[alive] @ points.T) >= cos_min) @ weights
+    cos = np.einsum("sk,kn->sn", modes[alive].astype(np.float32), p32)
+    mass = np.einsum("sn,n->s", (cos >= cos_min).astype(np.float32), wp32[3])
     best = modes[alive][int(np.argmax(mass))]
     return best, it
 
@@ -150,5 +153,5 @@ def msgp(
     mode, _ = mean_shift_mode(points, weights, seeds, bandwidth, max_iterations=max_iterations)
     if mode is None:
         return finish(rgb.sum(axis=0))
-    win = (2.0 - 2.0 * (points @ mode)) <= bandwidth**2
+    win = (2.0 - 2.0 * np.einsum("nk,k->n", points, mode)) <= bandwidth**2
     return finish((rgb[win]).sum(axis=0) if win.any() else mode)

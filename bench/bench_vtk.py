@@ -241,6 +241,54 @@ def _errors(img: np.ndarray, ref: np.ndarray) -> dict:
             "p99_abs": float(np.quantile(np.abs(d), 0.99)), "max_rel_bright": float(rel.max()) if rel.size else 0.0}
 
 
+def shadow_map_timing(stage: Path, supersampling: int, repeats: int, map_size: int = 2048) -> dict:
+    """Seconds per frame of the alternative design: VTK's vtkShadowMapPass with a spot light (timing only).
+
+    The same actors, light position and float colour attachment as the backend, but shadows from a
+    ``map_size``^2 shadow map of a spot light (cone 80 degrees) aimed at the scene's centre instead of
+    shadow rays; run in its own process (``--shadow-map-timing``).  The two vtkShadowMapPass bugs
+    (textured receivers darkened, aspect ratio) are not fixed here: they do not change the cost.
+    """
+    from vtkmodules.vtkRenderingOpenGL2 import vtkCameraPass, vtkRenderPassCollection, vtkSequencePass, vtkShadowMapPass
+
+    from render_backends.base import RenderOptions
+    from render_backends.usd_scene import read_scene
+    from render_backends.vtk_backend import VTKBackend, box_filter
+
+    backend = VTKBackend()
+    backend.render(stage, None, RenderOptions(supersampling=supersampling))  # window, textures, target size
+    scene = read_scene(stage, None, texture_loader=backend._textures.load)
+    w, h = scene.resolution
+    sw, sh = w * supersampling, h * supersampling
+    backend._build(scene, sw, sh)
+    ren = backend._renderer
+    light = ren.GetLights().GetItemAsObject(0)
+    lo, hi = scene.bounds()
+    light.SetFocalPoint(*((lo + hi) / 2))
+    light.SetConeAngle(80.0)
+    shadows = vtkShadowMapPass()
+    shadows.GetShadowMapBakerPass().SetResolution(map_size)
+    passes = vtkRenderPassCollection()
+    passes.AddItem(shadows.GetShadowMapBakerPass())
+    passes.AddItem(shadows)
+    seq = vtkSequencePass()
+    seq.SetPasses(passes)
+    cam_pass = vtkCameraPass()
+    cam_pass.SetDelegatePass(seq)
+    ren.SetPass(cam_pass)
+    backend._grab(sw, sh)
+    times, cpu = [], []
+    for i in range(repeats):
+        light.SetPosition(*(scene.light.position + 1e-4 * (i + 1)))  # a moved light forces a new shadow map
+        c, t = time.process_time(), time.perf_counter()
+        rgba, _ = backend._grab(sw, sh)
+        box_filter(rgba[..., :3], supersampling)
+        times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
+            "cpu_median_s": statistics.median(cpu), "map_size": map_size}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cores", type=int, default=1, help="pin to this many cores (0 = no pinning; default 1)")
@@ -249,9 +297,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generated", type=int, default=2, help="generated scenes to include (default 2, 0 = none)")
     ap.add_argument("--skip-ss-study", action="store_true")
     ap.add_argument("--out", type=Path, help="also write the results as JSON here")
+    ap.add_argument("--shadow-map-timing", nargs=2, metavar=("STAGE", "SS"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cores > 0:
         os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[: args.cores]))
+    if args.shadow_map_timing:
+        r = shadow_map_timing(Path(args.shadow_map_timing[0]), int(args.shadow_map_timing[1]), args.repeats)
+        print(json.dumps(r))
+        return 0
     from render_backends.base import RenderOptions
     from render_backends.vtk_backend import VTKBackend
 
@@ -290,6 +343,22 @@ def main(argv: list[str] | None = None) -> int:
                   f"{st['rasterise_s']:.3f} | {st['shadows_s']:.3f} | {st['filter_s']:.3f} | {r['shaded_fraction']:.2f} | {r['triangles']} |",
                   flush=True)
     results["peak_rss_after_timing_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print("\n## alternative: vtkShadowMapPass (spot light, 2048^2 map), seconds per frame incl. float read-back")
+    print("| scene | ss | median s | min s | max s | CPU median s |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    results["shadow_map_pass"] = {}
+    import subprocess
+
+    for ss in (1, 2):
+        proc = subprocess.run([sys.executable, __file__, "--cores", str(args.cores), "--repeats", str(args.repeats),
+                               "--shadow-map-timing", str(scenes["synthetic"]), str(ss)], capture_output=True, text=True)
+        try:
+            r = json.loads(proc.stdout.strip().splitlines()[-1])
+        except (IndexError, json.JSONDecodeError):
+            print(f"(shadow-map timing failed: {proc.stderr.strip()[-300:]})")
+            continue
+        results["shadow_map_pass"][f"synthetic@ss{ss}"] = r
+        print(f"| synthetic | {ss} | {r['median_s']:.3f} | {r['min_s']:.3f} | {r['max_s']:.3f} | {r['cpu_median_s']:.3f} |", flush=True)
     if not args.skip_ss_study:
         study_scenes = ["synthetic", "synthetic_hard"] + [n for n in scenes if n.startswith("generated_") and not n.endswith("_hard")][:1]
         print(f"\n## supersampling against a reference at ss={args.reference_ss} (1400x965)")

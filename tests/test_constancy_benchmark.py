@@ -138,6 +138,9 @@ def test_plugin_by_entry_point(tmp_path, monkeypatch):
             class Broken:
                 def __call__(self, image):
                     return [float("nan"), 1.0, 1.0]
+
+            def raises(image):
+                raise RuntimeError("checkpoint not found")
             """
         )
     )
@@ -146,6 +149,7 @@ def test_plugin_by_entry_point(tmp_path, monkeypatch):
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-estimators\nVersion: 1.0\n")
     (dist / "entry_points.txt").write_text(
         "[ccnord_usd.estimators]\nconst_light = my_estimators:constant\nbroken = my_estimators:Broken\n"
+        "raises = my_estimators:raises\n"
     )
     monkeypatch.syspath_prepend(str(pkg))
     spec = resolve_method("const_light")
@@ -156,6 +160,8 @@ def test_plugin_by_entry_point(tmp_path, monkeypatch):
     assert len(res.methods[0].errors["recovery"]) == len(VARIANTS)
     with pytest.raises(InputError, match="broken"):
         run_benchmark(ds, methods="broken", write=False)
+    with pytest.raises(InputError, match="checkpoint not found"):
+        run_benchmark(ds, methods="raises", write=False)
     monkeypatch.delitem(sys.modules, "my_estimators", raising=False)
 
 
@@ -196,8 +202,10 @@ def test_image_with_nan_is_an_input_error(tmp_path):
 
 
 def test_list_methods():
-    r = run_ccnord("benchmark", "--list-methods", "x")
+    r = run_ccnord("benchmark", "--list-methods")
     assert r.returncode == 0 and "weighted_gray_edge" in r.stdout and "lch_trees" in r.stdout
+    r = run_ccnord("benchmark")
+    assert r.returncode == 2 and "DIR" in r.stderr
 
 
 @pytest.mark.slow

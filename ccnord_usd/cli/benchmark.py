@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "names, entry points of the 'ccnord_usd.estimators' group, or module:function strings."
         ),
     )
-    p.add_argument("dataset", metavar="DIR", help="dataset folder")
+    p.add_argument("dataset", metavar="DIR", nargs="?", help="dataset folder")
     p.add_argument("--backend", default="vtk", help="which renders to evaluate (default: vtk)")
     p.add_argument("--methods", default=None, help="comma-separated method names (default: every built-in method)")
     p.add_argument("--list-methods", action="store_true", help="list the available methods and exit")
@@ -39,6 +39,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
 
     from ccnord_usd.constancy.benchmark import run_benchmark
+    from ccnord_usd.errors import InputError
+
+    if not args.dataset:
+        raise InputError("give the dataset folder DIR (or --list-methods)")
 
     result = run_benchmark(
         args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True

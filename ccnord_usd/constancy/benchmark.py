@@ -252,7 +252,14 @@ def run_benchmark(
         for mr in direct:
             assert mr.spec.estimate is not None
             t0 = time.perf_counter()
-            raw = mr.spec.estimate(img)
+            try:
+                raw = mr.spec.estimate(img)
+            except InputError:
+                raise
+            except Exception as exc:
+                if mr.spec.kind != "plugin":
+                    raise
+                raise InputError(f"estimator {mr.spec.name!r} failed on {rec.path}: {exc}") from exc
             dt = time.perf_counter() - t0
             est = checked_estimate(mr.spec.name, raw)
             mr.seconds.append(dt)

@@ -281,10 +281,12 @@ def run_benchmark(
             preds = np.empty((len(images), 3))
             pred_s = np.zeros(len(images))
             t_train = 0.0
+            fallbacks = 0
             for f in range(n_folds):
                 test = folds == f
                 train = is_cluster & (folds != f) if n_folds > 1 else is_cluster
-                if not train.any():
+                if not train.any():  # no cluster image outside this fold: fall back (reported below)
+                    fallbacks += 1
                     train = is_cluster if is_cluster.any() else np.ones(len(images), dtype=bool)
                 model = HistogramRegressor(mr.spec.model or "ridge")
                 t0 = time.perf_counter()
@@ -294,11 +296,17 @@ def run_benchmark(
                 preds[test] = model.predict(x[test])
                 pred_s[test] = (time.perf_counter() - t0) / max(int(test.sum()), 1)
             mr.training_s = t_train
-            mr.note = (
-                f"trained on cluster images only, {n_folds}-fold by scene"
-                if n_folds > 1
-                else "trained on this scene's cluster images (in-sample: only one scene)"
-            )
+            if not is_cluster.any():
+                mr.note = "no cluster images in the dataset: trained on all images (in-sample)"
+            elif n_folds == 1:
+                mr.note = "trained on this scene's cluster images (in-sample: only one scene)"
+            elif fallbacks:
+                mr.note = (
+                    f"trained on cluster images only, {n_folds}-fold by scene; {fallbacks} fold(s) had no "
+                    "cluster image elsewhere and used all cluster images (partly in-sample)"
+                )
+            else:
+                mr.note = f"trained on cluster images only, {n_folds}-fold by scene"
             mr.seconds = list(np.asarray(feature_s[mr.spec.name]) + pred_s)
             predictions[mr.spec.name] = preds
         cache = {}

@@ -6,6 +6,8 @@ projection are kept (bright and dark pixels span the illuminant direction);
 the estimate is the principal eigenvector of ``X^T X`` of those pixels (no mean
 centring), with its sign made non-negative.  Default ``percent = 3.5``.
 Black pixels (all channels 0) and saturated pixels are excluded first.
+Projections and selection run on float32 planes divided by the image peak;
+the Gram matrix of the selected pixels is accumulated in float64.
 
 References
 ----------
@@ -20,7 +22,7 @@ import math
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_linear_image, as_mask, channel_max, finish, or_all, saturation_keep
+from ccnord_usd.constancy._image import as_mask, as_scaled_planes, channel_max, finish, or_all
 
 
 def pca(
@@ -39,27 +41,32 @@ def pca(
     """
     if not 0 < percent <= 50:
         raise ValueError(f"percent must be in (0, 50], got {percent}")
-    img = as_linear_image(image, planes=True)
-    keep = as_mask(mask, img.shape[1:]) & saturation_keep(img, saturation_level, dilate=False)
-    keep &= channel_max(img) > 0.0
+    img, scale = as_scaled_planes(image)  # float32 planes divided by the peak (no overflow in X^T X)
+    cmax = channel_max(img)
+    keep = as_mask(mask, img.shape[1:]) & (cmax > 0.0)
+    if saturation_level is not None:
+        keep &= cmax < saturation_level / scale
     keep = or_all(keep)
     x = img.reshape(3, -1)  # (3, N), no copy
-    kf = keep.ravel()
-    n = int(kf.sum())
-    peak = float(x.max())
-    if not peak > 0.0:
+    if not float(cmax.max()) > 0.0:
         return finish(np.zeros(3))
-    x *= 1.0 / peak  # scale-free: X^T X cannot overflow for HDR or underflow for tiny values
-    gw = x @ kf.astype(np.float64) / n  # Gray World of the kept pixels
-    gw /= math.sqrt(float(gw @ gw))
-    proj = gw @ x
+    kf = keep.ravel()
+    everything = bool(kf.all())
+    kept = None if everything else np.flatnonzero(kf)
+    n = x.shape[1] if everything else len(kept)
+    gw = x.sum(axis=1, dtype=np.float64) if everything else x.sum(axis=1, dtype=np.float64, where=kf[None, :])
+    gw /= math.sqrt(float(gw @ gw))  # Gray World direction of the kept pixels
+    g32 = gw.astype(np.float32)
+    proj = g32[0] * x[0] + g32[1] * x[1] + g32[2] * x[2]
     k = max(1, int(math.ceil(n * percent / 100.0)))
     if 2 * k < n:
-        low = np.where(kf, proj, np.inf)  # excluded pixels are never selected
-        high = np.where(kf, -proj, np.inf)
-        sel = x[:, np.concatenate([np.argpartition(low, k - 1)[:k], np.argpartition(high, k - 1)[:k]])]
+        pk = proj if everything else proj[kept]
+        order = np.argpartition(pk, (k - 1, n - k))
+        pick = np.concatenate([order[:k], order[n - k :]])
+        sel = x[:, pick if everything else kept[pick]]
     else:
-        sel = x[:, kf]
+        sel = x if everything else x[:, kept]
+    sel = sel.astype(np.float64)
     gram = sel @ sel.T
     _, vecs = np.linalg.eigh(gram)
     v = vecs[:, -1]

@@ -8,16 +8,17 @@ occlusion rays towards the light, and the visible fraction multiplies it.
   ray offset.
 * Sphere light of radius R: the sphere seen from a point is a disk of radius R
   through its centre, perpendicular to the view direction (exact for R << d).
-  Sampling is adaptive per *output* pixel: first ``PROBES`` rays go to points
-  evenly spaced on the disk's rim, shared among the pixel's ``s x s``
-  sub-pixels.  When they all agree (all visible or all blocked) every sub-pixel
-  of that pixel gets 1 or 0; otherwise (penumbra) each sub-pixel casts ``k``
-  rays to a fixed Vogel-spiral pattern of ``s^2 k`` disk points (interleaved over
-  the sub-pixels, so the box filter averages ``s^2 k`` samples) and gets the
-  fraction that is visible.  The probe can miss a partial occlusion that covers
-  less than the rim gap between probes (a cap of at most 9 % of the disk for 4
-  probes) or a small occluder between the rim points: such pixels come out fully
-  lit or fully dark.  Everything is deterministic (fixed patterns, no RNG).
+  Sampling is adaptive: every sub-pixel first casts one probe ray to one of
+  ``PROBES`` = 4 points evenly spaced on the disk's rim, chosen by the parity of
+  its (row, column), so each 3 x 3 sub-pixel neighbourhood probes all four.
+  A sub-pixel whose neighbourhood probes all agree (all visible or all blocked)
+  gets 1 or 0; the others (penumbra) cast ``k`` rays to a fixed Vogel-spiral
+  pattern of ``s^2 k`` disk points (interleaved over the sub-pixels of an output
+  pixel, so the box filter averages ``s^2 k`` samples) and get the visible
+  fraction.  The probes can miss a partial occlusion that covers less than the
+  rim gap between probes (a cap of at most 9 % of the disk) or a small occluder
+  between the rim points, over a whole neighbourhood: such sub-pixels come out
+  fully lit or fully dark.  Everything is deterministic (fixed patterns, no RNG).
 
 Rays are cast unnormalised (direction = target - origin, ``tfar`` a fraction
 of it), which Embree allows, so no square roots per sample are needed.
@@ -71,17 +72,27 @@ def subpixel_sample_offsets(supersampling: int, rays_per_subpixel: int) -> np.nd
     return pattern[idx]
 
 
-def probe_offsets(supersampling: int) -> np.ndarray:
-    """Rim points probed by each sub-pixel place: (s*s, p, 2) float64, ``p = ceil(PROBES / s^2)``.
+def probe_angle_offsets() -> np.ndarray:
+    """The ``PROBES`` rim points (unit circle), (PROBES, 2) float64; sub-pixel ``(Y, X)`` probes
+    point ``(Y % 2) * 2 + X % 2`` (for ``PROBES = 4``), so every 3 x 3 neighbourhood probes all four."""
+    angle = (np.arange(PROBES) + 0.5) * (2.0 * math.pi / PROBES)
+    return np.stack([np.cos(angle), np.sin(angle)], axis=1)
 
-    The block's probes are ``PROBES`` points evenly spaced on the unit circle, dealt
-    round-robin to the sub-pixels (with ``s^2 > PROBES`` several sub-pixels share an angle).
-    """
-    s2 = supersampling * supersampling
-    p = max(1, math.ceil(PROBES / s2))
-    idx = (np.arange(s2)[:, None] * p + np.arange(p)[None, :]) % PROBES
-    angle = (idx + 0.5) * (2.0 * math.pi / PROBES)
-    return np.stack([np.cos(angle), np.sin(angle)], axis=2)
+
+def _neighbourhood_uniform(grid: np.ndarray) -> np.ndarray:
+    """(H, W) bool: all finite values in each 3 x 3 neighbourhood are equal (NaN = no value)."""
+    lo = np.where(np.isnan(grid), np.inf, grid).astype(np.float32)
+    hi = np.where(np.isnan(grid), -np.inf, grid).astype(np.float32)
+    lo_p = np.pad(lo, 1, constant_values=np.inf)
+    hi_p = np.pad(hi, 1, constant_values=-np.inf)
+    h, w = grid.shape
+    for dy in range(3):
+        for dx in range(3):
+            if dy == 1 and dx == 1:
+                continue
+            np.minimum(lo, lo_p[dy:dy + h, dx:dx + w], out=lo)
+            np.maximum(hi, hi_p[dy:dy + h, dx:dx + w], out=hi)
+    return lo == hi
 
 
 class OcclusionScene:
@@ -122,7 +133,8 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
           offsets: np.ndarray, scale: np.ndarray, tfar: np.ndarray) -> np.ndarray:
     """Number of visible rays (N,) from points ``p`` to ``c + u*ox + v*oy`` for each (ox, oy) in ``offsets``.
 
-    ``u``/``v`` None: the rays go to ``c``.  Origins are moved ``scale`` of the ray along it.
+    ``ox``/``oy`` are scalars or (N,) float32 arrays.  ``u``/``v`` None: the rays go to ``c``.
+    Origins are moved ``scale`` of the ray along it.
     """
     n = p.shape[0]
     visible = np.zeros(n, dtype=np.int32)
@@ -133,8 +145,10 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
             if u is None:
                 d = c[None, :] - ps
             else:
-                d = u[sl] * np.float32(ox)
-                d += v[sl] * np.float32(oy)
+                ox = ox[sl, None] if np.ndim(ox) else np.float32(ox)
+                oy = oy[sl, None] if np.ndim(oy) else np.float32(oy)
+                d = u[sl] * ox
+                d += v[sl] * oy
                 d += c[None, :]
                 d -= ps
             origins = d * sc
@@ -227,10 +241,11 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     shade_b = shade.reshape(h, s, w, s)
     c = np.asarray(light_center, dtype=np.float32)
     r = np.float32(light_radius)
-    probes = probe_offsets(s)
+    rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
+    probe_grid = np.full((h, s, w, s), np.nan, dtype=np.float32)
     classes = []
-    # pass 1: per sub-pixel place (a, b): geometry, and the probes (or the single ray of a point light)
+    # pass 1: per sub-pixel place (a, b): geometry, and one probe (or the single ray of a point light)
     for a in range(s):
         for b in range(s):
             mask = shade_b[:, a, :, b]
@@ -260,24 +275,17 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
             v[:, 0] = bb * r
             v[:, 1] = (sign + wd[:, 1] ** 2 * aa) * r
             v[:, 2] = -wd[:, 1] * r
-            i = a * s + b
-            frac = _cast(scene, p, u, v, c, probes[i], scale, tfar).astype(np.float32) / np.float32(probes.shape[1])
+            q = ((rows * s + a) % 2) * 2 + (cols * s + b) % 2
+            frac = _cast(scene, p, u, v, c, [(rim[q, 0], rim[q, 1])], scale, tfar).astype(np.float32)
+            probe_grid[:, a, :, b][mask] = frac
             classes.append((a, b, mask, p, u, v, scale, tfar, near, frac))
     if r <= 0:
         return vis.reshape(sh, sw)
-    # per output pixel: do the probes of all its shaded sub-pixels agree?
-    lo_b = np.full((h, w), np.inf, dtype=np.float32)
-    hi_b = np.full((h, w), -np.inf, dtype=np.float32)
-    for a, b, mask, *_, frac in classes:
-        cls = np.full((h, w), np.inf, dtype=np.float32)
-        cls[mask] = frac
-        np.minimum(lo_b, cls, out=lo_b)
-        cls[~mask] = -np.inf
-        np.maximum(hi_b, cls, out=hi_b)
-    uniform_b = (lo_b == hi_b) & ((lo_b == 0) | (lo_b == 1))
-    # pass 2: refine the sub-pixels of penumbra pixels
+    # a sub-pixel is uniform when every probe in its 3 x 3 sub-pixel neighbourhood agrees
+    uniform = _neighbourhood_uniform(probe_grid.reshape(sh, sw)).reshape(h, s, w, s)
+    # pass 2: refine the sub-pixels near a probe disagreement (penumbra)
     for a, b, mask, p, u, v, scale, tfar, near, frac in classes:
-        rest = np.nonzero(~uniform_b[mask])[0]
+        rest = np.nonzero(~uniform[:, a, :, b][mask])[0]
         if rest.size:
             i = a * s + b
             visible = _cast(scene, p[rest], u[rest], v[rest], c, refine[i], scale[rest], tfar[rest])

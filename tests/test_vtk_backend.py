@@ -201,6 +201,15 @@ def test_analytic_plane_matches_closed_form(backend, supersampling):
     assert img.min() > 0  # the plane fills the view
 
 
+def test_resolution_override_conforms_aperture_by_expanding(backend):
+    """A square image from a 36 x 24 mm aperture: USD's expandAperture keeps the 36 mm width."""
+    img = backend.render(EXAMPLE, None, RenderOptions(supersampling=1, resolution=(64, 64)))
+    assert img.shape == (64, 64, 3)
+    x, y = _floor_coordinates(64, 64, 3.0, 35.0, 36.0)
+    closed = 0.8 / math.pi * float(np.float32(3.14159265)) / (1.0 + x**2 + y**2) ** 1.5
+    np.testing.assert_allclose(img[..., 0], closed, rtol=ANALYTIC_RTOL)
+
+
 def test_render_is_bit_identical_across_renders_and_instances(backend, tmp_path):
     from render_backends.vtk_backend import VTKBackend
 

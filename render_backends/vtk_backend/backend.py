@@ -3,20 +3,17 @@
 How a render is made (docs/vtk_backend.md has the measurements behind it):
 
 1. ``render_backends.usd_scene.read_scene`` reads the composed stage.
-2. VTK rasterises the scene at ``s`` times the resolution (``options.supersampling``)
-   into an RGBA32F colour attachment (no 8-bit step, ``SetMultiSamples(0)``), twice:
-
-   * the *lit pass*: VTK's own per-fragment lighting with one positional scene light,
-     attenuation 1/r^2 (``(0, 0, 1)``), exponent 0, material ambient 0 / diffuse 1 /
-     specular 0, two-sided lighting off, light colour ``I * 2^exposure * color / pi``;
-     textures are float32 ``vtkTexture``s with ``SetColorModeToDirectScalars``
-     (linear filtering in float).  This is ``rho/pi * I 2^e color * max(cos,0) / d^2``.
-   * the *position pass*: the same geometry with a shader replacement writing the
-     interpolated world position (and coverage in alpha).
-
-3. Shadows: each lit sub-pixel casts occlusion rays (Embree) from its world position
-   to the light (one to the centre for radius 0, several spread over the sphere's disk
-   otherwise) and is multiplied by the visible fraction.
+2. VTK rasterises the scene once at ``s`` times the resolution (``options.supersampling``)
+   into an RGBA32F colour attachment (no 8-bit step, ``SetMultiSamples(0)``): VTK's own
+   per-fragment lighting with one positional scene light, attenuation 1/r^2 (``(0, 0, 1)``),
+   exponent 0, material ambient 0 / diffuse 1 / specular 0, two-sided lighting off, light
+   colour ``I * 2^exposure * color / pi``; textures are float32 ``vtkTexture``s with
+   ``SetColorModeToDirectScalars`` (linear filtering in float).  This is
+   ``rho/pi * I 2^e color * max(cos,0) / d^2``; alpha is coverage.  The depth buffer is
+   read back too.
+3. Shadows: each lit sub-pixel's world position is recovered from the depth; it casts
+   occlusion rays (Embree) to the light (one to the centre for radius 0, adaptive samples
+   over the sphere's disk otherwise) and is multiplied by the visible fraction.
 4. The ``s x s`` blocks are averaged in float64 (box filter) and cast to float32.
 
 One render window (one GL context) per process is created on first use and

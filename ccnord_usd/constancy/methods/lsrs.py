@@ -16,7 +16,6 @@ Surface Reflectance Statistics", ECCV 2014.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -20,6 +20,15 @@ occlusion rays towards the light, and the visible fraction multiplies it.
   between the rim points, over a whole neighbourhood: such sub-pixels come out
   fully lit or fully dark.  Everything is deterministic (fixed patterns, no RNG).
 
+With supersampling (s >= 2) a pre-pass works per output pixel: a pixel whose
+``s x s`` sub-pixels all see geometry with eye distances within 2 % of each other
+(one smooth surface) casts one ray (the centre ray, or one rim probe) from its
+first sub-pixel; if its 3 x 3 neighbourhood of such pixels agrees, all its
+sub-pixels take that value.  The other pixels (silhouettes, shadow edges,
+penumbrae) go through the per-sub-pixel scheme above.  So a hard-shadow render
+casts about one ray per output pixel plus s^2 at edges.  A shadow detail
+narrower than about one output pixel on a smooth surface can be missed.
+
 Rays are cast unnormalised (direction = target - origin, ``tfar`` a fraction
 of it), which Embree allows, so no square roots per sample are needed.
 
@@ -39,8 +48,13 @@ import numpy as np
 #: Rays cast per Embree call (bounds the temporary memory: about 40 bytes a ray).
 RAY_CHUNK: int = 1 << 21
 
-#: Rim probes per output pixel that decide whether a pixel is in a penumbra.
+#: Rim probes that decide whether a sub-pixel is in a penumbra.
 PROBES: int = 4
+
+#: With supersampling, an output pixel whose sub-pixels' eye distances differ by at most this
+#: fraction is one smooth surface: it casts one ray (probe) for all its sub-pixels when its 3 x 3
+#: neighbourhood of output pixels agrees.
+SMOOTH_DEPTH_FRACTION: float = 0.02
 
 
 def vogel_disk(n: int) -> np.ndarray:
@@ -143,7 +157,7 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
         ps, sc, tf = p[sl], scale[sl, None], tfar[sl]
         for ox, oy in offsets:
             if u is None:
-                d = c[None, :] - ps
+                d = c[None, :] - ps  # (offsets ignored: a point light)
             else:
                 ox = ox[sl, None] if np.ndim(ox) else np.float32(ox)
                 oy = oy[sl, None] if np.ndim(oy) else np.float32(oy)
@@ -191,6 +205,10 @@ class DepthUnprojector:
         self.row_term = (d0[None, :] + ny[:, None] * dy[None, :]).astype(np.float32)
         self.eye32 = self.eye.astype(np.float32)
 
+    def eye_distance(self, depth: np.ndarray) -> np.ndarray:
+        """Distance along the viewing axis for every pixel of ``depth`` (float64, ``far`` for the background)."""
+        return self.b / (depth.astype(np.float64) * 2.0 - 1.0 + self.a)
+
     def __call__(self, depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(N, 3) float32 world positions of pixels ``(rows, cols)`` (row 0 = top) of ``depth``."""
         nz = depth[rows, cols].astype(np.float64) * 2.0 - 1.0
@@ -234,62 +252,114 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
         (sh, sw) float32 in [0, 1].  Points closer to the light centre than
         ``2 * ray_offset`` count as visible.
     """
-    sh, sw = shade.shape
     s = supersampling
+    c = np.asarray(light_center, dtype=np.float32)
+    r = np.float32(light_radius)
+    if s == 1:
+        return _subpixel_visibility(scene, depth, unproject, shade, s, c, r, rays_per_subpixel, ray_offset)
+    # block pre-pass: one ray per output pixel where the pixel is one smooth surface
+    sh, sw = shade.shape
+    h, w = sh // s, sw // s
+    shade_b = shade.reshape(h, s, w, s)
+    dist_eye = unproject.eye_distance(depth).reshape(h, s, w, s)
+    d_lo, d_hi = dist_eye.min(axis=(1, 3)), dist_eye.max(axis=(1, 3))
+    candidate = shade_b.all(axis=(1, 3)) & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
+    rows, cols = np.nonzero(candidate)
+    p = unproject(depth, rows * s, cols * s)
+    frame = _ray_frame(p, c, r, ray_offset)
+    if r <= 0:
+        offsets = [(0.0, 0.0)]
+    else:
+        rim = probe_angle_offsets().astype(np.float32)
+        q = (rows % 2) * 2 + cols % 2
+        offsets = [(rim[q, 0], rim[q, 1])]
+    frac = _cast(scene, p, frame.u, frame.v, c, offsets, frame.scale, frame.tfar).astype(np.float32)
+    frac[frame.near] = 1.0
+    grid = np.full((h, w), np.nan, dtype=np.float32)
+    grid[rows, cols] = frac
+    coherent = candidate & _neighbourhood_uniform(grid)
+    rest = shade_b & ~coherent[:, None, :, None]
+    vis = _subpixel_visibility(scene, depth, unproject, rest.reshape(sh, sw), s, c, r, rays_per_subpixel,
+                               ray_offset).reshape(h, s, w, s)
+    cr, cc = np.nonzero(coherent)
+    vis[cr, :, cc, :] = grid[cr, cc][:, None, None]
+    return vis.reshape(sh, sw)
+
+
+class _RayFrame:
+    """Per-point ray set-up: origin shift ``scale`` (fraction of the ray), ``tfar``, ``near`` (too close
+    to the light: counts as visible) and the disk axes ``u``, ``v`` (scaled by the radius; None for a point)."""
+
+    __slots__ = ("scale", "tfar", "near", "u", "v")
+
+
+def _ray_frame(p: np.ndarray, c: np.ndarray, r: np.float32, ray_offset: float) -> _RayFrame:
+    f = _RayFrame()
+    to_c = c[None, :] - p
+    dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
+    inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
+    f.scale = np.float32(ray_offset) * inv
+    tfar = np.float32(1.0) - np.float32(2.0) * f.scale
+    f.near = tfar <= 0
+    f.tfar = np.maximum(tfar, np.float32(0.0))
+    f.u = f.v = None
+    if r > 0:
+        # orthonormal basis perpendicular to the direction to the light (Duff et al. 2017)
+        wd = to_c * inv[:, None]
+        sign = np.where(wd[:, 2] >= 0, np.float32(1.0), np.float32(-1.0))
+        aa = np.float32(-1.0) / (sign + wd[:, 2])
+        bb = wd[:, 0] * wd[:, 1] * aa
+        u = np.empty_like(p)
+        u[:, 0] = (1.0 + sign * wd[:, 0] ** 2 * aa) * r
+        u[:, 1] = sign * bb * r
+        u[:, 2] = -sign * wd[:, 0] * r
+        v = np.empty_like(p)
+        v[:, 0] = bb * r
+        v[:, 1] = (sign + wd[:, 1] ** 2 * aa) * r
+        v[:, 2] = -wd[:, 1] * r
+        f.u, f.v = u, v
+    return f
+
+
+def _subpixel_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray,
+                         s: int, c: np.ndarray, r: np.float32, rays_per_subpixel: int, ray_offset: float) -> np.ndarray:
+    """Per-sub-pixel visibility of the ``shade`` sub-pixels (the others get 1), (sh, sw) float32."""
+    sh, sw = shade.shape
     h, w = sh // s, sw // s
     vis = np.ones((h, s, w, s), dtype=np.float32)
     shade_b = shade.reshape(h, s, w, s)
-    c = np.asarray(light_center, dtype=np.float32)
-    r = np.float32(light_radius)
     rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
     probe_grid = np.full((h, s, w, s), np.nan, dtype=np.float32)
     classes = []
-    # pass 1: per sub-pixel place (a, b): geometry, and one probe (or the single ray of a point light)
+    # pass 1: per sub-pixel place (a, b): one probe (or the single ray of a point light)
     for a in range(s):
         for b in range(s):
             mask = shade_b[:, a, :, b]
             rows, cols = np.nonzero(mask)
+            if rows.size == 0:
+                continue
             p = unproject(depth, rows * s + a, cols * s + b)
-            to_c = c[None, :] - p
-            dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
-            inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
-            scale = np.float32(ray_offset) * inv
-            tfar = np.float32(1.0) - np.float32(2.0) * scale
-            near = tfar <= 0
-            tfar = np.maximum(tfar, np.float32(0.0))
+            f = _ray_frame(p, c, r, ray_offset)
             if r <= 0:
-                frac = _cast(scene, p, None, None, c, np.zeros((1, 2)), scale, tfar).astype(np.float32)
-                frac[near] = 1.0
+                frac = _cast(scene, p, None, None, c, [(0.0, 0.0)], f.scale, f.tfar).astype(np.float32)
+                frac[f.near] = 1.0
                 vis[:, a, :, b][mask] = frac
                 continue
-            wd = to_c * inv[:, None]
-            sign = np.where(wd[:, 2] >= 0, np.float32(1.0), np.float32(-1.0))
-            aa = np.float32(-1.0) / (sign + wd[:, 2])
-            bb = wd[:, 0] * wd[:, 1] * aa
-            u = np.empty_like(p)
-            u[:, 0] = (1.0 + sign * wd[:, 0] ** 2 * aa) * r
-            u[:, 1] = sign * bb * r
-            u[:, 2] = -sign * wd[:, 0] * r
-            v = np.empty_like(p)
-            v[:, 0] = bb * r
-            v[:, 1] = (sign + wd[:, 1] ** 2 * aa) * r
-            v[:, 2] = -wd[:, 1] * r
             q = ((rows * s + a) % 2) * 2 + (cols * s + b) % 2
-            frac = _cast(scene, p, u, v, c, [(rim[q, 0], rim[q, 1])], scale, tfar).astype(np.float32)
+            frac = _cast(scene, p, f.u, f.v, c, [(rim[q, 0], rim[q, 1])], f.scale, f.tfar).astype(np.float32)
             probe_grid[:, a, :, b][mask] = frac
-            classes.append((a, b, mask, p, u, v, scale, tfar, near, frac))
+            classes.append((a, b, mask, p, f, frac))
     if r <= 0:
         return vis.reshape(sh, sw)
     # a sub-pixel is uniform when every probe in its 3 x 3 sub-pixel neighbourhood agrees
     uniform = _neighbourhood_uniform(probe_grid.reshape(sh, sw)).reshape(h, s, w, s)
     # pass 2: refine the sub-pixels near a probe disagreement (penumbra)
-    for a, b, mask, p, u, v, scale, tfar, near, frac in classes:
+    for a, b, mask, p, f, frac in classes:
         rest = np.nonzero(~uniform[:, a, :, b][mask])[0]
         if rest.size:
-            i = a * s + b
-            visible = _cast(scene, p[rest], u[rest], v[rest], c, refine[i], scale[rest], tfar[rest])
+            visible = _cast(scene, p[rest], f.u[rest], f.v[rest], c, refine[a * s + b], f.scale[rest], f.tfar[rest])
             frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
-        frac[near] = 1.0
+        frac[f.near] = 1.0
         vis[:, a, :, b][mask] = frac
     return vis.reshape(sh, sw)

@@ -398,7 +398,7 @@ class VTKBackend:
         unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
                                      _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
         t2 = time.perf_counter()
-        shade = (lit[..., 3] > 0.5) & ((lit[..., 0] != 0) | (lit[..., 1] != 0) | (lit[..., 2] != 0))
+        shade = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)  # lit values are >= 0
         vis = self._visibility(scene, depth, unproject, shade, s, light_samples)
         rgb = lit[..., :3]
         rgb *= vis[..., None]

@@ -261,9 +261,16 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     sh, sw = shade.shape
     h, w = sh // s, sw // s
     shade_b = shade.reshape(h, s, w, s)
-    dist_eye = unproject.eye_distance(depth).reshape(h, s, w, s)
-    d_lo, d_hi = dist_eye.min(axis=(1, 3)), dist_eye.max(axis=(1, 3))
-    candidate = shade_b.all(axis=(1, 3)) & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
+    dist_eye = unproject.eye_distance(depth)
+    d_lo, d_hi = dist_eye[0::s, 0::s].copy(), dist_eye[0::s, 0::s].copy()
+    full = shade[0::s, 0::s].copy()
+    for a in range(s):
+        for b in range(s):
+            if a or b:
+                np.minimum(d_lo, dist_eye[a::s, b::s], out=d_lo)
+                np.maximum(d_hi, dist_eye[a::s, b::s], out=d_hi)
+                full &= shade[a::s, b::s]
+    candidate = full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
     rows, cols = np.nonzero(candidate)
     p = unproject(depth, rows * s, cols * s)
     frame = _ray_frame(p, c, r, ray_offset)

@@ -247,7 +247,7 @@ def test_exr_header_round_trip(relit):
 
 
 def test_ground_truth_csv_and_hashes(relit):
-    from ccnord_usd.render.pipeline import sha256_file
+    from ccnord_usd.hashing import sha256_file
 
     root, summary = relit
     assert summary.images_written == 8 and summary.images_skipped == 0

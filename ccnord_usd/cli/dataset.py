@@ -7,35 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from ccnord_usd.cli._args import non_negative_int, positive_int, resolution
 from ccnord_usd.errors import CheckFailed, InputError
-
-
-def parse_resolution(text: str) -> tuple[int, int]:
-    """``"1400x965"`` -> (1400, 965); argparse error otherwise."""
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must look like 1400x965, got {text!r}") from None
-    if w < 1 or h < 1 or w > 16384 or h > 16384:
-        raise argparse.ArgumentTypeError(f"resolution out of range (1..16384): {text!r}")
-    return w, h
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    v = _non_negative_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError("expected a positive integer")
-    return v
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,9 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Generate DIR/stages/scene_NNNNN.usda, the shared DIR/assets/ and DIR/manifest.json from a seed. "
         "Same arguments and versions give byte-identical files."))
     g.add_argument("dir", type=Path, help="dataset folder to create")
-    g.add_argument("--scenes", type=_positive_int, required=True, help="number of scenes")
-    g.add_argument("--seed", type=_non_negative_int, required=True, help="dataset seed")
-    g.add_argument("--resolution", type=parse_resolution, default=None, help="WxH (default from the recipe: 1400x965)")
+    g.add_argument("--scenes", type=positive_int, required=True, help="number of scenes")
+    g.add_argument("--seed", type=non_negative_int, required=True, help="dataset seed")
+    g.add_argument("--resolution", type=resolution, default=None, help="WxH (default from the recipe: 1400x965)")
     g.add_argument("--recipe", type=Path, default=None, help="recipe JSON (default: stages/recipes/default.json)")
     g.add_argument("--illuminant-source", action="append", default=[], metavar="NAME=PATH",
                    help="real datasets' ground truth (cube+, rec, intel-tau, rgb); default: the built-in cluster model")

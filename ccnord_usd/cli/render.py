@@ -5,45 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import sys
 
+from ccnord_usd.cli._args import non_negative_int, positive_int, resolution
 from ccnord_usd.errors import InputError
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT (e.g. 1400x965)")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
-    return value
 
 
 def _add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", default="vtk", help="render backend (registered: see 'ccnord render --list-backends'); default vtk")
-    p.add_argument("--supersampling", type=_positive, default=None, metavar="S", help="samples per pixel axis (VTK; default 2)")
-    p.add_argument("--samples", type=_positive, default=None, metavar="N", help="path-tracing samples per pixel (Blender; default 64)")
-    p.add_argument("--bounces", type=_non_negative, default=None, metavar="N", help="indirect bounces (0: direct light only; default 0)")
-    p.add_argument("--resolution", type=_resolution, default=None, metavar="WxH", help="override the stages' resolution")
+    p.add_argument("--supersampling", type=positive_int, default=None, metavar="S", help="samples per pixel axis (VTK; default 2)")
+    p.add_argument("--samples", type=positive_int, default=None, metavar="N", help="path-tracing samples per pixel (Blender; default 64)")
+    p.add_argument("--bounces", type=non_negative_int, default=None, metavar="N", help="indirect bounces (0: direct light only; default 0)")
+    p.add_argument("--resolution", type=resolution, default=None, metavar="WxH", help="override the stages' resolution")
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
 
 
@@ -122,7 +95,7 @@ def register(subparsers) -> None:
     p.add_argument("dataset", nargs="?", metavar="DIR", help="dataset folder (with stages/)")
     p.add_argument("--variants", default="all", help="all | canonical | cluster | offctc | NAME, comma-separated (default all)")
     p.add_argument("--strategy", choices=("relight", "render"), default="relight", help="relight: render canonical once and derive every variant (default); render: render each variant")
-    p.add_argument("--workers", type=_positive, default=None, metavar="N", help="worker processes (default: the number of cores)")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")
     _add_render_options(p)
     p.set_defaults(func=_run_render)

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ccnord_usd.hashing import sha256_file
 from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
 from ccnord_usd.errors import InputError
 from ccnord_usd.render.executor import make_executor, worker_backend
@@ -137,15 +138,6 @@ def options_to_dict(options: RenderOptions) -> dict:
 
 
 # --------------------------------------------------------------------------- small helpers
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def format_float32(value: float) -> str:

@@ -331,31 +331,52 @@ def test_exr_texture_is_read_raw_and_above_one(backend, tmp_path):
 # ----------------------------------------------------------------------------- shadows
 
 
-def _shadow_stage(tmp_path: Path, radius: float) -> Path:
-    """Floor (albedo 0.8) under a light 2 m up; a 0.5 m square occluder 1 m up (in its own .usdc, placed by a translate)."""
+def _shadow_stage(tmp_path: Path, radius: float, half: float = 0.25) -> Path:
+    """Floor (albedo 0.8) under a light 2 m up; a square occluder of half-size ``half`` 1 m up (in its own .usdc, placed by a translate)."""
     floor = _quad(3.0)
-    occluder = _quad(0.25, z=0.0)
+    occluder = _quad(half, z=0.0)
     occluder.update(color=(0.5, 0.5, 0.5), translate=(0.0, 0.0, 1.0), file="../assets/meshes/occluder.usdc", name="Occluder")
-    return _write_stage(tmp_path / "stages" / f"shadow_{radius}.usda", [floor, occluder],
+    return _write_stage(tmp_path / "stages" / f"shadow_{radius}_{half}.usda", [floor, occluder],
                         dict(translate=(0, 0, 2.0), radius=radius), dict(translate=(0, 0, 4.0), focal=36.0),
                         resolution=(96, 96 * 2 // 3))
 
 
-def test_hard_shadow_behind_occluder(backend, tmp_path):
-    stage = _shadow_stage(tmp_path, radius=0.0)
+@pytest.mark.parametrize("supersampling", [1, 2])
+def test_hard_shadow_behind_occluder(backend, tmp_path, supersampling):
+    half = 0.26  # shadow edge at 0.52 m: inside a pixel (pixels are 4/96 m), so ss=2 anti-aliases it
+    stage = _shadow_stage(tmp_path, radius=0.0, half=half)
     width, height = 96, 64
-    img = backend.render(stage, None, RenderOptions(supersampling=1))
+    img = backend.render(stage, None, RenderOptions(supersampling=supersampling))
     x, y = _floor_coordinates(width, height, 4.0, 36.0, 36.0)
-    # camera at z=4 sees the occluder (z=1) over |x|,|y| < 0.25 * 4/3; its shadow on the floor is |x|,|y| < 0.5
+    # camera at z=4 sees the occluder (z=1) over |x|,|y| < half * 4/3; its shadow on the floor is |x|,|y| < 2 * half
     m = np.maximum(np.abs(x), np.abs(y))
-    umbra = (m > 0.25 * 4 / 3 + 0.05) & (m < 0.5 - 0.05)
-    lit = m > 0.5 + 0.05
+    umbra = (m > half * 4 / 3 + 0.05) & (m < 2 * half - 0.05)
+    lit = m > 2 * half + 0.05
     assert umbra.sum() > 50
     assert np.all(img[umbra] == 0.0)
-    expected = 0.8 / math.pi * math.pi * 2.0 / (4.0 + x**2 + y**2) ** 1.5
+    xs, ys = _floor_coordinates(width, height, 4.0, 36.0, 36.0, supersampling)
+    expected = _box_down(0.8 * 2.0 / (4.0 + xs**2 + ys**2) ** 1.5, supersampling)
     np.testing.assert_allclose(img[lit][:, 0], expected[lit], rtol=ANALYTIC_RTOL)
     # the occluder's top is lit: 0.5 * 1 / 1^2 at its centre
     assert float(img[height // 2, width // 2, 0]) == pytest.approx(0.5, rel=1e-3)
+    # the shadow edge is anti-aliased with supersampling: pixels strictly between 0 and lit
+    edge_row = img[np.abs(y[:, 0]).argmin(), :, 0] / expected[np.abs(y[:, 0]).argmin()]
+    partial = (edge_row > 0.01) & (edge_row < 0.99)
+    assert (partial.sum() > 0) == (supersampling > 1)
+
+
+def test_shadow_helpers():
+    from render_backends.vtk_backend.shadows import _neighbourhood_uniform, subpixel_sample_offsets, vogel_disk
+
+    pts = vogel_disk(64)
+    assert np.all(np.hypot(pts[:, 0], pts[:, 1]) < 1.0) and abs(pts.mean(axis=0)).max() < 0.05
+    offs = subpixel_sample_offsets(2, 3)
+    assert offs.shape == (4, 3, 2) and len({tuple(o) for o in offs.reshape(-1, 2)}) == 12
+    grid = np.full((5, 6), np.nan, dtype=np.float32)
+    grid[1:4, 1:5] = 1.0
+    grid[2, 4] = 0.0
+    u = _neighbourhood_uniform(grid)
+    assert u[0, 0] and u[1, 1] and not u[1, 3] and not u[3, 5] and u[3, 1]
 
 
 def test_soft_shadow_has_penumbra_of_the_light_radius(backend, tmp_path):

@@ -1,4 +1,4 @@
-"""Shadow-ray visibility of the SphereLight, per G-buffer sub-pixel, with Embree.
+"""Shadow-ray visibility of the SphereLight, per sub-pixel of the rasterised image, with Embree.
 
 VTK rasterises the lit image and its depth buffer; each lit sub-pixel's world
 position is recovered from the depth (:class:`DepthUnprojector`), casts
@@ -223,7 +223,7 @@ class DepthUnprojector:
 def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray,
                      supersampling: int, light_center: np.ndarray, light_radius: float, rays_per_subpixel: int,
                      ray_offset: float) -> np.ndarray:
-    """Visible fraction of the light for every sub-pixel of a supersampled G-buffer.
+    """Visible fraction of the light for every sub-pixel of a supersampled render.
 
     Parameters
     ----------

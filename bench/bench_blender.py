@@ -19,9 +19,10 @@ For one generated scene (``ccnord generate``, default 1400x965):
    relative difference between them, and each one's error against the reference
    scaled by the variant's colour.
 
-Default run (about 10 minutes on 2 cores): samples 4, 16, 64, reference 256, two
-variants.  ``--full`` runs the issue's sweep: samples 4 to 1024 in powers of two,
-reference 4096, all variants (hours on 2 cores).
+Default run (about 10 minutes on an idle 2-core machine): samples 4, 16, 64,
+reference 256, relight at 4 samples with two variants.  ``--full`` runs the
+issue's sweep: samples 4 to 1024 in powers of two, reference 4096, all variants
+(hours on 2 cores).
 
     .venv/bin/python bench/bench_blender.py [--full] [--resolution 1400x965] [--json out.json]
 """
@@ -104,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", default="1400x965")
     ap.add_argument("--samples", default="4,16,64", help="comma-separated sample counts")
     ap.add_argument("--reference-samples", type=int, default=256)
-    ap.add_argument("--relight-samples", type=int, default=16)
+    ap.add_argument("--relight-samples", type=int, default=4)
     ap.add_argument("--variants", type=int, default=2, help="variants besides canonical for relight vs render")
     ap.add_argument("--bounces", type=int, default=0)
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1)
@@ -128,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     backend = get_backend("blender")()
     results: dict = {
         "machine": f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "load_average_start": list(os.getloadavg()),
+        "git_commit": subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short", "HEAD"],
+                                     capture_output=True, text=True).stdout.strip(),
         "stage": str(stage), "resolution": [width, height], "bounces": args.bounces, "threads": args.threads,
         "versions": backend.versions(), "sweep": [], "relight": [],
     }
@@ -143,20 +147,22 @@ def main(argv: list[str] | None = None) -> int:
     print(f"reference: {args.reference_samples} samples in {ref_times[0]:.1f} s; lit pixels {mask.mean():.1%}", flush=True)
     results["reference"] = {"samples": args.reference_samples, **stats(ref_times), "lit_fraction": float(mask.mean())}
     images = {}
-    print(f"{'samples':>8} {'s/image':>9} {'min':>7} {'max':>7} {'relRMSE':>9} {'meanAbsRel':>10} {'relRMSE-corr':>12}", flush=True)
+    print(f"{'samples':>8} {'s/image':>9} {'min':>7} {'max':>7} {'relRMSE':>9} {'meanAbsRel':>10}", flush=True)
     for n in samples:
         img, times = timed_render(backend, stage, "canonical", opts(n), args.repeats)
         images[n] = img
         row = {"samples": n, **stats(times), **errors(img, ref, mask)}
         results["sweep"].append(row)
+        print(f"{n:>8} {row['median_s']:>9.2f} {row['min_s']:>7.2f} {row['max_s']:>7.2f} {row['rel_rmse']:>9.4f}"
+              f" {row['mean_abs_rel']:>10.4f}", flush=True)
     # Reference noise estimate from the largest N (1/sqrt(samples) law, an upper bound).
     n_max = max(samples)
     ref_err = next(r["rel_rmse"] for r in results["sweep"] if r["samples"] == n_max) * np.sqrt(n_max / args.reference_samples)
     results["reference"]["rel_rmse_estimate"] = float(ref_err)
+    print(f"reference's own relRMSE (estimate, upper bound): {ref_err:.4f}; corrected relRMSE:", flush=True)
     for row in results["sweep"]:
         row["rel_rmse_corrected"] = float(np.sqrt(max(row["rel_rmse"] ** 2 - ref_err**2, 0.0)))
-        print(f"{row['samples']:>8} {row['median_s']:>9.2f} {row['min_s']:>7.2f} {row['max_s']:>7.2f} {row['rel_rmse']:>9.4f}"
-              f" {row['mean_abs_rel']:>10.4f} {row['rel_rmse_corrected']:>12.4f}", flush=True)
+        print(f"{row['samples']:>8} {row['rel_rmse_corrected']:>12.4f}", flush=True)
 
     # Relight vs full render.
     colours = variant_colours(stage)
@@ -188,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     backend.close()
     results["total_s"] = time.perf_counter() - t0
     print(f"total {results['total_s']:.0f} s", flush=True)
+    results["load_average_end"] = list(os.getloadavg())
+    print(f"load average (1, 5, 15 min) at start {results['load_average_start']}, at end {results['load_average_end']}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2, sort_keys=True))
     tmp.cleanup()

@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -113,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     blender = get_backend("blender")()
     results = {
         "machine": f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "load_average_start": list(os.getloadavg()),
+        "git_commit": subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short", "HEAD"],
+                                     capture_output=True, text=True).stdout.strip(),
         "resolution": [width, height], "samples": args.samples, "supersampling": args.supersampling,
         "bounces": args.bounces, "versions": {"vtk": vtk.versions(), "blender": blender.versions()}, "scenes": [],
     }
@@ -166,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     results["summary"] = {"mean_abs_rel_max": max(m), "mean_abs_rel_mean": float(np.mean(m)), "target": 0.02,
                           "all_within_target": bool(max(m) <= 0.02)}
     print(f"mean |rel| per image: max {max(m):.2%}, mean {np.mean(m):.2%} (target <= 2 %)")
+    results["load_average_end"] = list(os.getloadavg())
+    print(f"load average (1, 5, 15 min) at start {results['load_average_start']}, at end {results['load_average_end']}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2, sort_keys=True))
     tmp.cleanup()

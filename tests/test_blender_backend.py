@@ -396,3 +396,22 @@ def test_backend_switch_on_an_existing_dataset(tmp_path):
     assert hdr["ccnord:backend"] == "blender" and b.shape == v.shape == (28, 40, 3)
     # Same physics at bounces 0: the image means agree closely (per-pixel statistics: bench/bench_cross_backend.py).
     assert abs(float(b.mean()) / float(v.mean()) - 1.0) < 0.05
+
+
+def test_folders_of_killed_backends_are_removed(tmp_path):
+    import subprocess
+    import tempfile
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = Path(tempfile.gettempdir()) / f"ccnord-blender-{dead.pid}-stale"
+    (stale / "home").mkdir(parents=True, exist_ok=True)
+    alive = Path(tempfile.gettempdir()) / f"ccnord-blender-{os.getppid()}-alive"
+    alive.mkdir(exist_ok=True)
+    try:
+        b = get_backend("blender")()
+        b.close()
+        assert not stale.exists()
+        assert alive.exists()  # its process (our parent) still runs
+    finally:
+        alive.rmdir()

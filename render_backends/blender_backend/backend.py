@@ -51,6 +51,28 @@ _PIXEL_FILTERS = {"BOX", "GAUSSIAN", "BLACKMAN_HARRIS"}
 _LOG_TAIL_CHARS = 300
 
 
+_WORKDIR_PREFIX = "ccnord-blender-"
+
+
+def _remove_stale_workdirs() -> None:
+    """Delete private folders left by backends whose process was killed (``ccnord-blender-<pid>-*``).
+
+    A folder is stale when the process whose id it names no longer exists; folders of
+    living processes, and folders named otherwise, are left alone.
+    """
+    root = Path(tempfile.gettempdir())
+    for folder in root.glob(f"{_WORKDIR_PREFIX}*-*"):
+        pid_text = folder.name[len(_WORKDIR_PREFIX) :].split("-", 1)[0]
+        if not pid_text.isdigit() or int(pid_text) == os.getpid() or not folder.is_dir():
+            continue
+        try:
+            os.kill(int(pid_text), 0)
+        except ProcessLookupError:
+            shutil.rmtree(folder, ignore_errors=True)
+        except PermissionError:
+            pass  # alive, someone else's
+
+
 class _WorkerCrashed(Exception):
     """The worker exited or broke the protocol (a restart may help)."""
 
@@ -94,7 +116,7 @@ def _terminate(proc: subprocess.Popen, reply_fd: int, grace_s: float = 5.0) -> N
         except (ProcessLookupError, PermissionError):
             pass
         try:
-            proc.wait(timeout=grace_s)
+            proc.wait(timeout=10.0)  # SIGKILL is not ignorable: this only reaps it
         except subprocess.TimeoutExpired:
             pass
     try:
@@ -234,7 +256,8 @@ class BlenderBackend:
         self._command = list(command) if command else None
         self._lock = threading.Lock()
         self._worker: _Worker | None = None
-        self._workdir = Path(tempfile.mkdtemp(prefix="ccnord-blender-"))
+        _remove_stale_workdirs()
+        self._workdir = Path(tempfile.mkdtemp(prefix=f"{_WORKDIR_PREFIX}{os.getpid()}-"))
         self._jobs = itertools.count()
         self._finalizer = weakref.finalize(self, shutil.rmtree, str(self._workdir), True)
         self._versions: dict[str, str] | None = None

@@ -72,8 +72,6 @@ def errors(img: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> dict[str, floa
 
 def timed_render(backend, stage, variant, options, repeats: int):
     """Render ``repeats`` times; returns the image (all repeats are bit-identical) and the times."""
-    from render_backends.base import RenderOptions  # noqa: F401
-
     times, img = [], None
     for _ in range(max(1, repeats)):
         t0 = time.perf_counter()

@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -28,33 +26,9 @@ import numpy as np
 from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab
 from ccnord_usd.rng import rng_for
 
+from _machine import machine_info  # bench/ is on sys.path when a bench script runs
 
 
-def machine_info() -> dict[str, object]:
-    import numpy
-    import scipy
-
-    cpu = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        load = os.getloadavg()
-    except OSError:
-        load = (float("nan"),) * 3
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "load_average_1_5_15": [round(x, 2) for x in load],
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "scipy": scipy.__version__,
-    }
 
 def main() -> int:
     import colour

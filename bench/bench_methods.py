@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -30,33 +28,9 @@ from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.registry import BUILTIN_METHODS
 from ccnord_usd.rng import rng_for
 
+from _machine import machine_info  # bench/ is on sys.path when a bench script runs
 
 
-def machine_info() -> dict[str, object]:
-    import numpy
-    import scipy
-
-    cpu = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        load = os.getloadavg()
-    except OSError:
-        load = (float("nan"),) * 3
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "load_average_1_5_15": [round(x, 2) for x in load],
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "scipy": scipy.__version__,
-    }
 
 def synthetic_image(h: int = 965, w: int = 1400) -> np.ndarray:
     g = rng_for(0, 0, "bench:methods")

@@ -36,7 +36,7 @@ from ccnord_usd.scene.description import (
     PlacedObject,
     SceneDescription,
 )
-from ccnord_usd.scene.pool import SURFACE_SIZE_M, AssetPool, room_asset_id, surface_asset_id
+from ccnord_usd.scene.pool import AssetPool, room_asset_id, surface_asset_id
 from ccnord_usd.spec import DatasetSpec
 
 #: Camera rig (``stages/layers/camera_rig.usda``): a 35 mm lens on a 36 mm wide sensor.
@@ -191,14 +191,7 @@ def _closeup_camera_and_light(rng, centre, radius, half_fov, boxes, vertical_ape
     distance = max(radius / math.sin(half_fov) * float(rng.uniform(1.05, 1.4)), 0.25)
     target = centre.copy()
     position = target + distance * _direction(azimuth, elevation)
-    camera = CameraDescription(
-        position=_vec(position),
-        target=_vec(target),
-        focal_length_mm=FOCAL_LENGTH_MM,
-        horizontal_aperture_mm=HORIZONTAL_APERTURE_MM,
-        vertical_aperture_mm=vertical_aperture,
-        clipping_range=(0.01, 100.0),
-    )
+    camera = _rig_camera(position, target, vertical_aperture, near=0.01)
     light_radius = float(rng.uniform(0.01, 0.05))
     candidates = []
     for _attempt in range(LIGHT_CANDIDATES):
@@ -223,14 +216,7 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
             break
     position = best[1] if best is not None else np.array([0.0, -depth / 2 + 0.3, 1.6])
     target = np.array([centre[0], centre[1], min(float(centre[2]), 1.0)]) + rng.normal(0.0, 0.1, 3)
-    camera = CameraDescription(
-        position=_vec(position),
-        target=_vec(target),
-        focal_length_mm=FOCAL_LENGTH_MM,
-        horizontal_aperture_mm=HORIZONTAL_APERTURE_MM,
-        vertical_aperture_mm=vertical_aperture,
-        clipping_range=(0.05, 100.0),
-    )
+    camera = _rig_camera(position, target, vertical_aperture, near=0.05)
     light_radius = float(rng.uniform(0.03, 0.12))
     top = max(float(hi[2]) for _, hi in boxes)
     candidates = []
@@ -244,6 +230,18 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
         d_min = min(float(light_pos[2]), *walls, *(_box_distance(light_pos, lo, hi) for lo, hi in boxes))
         candidates.append((d_min, light_pos))
     return camera, _pick_light(candidates, light_radius)
+
+
+def _rig_camera(position, target, vertical_aperture: float, near: float) -> CameraDescription:
+    """The camera rig (35 mm lens, 36 mm sensor width) at ``position`` looking at ``target``."""
+    return CameraDescription(
+        position=_vec(position),
+        target=_vec(target),
+        focal_length_mm=FOCAL_LENGTH_MM,
+        horizontal_aperture_mm=HORIZONTAL_APERTURE_MM,
+        vertical_aperture_mm=vertical_aperture,
+        clipping_range=(near, 100.0),
+    )
 
 
 def _pick_light(candidates: list[tuple[float, np.ndarray]], radius: float) -> LightDescription:

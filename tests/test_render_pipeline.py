@@ -390,3 +390,10 @@ def test_generated_dataset_renders_into_the_manifest_and_verifies(tmp_path):
     assert 0.0 < canonical.max() <= 1.0 + 1e-6  # the generator's exposure keeps the canonical image in [0, 1]
     r = subprocess.run([*CCNORD, "verify", str(root)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
+    # a one-byte change to a rendered image is caught and named
+    rel = "renders/" + backend_folder_name() + "/scene_00000/offctc_03.exr"
+    data = bytearray((root / rel).read_bytes())
+    data[-100] ^= 0x01
+    (root / rel).write_bytes(bytes(data))
+    r = subprocess.run([*CCNORD, "verify", str(root)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and f"differs: {rel}" in r.stdout, r.stdout + r.stderr

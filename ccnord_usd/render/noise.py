@@ -5,12 +5,17 @@ image is noisy, with ``ccnord:noise:variance`` (double, on the image's [0, 1] ex
 e.g. 1e-4 or 2e-4 as in CC-NORD) and ``ccnord:noise:seed`` (int64).  The pipeline reads both
 from the composed stage with that variant selected and adds
 
-    noise = float32( PCG64(seed).normal(0, sqrt(variance), size=(H, W, 3)) )     (float64 draw)
-    noisy = clean + noise                                                       (float32 add)
+    z_k   = PCG64(SeedSequence(seed).spawn(8)[k]).standard_normal(float32)   for row block k
+    noise = float32(sqrt(variance)) * z                                       (float32)
+    noisy = clean + noise                                                     (float32 add)
 
-drawn in C order over (row, column, channel), so the same stage gives the same noise bit for
-bit on every machine with the same numpy bit generator (PCG64 and ``Generator.normal`` are
-stable across numpy versions by numpy's policy for ``Generator``).
+The image's rows are split into ``NOISE_BLOCKS`` (8) fixed blocks (``numpy.linspace`` bounds),
+each drawn in C order over (row, column, channel) from its own child stream of the seed, so
+the blocks can be drawn by several threads at once while the values stay the same bit for bit
+whatever the thread count, and on every machine with the same numpy (PCG64, SeedSequence and
+``Generator.standard_normal`` are stable streams by numpy's policy for ``Generator``).
+float32 draws (numpy's float32 ziggurat) halve the memory traffic of a float64 draw; their
+resolution (2^-24 relative) is far below the noise itself.
 
 Negative values are kept: a dark pixel plus noise can go below 0 and a bright one above 1.
 Clipping at 0 would make the noise non-zero-mean on dark pixels (a positive bias that grows as
@@ -21,6 +26,8 @@ image and may clip themselves if they need to.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,19 +89,62 @@ def read_noise(stage, where: str = "") -> NoiseSpec | None:
     return NoiseSpec(variance=variance, seed=seed)
 
 
-def noise_field(shape: tuple[int, ...], variance: float, seed: int) -> np.ndarray:
-    """The float32 noise field added to an image of ``shape``.
+#: Fixed number of row blocks (independent child streams) of a noise field.
+NOISE_BLOCKS = 8
+#: Threads drawing the blocks (the values do not depend on it).
+NOISE_THREADS = max(1, min(2, os.cpu_count() or 1))
 
-    Drawn in float64 by ``numpy.random.Generator(PCG64(seed)).normal(0, sqrt(variance), shape)``
-    and cast to float32.  A variance of 0 gives exact zeros.
-    """
+_pool: ThreadPoolExecutor | None = None
+
+
+def _blocks(height: int) -> list[tuple[int, int]]:
+    bounds = np.linspace(0, height, NOISE_BLOCKS + 1).astype(np.int64)
+    return [(int(bounds[k]), int(bounds[k + 1])) for k in range(NOISE_BLOCKS)]
+
+
+def _check(variance: float, seed: int) -> None:
     if not math.isfinite(variance) or variance < 0.0:
         raise ValueError(f"noise variance must be finite and >= 0, got {variance!r}")
     if seed < 0:
         raise ValueError(f"noise seed must be >= 0, got {seed}")
-    rng = np.random.Generator(np.random.PCG64(int(seed)))
-    draw = rng.normal(0.0, math.sqrt(variance), size=shape)  # float64
-    return draw.astype(np.float32)
+
+
+def _draw_into(out: np.ndarray, variance: float, seed: int, base: np.ndarray | None) -> np.ndarray:
+    """Fill ``out`` (float32, rows first) with the noise of (variance, seed), plus ``base`` if given."""
+    global _pool
+    sigma = np.float32(math.sqrt(variance))
+    children = np.random.SeedSequence(int(seed)).spawn(NOISE_BLOCKS)
+
+    def fill(k: int) -> None:
+        lo, hi = rows[k]
+        if hi <= lo:
+            return
+        block = out[lo:hi]
+        np.random.Generator(np.random.PCG64(children[k])).standard_normal(size=block.shape, dtype=np.float32, out=block)
+        block *= sigma
+        if base is not None:
+            block += base[lo:hi]
+
+    rows = _blocks(out.shape[0])
+    if NOISE_THREADS > 1 and out.size >= 1 << 16:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(NOISE_THREADS, thread_name_prefix="ccnord-noise")
+        list(_pool.map(fill, range(NOISE_BLOCKS)))  # numpy releases the GIL while filling
+    else:
+        for k in range(NOISE_BLOCKS):
+            fill(k)
+    return out
+
+
+def noise_field(shape: tuple[int, ...], variance: float, seed: int) -> np.ndarray:
+    """The float32 noise field added to an image of ``shape`` (see the module docstring).
+
+    A variance of 0 gives exact zeros.
+    """
+    _check(variance, seed)
+    if variance == 0.0:
+        return np.zeros(shape, np.float32)
+    return _draw_into(np.empty(shape, np.float32), variance, seed, None)
 
 
 def add_noise(image: np.ndarray, variance: float, seed: int) -> np.ndarray:
@@ -110,10 +160,12 @@ def add_noise(image: np.ndarray, variance: float, seed: int) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        A new float32 array; ``image`` is not modified.  Negative results and results above 1
-        are kept (see the module docstring); NaN or Inf pixels stay NaN or Inf.
+        A new float32 array, bit-equal to ``image + noise_field(image.shape, variance, seed)``;
+        ``image`` is not modified.  Negative results and results above 1 are kept (see the module
+        docstring); NaN or Inf pixels stay NaN or Inf.
     """
-    img = np.asarray(image, dtype=np.float32)
-    noisy = noise_field(img.shape, variance, seed)
-    noisy += img  # the same float32 sum as img + noise, without another (H, W, 3) buffer
-    return noisy
+    _check(variance, seed)
+    img = np.ascontiguousarray(image, dtype=np.float32)
+    if variance == 0.0:
+        return img.copy()
+    return _draw_into(np.empty(img.shape, np.float32), variance, seed, img)

@@ -312,3 +312,25 @@ def test_user_meshes_and_textures_join_the_pools(tmp_path: Path) -> None:
     assert verify_dataset(d).ok
     r = run_ccnord("generate", str(tmp_path / "e"), "--scenes", "1", "--seed", "9", "--user-meshes", str(tmp_path / "nope"))
     assert r.returncode == 2 and "nope" in r.stderr
+
+
+def test_generation_from_the_real_illuminant_files_is_recorded_and_verifies(tmp_path: Path) -> None:
+    from ccnord_usd.illuminants import model as model_mod
+    from ccnord_usd.hashing import sha256_file as sha
+
+    sources = model_mod.shared_sources()
+    if sources is None:
+        pytest.skip(f"shared illuminant files not found in {model_mod.shared_illuminant_dir()}")
+    d = tmp_path / "real"
+    args = [f"--illuminant-source={name}={path}" for name, path in sorted(sources.items())]
+    r = run_ccnord("generate", str(d), "--scenes", "2", "--seed", "4", "--resolution", "64x44", "-q", *args)
+    assert r.returncode == 0, r.stderr
+    m = load_manifest(d)
+    assert m["illuminant_source"]["kind"] == "files"
+    recorded = json.dumps(m["illuminant_source"])
+    for path in sources.values():
+        assert sha(path) in recorded  # each file's SHA-256 is in the manifest
+    info = json.loads(run_ccnord("inspect", str(d / "stages" / "scene_00000.usda"), "--json").stdout)
+    cluster_sources = [v["source"] for v in info["variants"] if v["name"].startswith("cluster_")]
+    assert all(s.split(":")[0] in sources for s in cluster_sources)  # drawn from real members
+    assert run_ccnord("verify", str(d)).returncode == 0

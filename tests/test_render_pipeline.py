@@ -397,3 +397,19 @@ def test_generated_dataset_renders_into_the_manifest_and_verifies(tmp_path):
     (root / rel).write_bytes(bytes(data))
     r = subprocess.run([*CCNORD, "verify", str(root)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1 and f"differs: {rel}" in r.stdout, r.stdout + r.stderr
+
+
+def test_noise_is_the_same_for_any_thread_count(monkeypatch):
+    """The field is defined by 8 fixed row blocks of child streams: threads change nothing."""
+    from ccnord_usd.render import noise as noise_mod
+
+    clean = np.random.Generator(np.random.PCG64(5)).random((301, 257, 3), dtype=np.float32)
+    results = []
+    for threads in (1, 2, 3):
+        monkeypatch.setattr(noise_mod, "NOISE_THREADS", threads)
+        monkeypatch.setattr(noise_mod, "_pool", None)
+        results.append(add_noise(clean, 1e-4, seed=12345))
+    assert np.array_equal(results[0], results[1]) and np.array_equal(results[0], results[2])
+    assert np.array_equal(results[0], clean + noise_field(clean.shape, 1e-4, 12345))
+    # tiny images (fewer rows than blocks) work too
+    assert np.isfinite(add_noise(np.zeros((3, 2, 3), np.float32), 2e-4, seed=1)).all()

@@ -62,7 +62,7 @@ def catalogue_for(spec: DatasetSpec) -> Catalogue:
 
 
 def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = False, quiet: bool = False,
-                     catalogue: Catalogue | None = None) -> GenerationResult:
+                     catalogue: Catalogue | None = None, progress_label: str = "generate") -> GenerationResult:
     """Generate the dataset ``spec`` into ``dataset_dir``.
 
     Raises
@@ -88,7 +88,7 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
         files[path.relative_to(d).as_posix()] = sha256_file(path)
 
     scenes = []
-    for index in progress(range(spec.scenes), total=spec.scenes, desc="generate", quiet=quiet):
+    for index in progress(range(spec.scenes), total=spec.scenes, desc=progress_label, quiet=quiet):
         scene = generate_scene(spec, pool, catalogue, index)
         used = []
         for mesh_id in scene.mesh_ids():

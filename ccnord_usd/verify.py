@@ -52,7 +52,7 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True) -> VerifyReport:
             report.version_notes.append(f"{name}: manifest has {recorded.get(name)}, running {ver}")
 
     with tempfile.TemporaryDirectory(prefix="ccnord-verify-") as tmp:
-        fresh = generate_dataset(Path(tmp) / "dataset", spec, quiet=quiet).manifest
+        fresh = generate_dataset(Path(tmp) / "dataset", spec, quiet=quiet, progress_label="verify").manifest
         fresh_root = Path(tmp) / "dataset"
         expected = fresh["files"]
         for rel in sorted(set(expected) | set(manifest["files"])):

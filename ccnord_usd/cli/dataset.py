@@ -33,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Exit 0 when every file is identical, 1 naming every differing or missing file.")
     v.add_argument("dir", type=Path, help="dataset folder")
     v.add_argument("--json", action="store_true", help="print a JSON report")
+    v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=run_verify)
 
     i = sub.add_parser("inspect", help="summarise a scene stage", description=(
@@ -80,7 +81,7 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_verify(args: argparse.Namespace) -> int:
     from ccnord_usd.verify import verify_dataset
 
-    report = verify_dataset(args.dir)
+    report = verify_dataset(args.dir, quiet=args.json or args.quiet)
     if args.json:
         print(json.dumps(report.to_json(), sort_keys=True))
     else:

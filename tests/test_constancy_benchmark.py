@@ -109,6 +109,16 @@ def test_same_inputs_give_the_same_numbers(dataset, tmp_path):
     assert strip(a.rows()) == strip(b.rows())
 
 
+def test_two_workers_give_the_same_numbers_as_one(dataset):
+    methods = "gray_world,grayness_index,lch_ridge"
+    a = run_benchmark(dataset, methods=methods, write=False, workers=1)
+    b = run_benchmark(dataset, methods=methods, write=False, workers=2)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
+    assert strip(a.rows()) == strip(b.rows())
+    for ma, mb in zip(a.methods, b.methods):
+        assert all(np.array_equal(x, y) for x, y in zip(ma.estimates, mb.estimates))
+
+
 def test_learning_baselines_are_cross_fitted_on_cluster_images(dataset):
     res = run_benchmark(dataset, methods="lch_ridge", write=False)
     mr = res.methods[0]

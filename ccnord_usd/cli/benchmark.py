@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from ccnord_usd.cli._args import positive_int
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -21,6 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", default=None, help="comma-separated method names (default: every built-in method)")
     p.add_argument("--list-methods", action="store_true", help="list the available methods and exit")
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="N",
+                   help="spread the scenes over N processes (default 1; each method still times one thread per image)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -45,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("give the dataset folder DIR (or --list-methods)")
 
     result = run_benchmark(
-        args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True
+        args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
+        workers=args.workers,
     )
     if args.json:
         summary = {

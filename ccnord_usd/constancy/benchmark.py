@@ -198,11 +198,83 @@ def _folds(scenes: Sequence[str]) -> dict[str, int]:
 
 
 def _evaluate(mr: MethodResult, rec: ImageRecord, img: np.ndarray, est: np.ndarray, ref) -> None:
-    truth = np.asarray(rec.rgb)
     mr.estimates.append(est)
-    mr.errors["recovery"].append(float(recovery_angular_error(est, truth)))
-    mr.errors["reproduction"].append(float(reproduction_angular_error(est, truth)))
-    mr.errors["ciede2000"].append(delta_e_corrected(img, est, truth, reference_lab=ref))
+    for metric, value in _errors(rec, img, est, ref).items():
+        mr.errors[metric].append(value)
+
+
+@dataclass(frozen=True)
+class _SceneJob:
+    """One scene's test images, its canonical image, and the user's method selection."""
+
+    records: tuple[ImageRecord, ...]
+    canonical: Path | None
+    methods: str | list[str] | None
+
+
+@dataclass
+class _ImageMeasurement:
+    """Per image: direct methods' (unit estimate, seconds, errors) and learned methods' (features, seconds)."""
+
+    direct: dict[str, tuple[np.ndarray, float, dict[str, float]]]
+    features: dict[str, tuple[np.ndarray, float]]
+
+
+def _load(rec: ImageRecord, canonical: Path | None, cache: dict[str, np.ndarray | None]):
+    """The test image (NaN/Inf rejected) and its scene's canonical image (cached per scene)."""
+    from ccnord_usd.exr import read_exr
+
+    img, _ = read_exr(rec.path)
+    if not np.isfinite(img).all():
+        raise InputError(f"{rec.path}: image contains NaN or Inf")
+    if rec.scene not in cache:
+        cache.clear()
+        cache[rec.scene] = read_exr(canonical)[0] if canonical is not None else None
+    return img, cache[rec.scene]
+
+
+def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
+    """Run every direct method and the learned feature extraction on one scene's images."""
+    specs = resolve_methods(job.methods)
+    direct = [sp for sp in specs if sp.kind != "learning"]
+    regressors = {sp.name: HistogramRegressor(sp.model or "ridge") for sp in specs if sp.kind == "learning"}
+    cache: dict[str, np.ndarray | None] = {}
+    out = []
+    for rec in job.records:
+        img, can = _load(rec, job.canonical, cache)
+        truth = np.asarray(rec.rgb)
+        ref = reference_for(img, truth, can)
+        m = _ImageMeasurement({}, {})
+        for sp in direct:
+            assert sp.estimate is not None
+            t0 = time.perf_counter()
+            try:
+                raw = sp.estimate(img)
+            except InputError:
+                raise
+            except Exception as exc:
+                if sp.kind != "plugin":
+                    raise
+                raise InputError(f"estimator {sp.name!r} failed on {rec.path}: {exc}") from exc
+            dt = time.perf_counter() - t0
+            est = checked_estimate(sp.name, raw)
+            est = est / np.linalg.norm(est)
+            m.direct[sp.name] = (est, dt, _errors(rec, img, est, ref))
+        for name, reg in regressors.items():
+            t0 = time.perf_counter()
+            vec = reg.features(img)
+            m.features[name] = (vec, time.perf_counter() - t0)
+        out.append(m)
+    return out
+
+
+def _errors(rec: ImageRecord, img: np.ndarray, est: np.ndarray, ref) -> dict[str, float]:
+    truth = np.asarray(rec.rgb)
+    return {
+        "recovery": float(recovery_angular_error(est, truth)),
+        "reproduction": float(reproduction_angular_error(est, truth)),
+        "ciede2000": float(delta_e_corrected(img, est, truth, reference_lab=ref)),
+    }
 
 
 def run_benchmark(
@@ -212,13 +284,16 @@ def run_benchmark(
     methods: str | list[str] | None = None,
     quiet: bool = True,
     write: bool = True,
+    workers: int = 1,
 ) -> BenchmarkResult:
     """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
 
-    Returns the :class:`BenchmarkResult` (with ``reports`` paths when written).
+    ``workers`` > 1 spreads the scenes over that many processes (each method still runs on one
+    thread per image, so its run time keeps its meaning; the numbers are the same as with one
+    worker).  Returns the :class:`BenchmarkResult` (with ``reports`` paths when written).
     """
-    from ccnord_usd.exr import read_exr
     from ccnord_usd.progress import progress
+    from ccnord_usd.render.executor import make_executor
 
     root = Path(dataset)
     if not root.is_dir():
@@ -231,43 +306,32 @@ def run_benchmark(
     results = [MethodResult(s) for s in specs]
     direct = [r for r in results if r.spec.kind != "learning"]
     learned = [r for r in results if r.spec.kind == "learning"]
-    regressors = {r.spec.name: HistogramRegressor(r.spec.model or "ridge") for r in learned}
     features: dict[str, list[np.ndarray]] = {r.spec.name: [] for r in learned}
     feature_s: dict[str, list[float]] = {r.spec.name: [] for r in learned}
 
-    def load(rec: ImageRecord, cache: dict[str, np.ndarray | None]):
-        img, _ = read_exr(rec.path)
-        if not np.isfinite(img).all():
-            raise InputError(f"{rec.path}: image contains NaN or Inf")
-        if rec.scene not in cache:
-            cpath = canonical.get(rec.scene)
-            cache.clear()
-            cache[rec.scene] = read_exr(cpath)[0] if cpath is not None else None
-        return img, cache[rec.scene]
-
-    cache: dict[str, np.ndarray | None] = {}
-    for rec in progress(images, total=len(images), desc="benchmark", quiet=quiet):
-        img, can = load(rec, cache)
-        ref = reference_for(img, np.asarray(rec.rgb), can)
+    # Direct estimators and learned features, one job per scene (serially or in worker processes).
+    by_scene: dict[str, list[int]] = {}
+    for i, rec in enumerate(images):
+        by_scene.setdefault(rec.scene, []).append(i)
+    groups = list(by_scene.values())
+    jobs = [_SceneJob(tuple(images[i] for i in idx), canonical.get(images[idx[0]].scene), methods) for idx in groups]
+    measured: list[_ImageMeasurement | None] = [None] * len(images)
+    with make_executor(workers) as executor:
+        for j, out in progress(executor.map_unordered(_measure_scene, jobs), total=len(jobs), desc="benchmark", quiet=quiet):
+            for i, m in zip(groups[j], out):
+                measured[i] = m
+    for m in measured:
+        assert m is not None
         for mr in direct:
-            assert mr.spec.estimate is not None
-            t0 = time.perf_counter()
-            try:
-                raw = mr.spec.estimate(img)
-            except InputError:
-                raise
-            except Exception as exc:
-                if mr.spec.kind != "plugin":
-                    raise
-                raise InputError(f"estimator {mr.spec.name!r} failed on {rec.path}: {exc}") from exc
-            dt = time.perf_counter() - t0
-            est = checked_estimate(mr.spec.name, raw)
+            est, dt, errors = m.direct[mr.spec.name]
+            mr.estimates.append(est)
             mr.seconds.append(dt)
-            _evaluate(mr, rec, img, est / np.linalg.norm(est), ref)
+            for metric in METRICS:
+                mr.errors[metric].append(errors[metric])
         for mr in learned:
-            t0 = time.perf_counter()
-            features[mr.spec.name].append(regressors[mr.spec.name].features(img))
-            feature_s[mr.spec.name].append(time.perf_counter() - t0)
+            vec, dt = m.features[mr.spec.name]
+            features[mr.spec.name].append(vec)
+            feature_s[mr.spec.name].append(dt)
 
     if learned:
         fold_of = _folds([r.scene for r in images])
@@ -309,9 +373,9 @@ def run_benchmark(
                 mr.note = f"trained on cluster images only, {n_folds}-fold by scene"
             mr.seconds = list(np.asarray(feature_s[mr.spec.name]) + pred_s)
             predictions[mr.spec.name] = preds
-        cache = {}
+        cache: dict[str, np.ndarray | None] = {}
         for i, rec in enumerate(progress(images, total=len(images), desc="learned", quiet=quiet)):
-            img, can = load(rec, cache)
+            img, can = _load(rec, canonical.get(rec.scene), cache)
             ref = reference_for(img, np.asarray(rec.rgb), can)
             for mr in learned:
                 _evaluate(mr, rec, img, predictions[mr.spec.name][i], ref)

@@ -284,7 +284,7 @@ def test_inspect_lists_variants_and_noise(small_dataset: Path) -> None:
 
 
 def test_help_on_every_command() -> None:
-    for cmd in ("generate", "verify", "inspect"):
+    for cmd in ("generate", "verify", "inspect", "illuminants", "render", "render-stage", "benchmark", "demo"):
         r = run_ccnord(cmd, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
 

@@ -47,6 +47,19 @@ def _check_finite(arr: np.ndarray) -> None:
     raise InvalidImageError(f"image contains {bad} NaN or Inf value(s); estimators need finite linear RGB")
 
 
+def _validated(image: np.ndarray) -> np.ndarray:
+    """``image`` as an array after the checks every method shares (shape, pixels, dtype, finite)."""
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
+        raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
+    _check_finite(arr)
+    return arr
+
+
 def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bool = False) -> np.ndarray:
     """Validate an (H, W, 3) linear RGB image and return it as a float64 copy.
 
@@ -65,14 +78,7 @@ def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bo
     InvalidImageError
         Wrong shape, no pixels, non-real dtype, or any NaN / Inf value.
     """
-    arr = np.asarray(image)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
-    if arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
-    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
-        raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
-    _check_finite(arr)
+    arr = _validated(image)
     out = np.array(arr.transpose(2, 0, 1) if planes else arr, dtype=np.float64, order="C", copy=True)
     if clip_negative:
         np.maximum(out, 0.0, out=out)
@@ -90,14 +96,7 @@ def as_scaled_planes(image: np.ndarray) -> tuple[np.ndarray, float]:
     must be divided by the returned peak.  Negatives are clipped to 0; NaN / Inf
     raise :class:`InvalidImageError` as in :func:`as_linear_image`.
     """
-    arr = np.asarray(image)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
-    if arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
-    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
-        raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
-    _check_finite(arr)
+    arr = _validated(image)
     peak = max(float(arr.max()), -float(arr.min()))
     if not peak > 0.0:
         return np.zeros((3, *arr.shape[:2]), dtype=np.float32), 1.0

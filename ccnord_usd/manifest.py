@@ -19,7 +19,7 @@ from typing import Any
 
 from ccnord_usd.atomic import atomic_write_text
 from ccnord_usd.errors import InputError
-from ccnord_usd.version import MANIFEST_FORMAT_VERSION, __version__
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION, MANIFEST_FORMAT_VERSION
 
 MANIFEST_NAME = "manifest.json"
 
@@ -93,7 +93,7 @@ def new_manifest(spec_json: dict[str, Any], illuminant_source: dict[str, Any], i
     """Assemble a manifest (pure)."""
     return {
         "format_version": MANIFEST_FORMAT_VERSION,
-        "generator": {"name": "ccnord-usd", "version": __version__},
+        "generator": {"name": "ccnord-usd", "version": spec_json.get("generator_version", LEGACY_GENERATOR_VERSION)},
         "dependencies": dependency_versions(),
         "spec": spec_json,
         "illuminant_source": illuminant_source,

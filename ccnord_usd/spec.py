@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ccnord_usd.version import GENERATOR_VERSION, GENERATOR_VERSIONS, LEGACY_GENERATOR_VERSION
+
 RECIPE_DIR = Path(__file__).resolve().parent.parent / "stages" / "recipes"
 DEFAULT_RECIPE = RECIPE_DIR / "default.json"
 
@@ -66,6 +68,10 @@ class DatasetSpec:
         by the user; empty for the built-in cluster model.
     user_meshes, user_textures
         Optional folders of OBJ/GLB/PLY meshes and PNG/JPEG textures added to the pools.
+    generator_version
+        The scene model (one of :data:`ccnord_usd.version.GENERATOR_VERSIONS`); new datasets get
+        :data:`ccnord_usd.version.GENERATOR_VERSION`, and ``0.1.0`` still makes the first datasets
+        byte for byte.
     """
 
     seed: int
@@ -80,6 +86,7 @@ class DatasetSpec:
     illuminant_sources: tuple[tuple[str, str], ...] = ()
     user_meshes: str | None = None
     user_textures: str | None = None
+    generator_version: str = GENERATOR_VERSION
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -95,6 +102,8 @@ class DatasetSpec:
             raise ValueError(f"setup_weights must be non-negative, one per setup, got {self.setup_weights}")
         if self.mesh_pool_size < 2 or self.texture_pool_size < 2:
             raise ValueError("asset pools need at least 2 entries each")
+        if self.generator_version not in GENERATOR_VERSIONS:
+            raise ValueError(f"generator_version must be one of {', '.join(GENERATOR_VERSIONS)}, got {self.generator_version!r}")
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-serialisable dict (lists for tuples), the form stored in the manifest."""
@@ -104,6 +113,8 @@ class DatasetSpec:
         d["setup_weights"] = list(self.setup_weights)
         d["noise"] = {"noisy_fraction": self.noise.noisy_fraction, "variances": list(self.noise.variances)}
         d["illuminant_sources"] = {k: v for k, v in self.illuminant_sources}
+        if self.generator_version == LEGACY_GENERATOR_VERSION:
+            del d["generator_version"]  # the form of manifests written before the field existed
         return d
 
     @classmethod
@@ -123,6 +134,7 @@ class DatasetSpec:
             illuminant_sources=tuple(sorted((str(k), str(v)) for k, v in dict(d.get("illuminant_sources", {})).items())),
             user_meshes=d.get("user_meshes"),
             user_textures=d.get("user_textures"),
+            generator_version=str(d.get("generator_version", LEGACY_GENERATOR_VERSION)),
         )
 
 
@@ -144,6 +156,7 @@ def spec_from_recipe(seed: int, scenes: int, recipe: dict[str, Any] | None = Non
         mesh_pool_size=int(r["mesh_pool_size"]),
         texture_pool_size=int(r["texture_pool_size"]),
         texture_size=int(r["texture_size"]),
+        generator_version=str(r.get("generator_version", GENERATOR_VERSION)),
     )
     values.update({k: v for k, v in overrides.items() if v is not None})
     return DatasetSpec(**values)

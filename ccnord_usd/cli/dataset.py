@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="real datasets' ground truth (cube+, rec, intel-tau, rgb); default: the built-in cluster model")
     g.add_argument("--user-meshes", type=Path, default=None, help="folder of OBJ/GLB/PLY meshes to add to the pool")
     g.add_argument("--user-textures", type=Path, default=None, help="folder of PNG/JPEG textures to add to the pool")
+    g.add_argument("--generator-version", default=None, metavar="VERSION",
+                   help="scene model to generate with (default: the newest; 0.1.0 reproduces the first datasets)")
     g.add_argument("--force", action="store_true", help="replace a dataset already in DIR")
     g.add_argument("--json", action="store_true", help="print a JSON summary")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -67,6 +69,7 @@ def run_generate(args: argparse.Namespace) -> int:
             illuminant_sources=tuple(sorted((k, str(v)) for k, v in sources.items())),
             user_meshes=str(args.user_meshes) if args.user_meshes else None,
             user_textures=str(args.user_textures) if args.user_textures else None,
+            generator_version=args.generator_version,
         )
     except (KeyError, ValueError, TypeError) as exc:
         raise InputError(f"{args.recipe or 'recipe'}: {exc}") from exc

@@ -88,6 +88,7 @@ class SceneDescription:
     light: LightDescription
     illuminants: tuple[Illuminant, ...]
     noise: tuple[tuple[str, NoiseDescription], ...]
+    generator_version: str
 
     @property
     def name(self) -> str:

@@ -157,6 +157,7 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         light=light,
         illuminants=catalogue.scene_illuminants(spec.seed, index),
         noise=noise_for_scene(spec, index),
+        generator_version=spec.generator_version,
     )
 
 

@@ -26,7 +26,6 @@ from ccnord_usd.scene.generate import camera_matrix
 from ccnord_usd.usd.assets import layer_relpath, mesh_relpath, texture_relpath
 from ccnord_usd.usd.sdf_helpers import add_attr, add_rel, apply_api, connect
 from ccnord_usd.usd_schemas import ILLUMINANT_API, NOISE_API, SCENE_API
-from ccnord_usd.version import __version__
 
 T = Sdf.ValueTypeNames
 RIG_RESOLUTION = (1400, 965)
@@ -49,7 +48,7 @@ def material_name(texture_id: str) -> str:
 def build_stage_layer(scene: SceneDescription) -> Sdf.Layer:
     """The scene's root layer, in memory."""
     layer = Sdf.Layer.CreateAnonymous(".usda")
-    layer.comment = f"CC-NORD scene {scene.index} of dataset seed {scene.dataset_seed}, ccnord-usd {__version__}"
+    layer.comment = f"CC-NORD scene {scene.index} of dataset seed {scene.dataset_seed}, ccnord-usd {scene.generator_version}"
     root = layer.pseudoRoot
     root.SetInfo("upAxis", "Z")
     root.SetInfo("metersPerUnit", 1.0)
@@ -63,7 +62,7 @@ def build_stage_layer(scene: SceneDescription) -> Sdf.Layer:
     add_attr(s, "ccnord:setup", T.Token, scene.setup, uniform=True)
     add_attr(s, "ccnord:datasetSeed", T.Int64, int(scene.dataset_seed), uniform=True)
     add_attr(s, "ccnord:sceneIndex", T.Int, int(scene.index), uniform=True)
-    add_attr(s, "ccnord:generatorVersion", T.String, __version__, uniform=True)
+    add_attr(s, "ccnord:generatorVersion", T.String, scene.generator_version, uniform=True)
 
     _author_looks(s, scene)
     _author_geometry(s, scene)

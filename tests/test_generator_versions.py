@@ -1,0 +1,66 @@
+"""Generator versions: an older scene model still makes its datasets byte for byte.
+
+``tests/data/generator_0.1.0_dataset.json`` holds the SHA-256 of every file of a small dataset made by the
+first generator (commit cfb1b21, before generator versions were selectable).  Today's code, asked for
+generator 0.1.0, must reproduce each of those files exactly; new datasets record the newer version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+from pxr import Usd
+
+from ccnord_usd.cli import main
+from ccnord_usd.dataset import generate_dataset
+from ccnord_usd.manifest import load_manifest
+from ccnord_usd.spec import DatasetSpec, spec_from_recipe
+from ccnord_usd.version import GENERATOR_VERSION, GENERATOR_VERSIONS, LEGACY_GENERATOR_VERSION
+
+GOLDEN = Path(__file__).parent / "data" / "generator_0.1.0_dataset.json"
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_generator_0_1_0_reproduces_the_first_datasets_byte_for_byte(tmp_path: Path) -> None:
+    golden = json.loads(GOLDEN.read_text())
+    cmd = golden["command"]
+    out = tmp_path / "d"
+    rc = main(["generate", str(out), "--scenes", str(cmd["scenes"]), "--seed", str(cmd["seed"]),
+               "--resolution", "{}x{}".format(*cmd["resolution"]), "--generator-version", LEGACY_GENERATOR_VERSION, "-q"])
+    assert rc == 0
+    assert _hashes(out) == golden["sha256"]
+
+
+def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:
+    spec = spec_from_recipe(1, 2, generator_version=LEGACY_GENERATOR_VERSION)
+    d = spec.to_json()
+    assert "generator_version" not in d  # the form the first manifests have
+    assert DatasetSpec.from_json(d).generator_version == LEGACY_GENERATOR_VERSION
+    newer = spec_from_recipe(1, 2)
+    assert newer.generator_version == GENERATOR_VERSION != LEGACY_GENERATOR_VERSION
+    assert DatasetSpec.from_json(newer.to_json()) == newer
+
+
+def test_new_datasets_record_their_generator_version_in_manifest_and_stages(tmp_path: Path) -> None:
+    spec = spec_from_recipe(4, 1, resolution=(64, 44))
+    generate_dataset(tmp_path / "d", spec, quiet=True)
+    manifest = load_manifest(tmp_path / "d")
+    assert manifest["generator"]["version"] == GENERATOR_VERSION
+    assert manifest["spec"]["generator_version"] == GENERATOR_VERSION
+    stage = Usd.Stage.Open(str(tmp_path / "d" / "stages" / "scene_00000.usda"))
+    assert stage.GetPrimAtPath("/Scene").GetAttribute("ccnord:generatorVersion").Get() == GENERATOR_VERSION
+
+
+def test_an_unknown_generator_version_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["generate", str(tmp_path / "d"), "--scenes", "1", "--seed", "1", "--generator-version", "9.9.9", "-q"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "generator_version" in err[0] and "9.9.9" in err[0]
+    assert not (tmp_path / "d").exists()
+    assert GENERATOR_VERSIONS[-1] == GENERATOR_VERSION

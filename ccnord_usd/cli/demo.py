@@ -8,8 +8,8 @@ from pathlib import Path
 
 def register(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("demo", help="generate a small dataset, render it with VTK, write the benchmark report",
-                       description="Runs 'ccnord generate', 'ccnord render --backend vtk', 'ccnord verify' and "
-                                   "'ccnord benchmark' on DIR.")
+                       description="Runs 'ccnord generate', 'ccnord render --backend vtk', 'ccnord verify', "
+                                   "'ccnord benchmark' and 'ccnord stats' on DIR.")
     d.add_argument("dir", type=Path, help="output folder")
     d.add_argument("--scenes", type=int, default=4, help="number of scenes (default 4)")
     d.add_argument("--seed", type=int, default=2024, help="dataset seed (default 2024)")
@@ -27,6 +27,7 @@ def run_demo(args: argparse.Namespace) -> int:
         ["render", str(args.dir), "--backend", "vtk"],
         ["verify", str(args.dir)],
         ["benchmark", str(args.dir), "--backend", "vtk"],
+        ["stats", str(args.dir), "--backend", "vtk"],
     ]
     for step in steps:
         print("$ ccnord " + " ".join(step), flush=True)
@@ -34,4 +35,5 @@ def run_demo(args: argparse.Namespace) -> int:
         if rc != 0:
             return rc
     print(f"report: {args.dir / 'reports' / 'benchmark.md'}")
+    print(f"scene statistics: {args.dir / 'reports' / 'stats.md'}, contact sheet: {args.dir / 'reports' / 'contact_sheet.png'}")
     return 0

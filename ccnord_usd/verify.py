@@ -2,8 +2,22 @@
 
 The manifest's spec is regenerated into a temporary folder; every generated file
 (stages, assets, layers) and the manifest itself (less its ``renders`` section)
-must be byte-identical to the folder's.  Rendered images listed in the manifest's
-``renders`` section are checked against their recorded SHA-256.
+must be byte-identical to the folder's.  Per backend in the manifest's ``renders`` section
+(:func:`verify_renders`):
+
+* every stored image against its recorded SHA-256;
+* ``ground_truth.csv`` against its recorded SHA-256 (a tampered row is caught), and each of its
+  rows against the (verified) stage: light colour, noise variance and seed as the render
+  pipeline reads them;
+* every derived variant by re-derivation from verified inputs: its base is a verified stored
+  file, its parameters are the verified ground truth, and the SHA-256 of
+  :func:`ccnord_usd.render.relight.derivation_probe` recorded at render time must come out
+  again (so the derivation code, numpy's noise streams included, still gives what it gave).
+
+Why not hash every derived full-size image at render time: deriving and hashing one costs
+about 0.03-0.07 s (see ``bench/bench_reader.py``), 25 per scene, which would add 0.8-1.7 s per
+scene to render and to verify (2-5 hours on 10,000 scenes) for no more certainty: the image
+is a pure function of the verified canonical file and the verified parameters.
 """
 
 from __future__ import annotations
@@ -68,11 +82,89 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True) -> VerifyReport:
             report.differing.append(MANIFEST_NAME)
 
     for backend, record in sorted(manifest.get("renders", {}).items()):
-        for rel, digest in sorted(record.get("images", {}).items()):
-            report.checked += 1
-            path = d / rel
-            if not path.is_file():
-                report.missing.append(rel)
-            elif sha256_file(path) != digest:
-                report.differing.append(rel)
+        verify_renders(d, backend, record, report)
     return report
+
+
+def verify_renders(d: Path, backend: str, record: dict, report: VerifyReport) -> None:
+    """Check one backend's stored files, ground truth and derived variants (module docstring)."""
+    from ccnord_usd.reader import read_entries
+    from ccnord_usd.render.relight import derivation_probe
+
+    bad_files: set[str] = set()
+    for rel, digest in sorted(record.get("images", {}).items()):
+        report.checked += 1
+        path = d / rel
+        if not path.is_file():
+            report.missing.append(rel)
+            bad_files.add(rel)
+        elif sha256_file(path) != digest:
+            report.differing.append(rel)
+            bad_files.add(rel)
+    gt = record.get("ground_truth")
+    folder = str(record.get("folder", f"renders/{backend}"))
+    if not isinstance(gt, dict):
+        return  # a record from before the ground truth was recorded
+    gt_rel = f"{folder}/{gt.get('file', 'ground_truth.csv')}"
+    report.checked += 1
+    if not (d / gt_rel).is_file():
+        report.missing.append(gt_rel)
+        return
+    if sha256_file(d / gt_rel) != gt.get("sha256"):
+        report.differing.append(gt_rel)
+        return
+    try:
+        entries = read_entries(d, backend)
+    except InputError as exc:
+        report.differing.append(f"{gt_rel} ({exc})")
+        return
+    _check_rows_against_stages(d, entries, gt_rel, report)
+    by_key = {(e.scene, e.variant): e for e in entries}
+    derived = record.get("derived", {})
+    listed: set[tuple[str, str]] = set()
+    for scene, info in sorted(derived.items()):
+        base_rel = str(info.get("from", ""))
+        base = by_key.get((scene, Path(base_rel).stem))
+        for variant, probe in sorted(info.get("variants", {}).items()):
+            listed.add((scene, variant))
+            report.checked += 1
+            name = f"{folder}/{scene}/{variant} (derived)"
+            e = by_key.get((scene, variant))
+            if e is None or base is None or base_rel not in record.get("images", {}):
+                report.missing.append(name)
+            elif base_rel in bad_files or e.file is not None:
+                report.differing.append(name)
+            elif derivation_probe(base.rgb, e.rgb, e.noise_variance or None, e.noise_seed) != probe:
+                report.differing.append(name)
+    for e in entries:
+        if e.file is None and (e.scene, e.variant) not in listed:
+            report.differing.append(f"{gt_rel} ({e.scene} {e.variant}: derived row not in the manifest)")
+
+
+def _check_rows_against_stages(d: Path, entries: list, gt_rel: str, report: VerifyReport) -> None:
+    """Each ground-truth row's colour and noise equal what the render pipeline reads from its stage."""
+    from ccnord_usd.render.jobs import open_stage_for_reading, read_variant_specs
+    from ccnord_usd.render.pipeline import discover_stages
+
+    try:
+        stages = dict(discover_stages(d))
+    except InputError:
+        return  # no stages: the stage files are reported missing above
+    by_scene: dict[str, list] = {}
+    for e in entries:
+        by_scene.setdefault(e.scene, []).append(e)
+    for scene, rows in sorted(by_scene.items()):
+        report.checked += 1
+        if scene not in stages:
+            report.differing.append(f"{gt_rel} ({scene}: no such stage)")
+            continue
+        try:
+            stage = open_stage_for_reading(stages[scene])
+            specs = read_variant_specs(stage, tuple(e.variant for e in rows), str(stages[scene]))
+        except InputError as exc:
+            report.differing.append(f"{gt_rel} ({scene}: {exc})")
+            continue
+        for e, spec in zip(rows, specs):
+            want = (tuple(float(c) for c in spec.rgb), float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
+            if (tuple(e.rgb), e.noise_variance, e.noise_seed) != want:
+                report.differing.append(f"{gt_rel} ({scene} {e.variant}: colour or noise differs from the stage)")

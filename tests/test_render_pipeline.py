@@ -117,11 +117,11 @@ def _backend_available():
 
 @pytest.fixture(scope="module")
 def relit(tmp_path_factory):
-    """A two-scene dataset rendered with the relight strategy in this process."""
+    """A two-scene dataset rendered with the relight strategy in this process, every variant materialized."""
     from ccnord_usd.render.pipeline import render_dataset
 
     root = make_dataset(tmp_path_factory.mktemp("relit"), 2)
-    summary = render_dataset(root, backend=BACKEND, strategy="relight", options=OPTIONS, workers=1, quiet=True)
+    summary = render_dataset(root, backend=BACKEND, strategy="relight", options=OPTIONS, workers=1, quiet=True, materialize=True)
     return root, summary
 
 
@@ -273,17 +273,17 @@ def test_resume_skips_good_images_and_redoes_damaged_ones(tmp_path):
     from ccnord_usd.render.pipeline import render_dataset
 
     root = make_dataset(tmp_path / "d", 1)
-    first = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True)
+    first = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True, materialize=True)
     before = images_of(root)
     folder = root / "renders" / backend_folder_name() / "scene_00000"
     (folder / "cluster_00.exr").write_bytes(b"broken")
     (folder / ".tmp-cluster_01-abc.exr").write_bytes(b"partial")
-    again = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True)
+    again = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=1, quiet=True, materialize=True)
     assert (first.images_written, again.images_written, again.images_skipped, again.temporaries_removed) == (4, 1, 3, 1)
     assert images_of(root) == before
     assert not list(folder.glob(".tmp-*"))
     # Other options are another job: nothing is skipped.
-    other = render_dataset(root, backend=BACKEND, options=RenderOptions(supersampling=1, resolution=RES), workers=1, quiet=True)
+    other = render_dataset(root, backend=BACKEND, options=RenderOptions(supersampling=1, resolution=RES), workers=1, quiet=True, materialize=True)
     assert other.images_written == 4
 
 
@@ -291,7 +291,7 @@ def test_workers_two_gives_the_same_files_as_one(tmp_path, relit):
     from ccnord_usd.render.pipeline import render_dataset
 
     root = make_dataset(tmp_path / "w2", 2)
-    summary = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=2, quiet=True)
+    summary = render_dataset(root, backend=BACKEND, options=OPTIONS, workers=2, quiet=True, materialize=True)
     assert summary.images_written == 8
     one, _ = relit
     assert images_of(root) == images_of(one)
@@ -383,15 +383,16 @@ def test_generated_dataset_renders_into_the_manifest_and_verifies(tmp_path):
     root = tmp_path / "gen"
     generate_dataset(root, spec_from_recipe(3, 1), quiet=True)
     summary = render_dataset(root, backend=BACKEND, variants="canonical,offctc", options=RenderOptions(supersampling=1, resolution=(70, 48)), workers=1, quiet=True)
-    assert summary.images_written == 8 and summary.manifest_updated
+    assert (summary.images_written, summary.images_derived) == (1, 7) and summary.manifest_updated
     record = load_manifest(root)["renders"][backend_folder_name()]
-    assert record["images"] == images_of(root) and len(record["images"]) == 8
+    assert record["images"] == images_of(root) and len(record["images"]) == 1
+    assert sorted(record["derived"]["scene_00000"]["variants"]) == [f"offctc_{k:02d}" for k in range(7)]
     canonical, _ = read_exr(root / "renders" / backend_folder_name() / "scene_00000" / "canonical.exr")
     assert 0.0 < canonical.max() <= 1.0 + 1e-6  # the generator's exposure keeps the canonical image in [0, 1]
     r = subprocess.run([*CCNORD, "verify", str(root)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     # a one-byte change to a rendered image is caught and named
-    rel = "renders/" + backend_folder_name() + "/scene_00000/offctc_03.exr"
+    rel = "renders/" + backend_folder_name() + "/scene_00000/canonical.exr"
     data = bytearray((root / rel).read_bytes())
     data[-100] ^= 0x01
     (root / rel).write_bytes(bytes(data))

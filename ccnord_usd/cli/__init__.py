@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "ccnord_usd.cli.illuminants",  # illuminants
     "ccnord_usd.cli.render",  # render, render-stage
     "ccnord_usd.cli.benchmark",  # benchmark
+    "ccnord_usd.cli.export",  # export
     "ccnord_usd.cli.stats",  # stats (scene statistics, contact sheet)
     "ccnord_usd.cli.demo",  # demo (the README's main job)
 )

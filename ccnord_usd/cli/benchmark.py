@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ccnord_usd.cli._args import positive_int
+from ccnord_usd.cli._args import non_negative_int, positive_int
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "benchmark",
         help="evaluate colour-constancy methods on a rendered dataset",
         description=(
-            "Run illuminant estimators over DIR/renders/BACKEND (ground_truth.csv and its EXR images) and write "
+            "Run illuminant estimators over DIR/renders/BACKEND (ground_truth.csv; images read or derived through the "
+            "dataset reader, no variant files needed) and write "
             "DIR/reports/benchmark.csv, benchmark.md, error_vs_runtime.png and per_image.csv. Methods: built-in "
             "names, entry points of the 'ccnord_usd.estimators' group, or module:function strings."
         ),
@@ -25,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
     p.add_argument("--workers", type=positive_int, default=1, metavar="N",
                    help="spread the scenes over N processes (default 1; each method still times one thread per image)")
+    p.add_argument("--sample", type=positive_int, default=None, metavar="N",
+                   help="evaluate a seeded sample of N test images, stratified by setup, family and clean/noisy (reported as such)")
+    p.add_argument("--sample-seed", type=non_negative_int, default=0, metavar="S", help="seed of --sample (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -50,19 +54,22 @@ def run(args: argparse.Namespace) -> int:
 
     result = run_benchmark(
         args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
-        workers=args.workers,
+        workers=args.workers, sample=args.sample, sample_seed=args.sample_seed,
     )
     if args.json:
         summary = {
             "dataset": str(result.dataset),
             "backend": result.backend,
             "images": len(result.images),
+            "sample": result.sample.describe() if result.sample is not None else None,
             "methods": [m.spec.name for m in result.methods],
             "reports": {k: str(v) for k, v in result.reports.items()},
             "rows": result.rows(),
         }
         print(json.dumps(summary, indent=2))
     else:
+        if result.sample is not None:
+            print(result.sample.describe())
         for k, v in result.reports.items():
             print(f"wrote {v}")
     return 0

@@ -54,6 +54,7 @@ def _run_render(args: argparse.Namespace) -> int:
             options=_options(args),
             workers=workers,
             quiet=quiet,
+            materialize=args.materialize,
         )
     except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
         raise InputError(str(exc)) from exc
@@ -61,8 +62,8 @@ def _run_render(args: argparse.Namespace) -> int:
         print(json.dumps(summary.to_dict(), sort_keys=True, indent=1))
     else:
         print(
-            f"{summary.scenes} scenes: {summary.images_written} images written, {summary.images_skipped} already done "
-            f"-> {summary.folder} ({summary.seconds['wall']:.1f} s)"
+            f"{summary.scenes} scenes: {summary.images_written} images written, {summary.images_skipped} already done, "
+            f"{summary.images_derived} derived (not stored) -> {summary.folder} ({summary.seconds['wall']:.1f} s)"
         )
     return 0
 
@@ -88,13 +89,16 @@ def register(subparsers) -> None:
         "render",
         help="render every scene of a dataset to linear EXR with ground truth",
         description=(
-            "Render DIR/stages/scene_NNNNN.usda to DIR/renders/<backend>/scene_NNNNN/<variant>.exr, "
-            "DIR/renders/<backend>/ground_truth.csv and images.json; resumes an interrupted run."
+            "Render DIR/stages/scene_NNNNN.usda to DIR/renders/<backend>/scene_NNNNN/canonical.exr, "
+            "DIR/renders/<backend>/ground_truth.csv and images.json; every other variant is derived from the canonical "
+            "image when read (ccnord_usd.open_dataset, ccnord export) unless --materialize or --strategy render writes "
+            "its file; resumes an interrupted run."
         ),
     )
     p.add_argument("dataset", nargs="?", metavar="DIR", help="dataset folder (with stages/)")
     p.add_argument("--variants", default="all", help="all | canonical | cluster | offctc | NAME, comma-separated (default all)")
     p.add_argument("--strategy", choices=("relight", "render"), default="relight", help="relight: render canonical once and derive every variant (default); render: render each variant")
+    p.add_argument("--materialize", action="store_true", help="also write every derived variant's EXR file (relight; bit-identical to what the reader derives)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")
     _add_render_options(p)

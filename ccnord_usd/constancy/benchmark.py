@@ -1,10 +1,24 @@
 """Run colour-constancy methods over a rendered dataset and write the reports.
 
-Input: ``DIR/renders/<backend>/ground_truth.csv`` (columns scene, variant, file,
-r, g, b, noise_variance, noise_seed; ``file`` relative to ``DIR``, or else to
-``DIR/renders/<backend>``) and the EXR images it names.  Every non-canonical variant is a test image; the
+Input: the dataset reader (:func:`ccnord_usd.open_dataset`) over
+``DIR/renders/<backend>/ground_truth.csv``: stored images are read from their EXR files,
+derived ones computed from the scene's canonical image (bit-identical to ``--materialize``d
+files), so no variant file is needed.  Every non-canonical variant is a test image; the
 scene's ``canonical`` variant (white light) is the exposure reference and the
 counted-pixel mask of CIEDE2000 (:func:`ccnord_usd.constancy.metrics.delta_e_corrected`).
+
+Sample: ``sample=N`` (``--sample N``) evaluates a seeded stratified sample of N test images
+(:func:`stratified_sample`): strata are (setup, family, clean/noisy); each stratum gets
+``N * size / total`` images rounded by largest remainder (ties to the earlier stratum in
+sorted order), drawn without replacement with ``rng_for(sample_seed, 0, "benchmark-sample:"
++ stratum)``.  The reports say so.
+
+Shared work per image (done once, not once per method): reading or deriving the image and
+its scene's canonical image, the counted-pixel mask, the counted pixels in float64, the
+ground-truth-corrected reference and its CIELAB (:func:`ccnord_usd.constancy.metrics.reference_for`);
+methods that give the same unit estimate share one CIEDE2000 evaluation.  The numbers are the
+same as :func:`ccnord_usd.constancy.metrics.delta_e_corrected` computes (same operations, same
+order; tested).
 
 Subsets: ``all``, ``cluster`` (cluster_00..17), ``offctc`` (offctc_00..06),
 ``clean`` (noise_variance 0), ``noisy`` (noise_variance > 0); empty subsets are
@@ -43,7 +57,6 @@ import numpy as np
 from ccnord_usd.atomic import atomic_path, atomic_write_text
 from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.metrics import (
-    delta_e_corrected,
     recovery_angular_error,
     reference_for,
     reproduction_angular_error,
@@ -61,13 +74,15 @@ _VARIANT = re.compile(r"^(canonical|cluster_(0\d|1[0-7])|offctc_0[0-6])$")
 
 @dataclass(frozen=True)
 class ImageRecord:
-    """One row of ``ground_truth.csv``."""
+    """One test image (a non-canonical row of ``ground_truth.csv``)."""
 
     scene: str
     variant: str
-    path: Path
+    path: Path | None
     rgb: tuple[float, float, float]
     noise_variance: float
+    noise_seed: int | None = None
+    setup: str | None = None
 
     @property
     def family(self) -> str:
@@ -77,8 +92,66 @@ class ImageRecord:
     def noisy(self) -> bool:
         return self.noise_variance > 0.0
 
+    @property
+    def stratum(self) -> tuple[str, str, str]:
+        """(setup, family, clean/noisy): the strata of ``--sample``."""
+        return (self.setup or "-", self.family, "noisy" if self.noisy else "clean")
+
     def subsets(self) -> tuple[str, ...]:
         return ("all", self.family, "noisy" if self.noisy else "clean")
+
+
+@dataclass(frozen=True)
+class SampleInfo:
+    """What ``--sample`` drew: N of the total, the seed, and per stratum (drawn, available)."""
+
+    n: int
+    total: int
+    seed: int
+    strata: dict[tuple[str, str, str], tuple[int, int]]
+
+    def describe(self) -> str:
+        parts = ", ".join(f"{'/'.join(k)} {d} of {a}" for k, (d, a) in sorted(self.strata.items()))
+        return (f"stratified sample of {self.n} of {self.total} test images (seed {self.seed}; strata setup/family/"
+                f"noise: {parts})")
+
+
+def stratified_sample(images: Sequence[ImageRecord], n: int, seed: int = 0) -> tuple[list[int], SampleInfo]:
+    """Indices (sorted) of a seeded sample of ``n`` images, stratified by :attr:`ImageRecord.stratum`.
+
+    Each stratum gets ``n * size / total`` images, rounded by largest remainder (ties to the
+    stratum that sorts first), drawn without replacement by ``rng_for(seed, 0,
+    "benchmark-sample:<setup>/<family>/<noise>")``; ``n >= total`` takes every image.
+
+    Raises
+    ------
+    InputError
+        When ``n < 1``.
+    """
+    from ccnord_usd.rng import rng_for
+
+    if n < 1:
+        raise InputError(f"--sample {n}: must be >= 1")
+    groups: dict[tuple[str, str, str], list[int]] = {}
+    for i, rec in enumerate(images):
+        groups.setdefault(rec.stratum, []).append(i)
+    total = len(images)
+    keys = sorted(groups)
+    if n >= total:
+        return list(range(total)), SampleInfo(total, total, seed, {k: (len(groups[k]), len(groups[k])) for k in keys})
+    quotas = {k: n * len(groups[k]) / total for k in keys}
+    take = {k: int(math.floor(q)) for k, q in quotas.items()}
+    left = n - sum(take.values())
+    for k in sorted(keys, key=lambda k: (-(quotas[k] - take[k]), k))[:left]:
+        take[k] += 1
+    chosen: list[int] = []
+    for k in keys:
+        members = groups[k]
+        if take[k]:
+            rng = rng_for(seed, 0, "benchmark-sample:" + "/".join(k))
+            picked = rng.choice(len(members), size=take[k], replace=False)
+            chosen.extend(members[int(j)] for j in picked)
+    return sorted(chosen), SampleInfo(n, total, seed, {k: (take[k], len(groups[k])) for k in keys})
 
 
 @dataclass
@@ -104,6 +177,7 @@ class BenchmarkResult:
     images: list[ImageRecord]
     methods: list[MethodResult]
     reports: dict[str, Path] = field(default_factory=dict)
+    sample: SampleInfo | None = None
 
     def rows(self) -> list[dict[str, object]]:
         """The summary rows of ``benchmark.csv``."""
@@ -143,48 +217,31 @@ def _float(row: dict[str, str], key: str, where: str) -> float:
     return v
 
 
-def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Path]]:
-    """Test images (non-canonical, sorted by scene then variant) and each scene's canonical image.
+def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Path | None]]:
+    """Test images (non-canonical, sorted by scene then variant) and each scene's canonical file.
+
+    Read through the dataset reader (:func:`ccnord_usd.reader.read_entries`): a derived
+    variant has ``path`` None.
 
     Raises
     ------
     InputError
-        Missing or malformed ``ground_truth.csv``, a missing image, an unknown
+        Missing or malformed ``ground_truth.csv``, a missing stored image, an unknown
         variant name, or a non-positive illuminant.
     """
+    from ccnord_usd.reader import read_entries
+
     gt_path = render_dir / "ground_truth.csv"
-    if not gt_path.is_file():
-        raise InputError(f"{gt_path}: no such file (render the dataset first: ccnord render)")
-    with open(gt_path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in GROUND_TRUTH_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise InputError(f"{gt_path}: missing column(s) {', '.join(missing)}")
-        rows = list(reader)
+    entries = read_entries(render_dir.parent.parent, render_dir.name)
     images: list[ImageRecord] = []
-    canonical: dict[str, Path] = {}
-    for i, row in enumerate(rows, start=2):
-        where = f"{gt_path}:{i}"
-        variant = (row["variant"] or "").strip()
-        if not _VARIANT.match(variant):
-            raise InputError(f"{where}: unknown variant {variant!r}")
-        # ``file`` is relative to the dataset folder (as the manifest's image keys are,
-        # e.g. renders/vtk/scene_00000/cluster_03.exr); a path relative to the
-        # render folder itself is accepted too.
-        rel = (row["file"] or "").strip()
-        path = render_dir.parent.parent / rel
-        if not path.is_file() and (render_dir / rel).is_file():
-            path = render_dir / rel
-        if not rel or not path.is_file():
-            raise InputError(f"{where}: image {path} does not exist")
-        rgb = (_float(row, "r", where), _float(row, "g", where), _float(row, "b", where))
-        if min(rgb) < 0 or not max(rgb) > 0:
-            raise InputError(f"{where}: illuminant {rgb} must be non-negative and not all 0")
-        scene = row["scene"].strip()
-        if variant == "canonical":
-            canonical[scene] = path
+    canonical: dict[str, Path | None] = {}
+    for e in entries:
+        if not _VARIANT.match(e.variant):
+            raise InputError(f"{gt_path}: {e.scene}: unknown variant {e.variant!r}")
+        if e.variant == "canonical":
+            canonical[e.scene] = e.file
             continue
-        images.append(ImageRecord(scene, variant, path, rgb, _float(row, "noise_variance", where)))
+        images.append(ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup))
     if not images:
         raise InputError(f"{gt_path}: no non-canonical images to evaluate")
     images.sort(key=lambda r: (r.scene, r.variant))
@@ -197,18 +254,19 @@ def _folds(scenes: Sequence[str]) -> dict[str, int]:
     return {s: i % k for i, s in enumerate(uniq)}
 
 
-def _evaluate(mr: MethodResult, rec: ImageRecord, img: np.ndarray, est: np.ndarray, ref) -> None:
+def _evaluate(mr: MethodResult, rec: ImageRecord, shared: _SharedImage, est: np.ndarray) -> None:
     mr.estimates.append(est)
-    for metric, value in _errors(rec, img, est, ref).items():
+    for metric, value in shared.errors(est).items():
         mr.errors[metric].append(value)
 
 
 @dataclass(frozen=True)
 class _SceneJob:
-    """One scene's test images, its canonical image, and the user's method selection."""
+    """One scene's test images, the dataset they come from, and the user's method selection."""
 
+    root: str
+    backend: str
     records: tuple[ImageRecord, ...]
-    canonical: Path | None
     methods: str | list[str] | None
 
 
@@ -220,17 +278,68 @@ class _ImageMeasurement:
     features: dict[str, tuple[np.ndarray, float]]
 
 
-def _load(rec: ImageRecord, canonical: Path | None, cache: dict[str, np.ndarray | None]):
-    """The test image (NaN/Inf rejected) and its scene's canonical image (cached per scene)."""
-    from ccnord_usd.exr import read_exr
+class _SharedImage:
+    """Work shared by every method on one image: the image, the reference Lab, the counted pixels.
 
-    img, _ = read_exr(rec.path)
+    :meth:`errors` gives exactly what :func:`ccnord_usd.constancy.metrics.delta_e_corrected`
+    and the angular errors give (the same operations in the same order), evaluating CIEDE2000
+    once per distinct unit estimate.
+    """
+
+    def __init__(self, rec: ImageRecord, img: np.ndarray, canonical: np.ndarray | None) -> None:
+        self.rec = rec
+        self.truth = np.asarray(rec.rgb)
+        self.ref = reference_for(img, self.truth, canonical)
+        self.counted = np.asarray(img, dtype=np.float64).reshape(-1, 3)[self.ref[1]]
+        self._memo: dict[bytes, float] = {}
+
+    def delta_e(self, est: np.ndarray) -> float:
+        from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+        from ccnord_usd.constancy.metrics import floored_estimate
+
+        key = np.asarray(est, dtype=np.float64).tobytes()
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit
+        lab_ref, _, target_y = self.ref
+        corr = self.counted / floored_estimate(est)
+        y = float(rec709_luminance(corr).mean())
+        if y > 0:
+            corr *= target_y / y
+        value = float(delta_e_ciede2000(linear_rec709_to_lab(corr), lab_ref).mean())
+        self._memo[key] = value
+        return value
+
+    def errors(self, est: np.ndarray) -> dict[str, float]:
+        return {
+            "recovery": float(recovery_angular_error(est, self.truth)),
+            "reproduction": float(reproduction_angular_error(est, self.truth)),
+            "ciede2000": self.delta_e(est),
+        }
+
+
+_READERS: dict[tuple[str, str], object] = {}
+
+
+def _reader(root: str, backend: str):
+    """This process's dataset reader of ``root`` (opened once per process)."""
+    from ccnord_usd.reader import open_dataset
+
+    key = (root, backend)
+    if key not in _READERS:
+        _READERS.clear()
+        _READERS[key] = open_dataset(root, backend)
+    return _READERS[key]
+
+
+def _load(root: str, backend: str, rec: ImageRecord) -> tuple[np.ndarray, np.ndarray | None]:
+    """The test image (NaN/Inf rejected) and its scene's canonical image (cached per scene)."""
+    ds = _reader(root, backend)
+    entry = ds.entries[ds._index[(rec.scene, rec.variant)]]  # type: ignore[attr-defined]
+    img = ds.image(entry)  # type: ignore[attr-defined]
     if not np.isfinite(img).all():
-        raise InputError(f"{rec.path}: image contains NaN or Inf")
-    if rec.scene not in cache:
-        cache.clear()
-        cache[rec.scene] = read_exr(canonical)[0] if canonical is not None else None
-    return img, cache[rec.scene]
+        raise InputError(f"{entry.file or (rec.scene + ' ' + rec.variant)}: image contains NaN or Inf")
+    return img, ds.canonical(rec.scene)  # type: ignore[attr-defined]
 
 
 def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
@@ -238,12 +347,10 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
     specs = resolve_methods(job.methods)
     direct = [sp for sp in specs if sp.kind != "learning"]
     regressors = {sp.name: HistogramRegressor(sp.model or "ridge") for sp in specs if sp.kind == "learning"}
-    cache: dict[str, np.ndarray | None] = {}
     out = []
     for rec in job.records:
-        img, can = _load(rec, job.canonical, cache)
-        truth = np.asarray(rec.rgb)
-        ref = reference_for(img, truth, can)
+        img, can = _load(job.root, job.backend, rec)
+        shared = _SharedImage(rec, img, can)
         m = _ImageMeasurement({}, {})
         for sp in direct:
             assert sp.estimate is not None
@@ -255,26 +362,17 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
             except Exception as exc:
                 if sp.kind != "plugin":
                     raise
-                raise InputError(f"estimator {sp.name!r} failed on {rec.path}: {exc}") from exc
+                raise InputError(f"estimator {sp.name!r} failed on {rec.path or (rec.scene + ' ' + rec.variant)}: {exc}") from exc
             dt = time.perf_counter() - t0
             est = checked_estimate(sp.name, raw)
             est = est / np.linalg.norm(est)
-            m.direct[sp.name] = (est, dt, _errors(rec, img, est, ref))
+            m.direct[sp.name] = (est, dt, shared.errors(est))
         for name, reg in regressors.items():
             t0 = time.perf_counter()
             vec = reg.features(img)
             m.features[name] = (vec, time.perf_counter() - t0)
         out.append(m)
     return out
-
-
-def _errors(rec: ImageRecord, img: np.ndarray, est: np.ndarray, ref) -> dict[str, float]:
-    truth = np.asarray(rec.rgb)
-    return {
-        "recovery": float(recovery_angular_error(est, truth)),
-        "reproduction": float(reproduction_angular_error(est, truth)),
-        "ciede2000": float(delta_e_corrected(img, est, truth, reference_lab=ref)),
-    }
 
 
 def run_benchmark(
@@ -285,8 +383,16 @@ def run_benchmark(
     quiet: bool = True,
     write: bool = True,
     workers: int = 1,
+    sample: int | None = None,
+    sample_seed: int = 0,
+    executor=None,
 ) -> BenchmarkResult:
     """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
+
+    ``sample`` N evaluates the stratified sample :func:`stratified_sample` (seed
+    ``sample_seed``) instead of every test image.  ``executor`` (an object with
+    ``map_unordered`` and ``close``, as :func:`ccnord_usd.render.executor.make_executor` gives)
+    replaces the one made for ``workers``; it is not closed.
 
     ``workers`` > 1 spreads the scenes over that many processes (each method still runs on one
     thread per image, so its run time keeps its meaning; the numbers are the same as with one
@@ -302,7 +408,11 @@ def run_benchmark(
     if not render_dir.is_dir():
         raise InputError(f"{render_dir}: no renders for backend {backend!r}")
     specs = resolve_methods(methods)
-    images, canonical = read_ground_truth(render_dir)
+    images, _canonical = read_ground_truth(render_dir)
+    sample_info: SampleInfo | None = None
+    if sample is not None:
+        keep, sample_info = stratified_sample(images, int(sample), int(sample_seed))
+        images = [images[i] for i in keep]
     results = [MethodResult(s) for s in specs]
     direct = [r for r in results if r.spec.kind != "learning"]
     learned = [r for r in results if r.spec.kind == "learning"]
@@ -314,12 +424,17 @@ def run_benchmark(
     for i, rec in enumerate(images):
         by_scene.setdefault(rec.scene, []).append(i)
     groups = list(by_scene.values())
-    jobs = [_SceneJob(tuple(images[i] for i in idx), canonical.get(images[idx[0]].scene), methods) for idx in groups]
+    root_s = str(root.resolve())
+    jobs = [_SceneJob(root_s, backend, tuple(images[i] for i in idx), methods) for idx in groups]
     measured: list[_ImageMeasurement | None] = [None] * len(images)
-    with make_executor(workers) as executor:
-        for j, out in progress(executor.map_unordered(_measure_scene, jobs), total=len(jobs), desc="benchmark", quiet=quiet):
+    ex = make_executor(workers) if executor is None else executor
+    try:
+        for j, out in progress(ex.map_unordered(_measure_scene, jobs), total=len(jobs), desc="benchmark", quiet=quiet):
             for i, m in zip(groups[j], out):
                 measured[i] = m
+    finally:
+        if executor is None:
+            ex.close()
     for m in measured:
         assert m is not None
         for mr in direct:
@@ -373,14 +488,13 @@ def run_benchmark(
                 mr.note = f"trained on cluster images only, {n_folds}-fold by scene"
             mr.seconds = list(np.asarray(feature_s[mr.spec.name]) + pred_s)
             predictions[mr.spec.name] = preds
-        cache: dict[str, np.ndarray | None] = {}
         for i, rec in enumerate(progress(images, total=len(images), desc="learned", quiet=quiet)):
-            img, can = _load(rec, canonical.get(rec.scene), cache)
-            ref = reference_for(img, np.asarray(rec.rgb), can)
+            img, can = _load(root_s, backend, rec)
+            shared = _SharedImage(rec, img, can)
             for mr in learned:
-                _evaluate(mr, rec, img, predictions[mr.spec.name][i], ref)
+                _evaluate(mr, rec, shared, predictions[mr.spec.name][i])
 
-    result = BenchmarkResult(root, backend, images, results)
+    result = BenchmarkResult(root, backend, images, results, sample=sample_info)
     if write:
         write_reports(result)
     return result
@@ -471,6 +585,8 @@ def benchmark_markdown(result: BenchmarkResult) -> str:
         "(one thread); Table I's run times are the paper's (Intel i7 2.7 GHz).",
         "",
     ]
+    if result.sample is not None:
+        lines[2:2] = [f"**Sample:** {result.sample.describe()}.", ""]
     titles = {
         "all": "All test images",
         "cluster": "Cluster illuminants (the 18 standard lights)",

@@ -174,6 +174,9 @@ class SceneJob:
         Render options as a plain dict (fields of :class:`render_backends.base.RenderOptions`).
     stage_sha256
         SHA-256 of the stage's root layer file (part of the resume key).
+    materialize
+        Write every variant's file.  Without it (``relight`` only) the scene stores the
+        ``base`` image alone and every other variant is derived (:attr:`stored_names`).
     """
 
     scene: str
@@ -185,10 +188,38 @@ class SceneJob:
     backend: str
     options: dict = field(default_factory=dict)
     stage_sha256: str = ""
+    materialize: bool = False
 
     @property
     def out_path(self) -> Path:
         return Path(self.out_dir)
+
+    @property
+    def stored_names(self) -> tuple[str, ...]:
+        """Variants written as files: the base first (``relight``), then the others when materialized.
+
+        ``render`` stores every variant (each needs the renderer); ``relight`` stores the base
+        (``canonical``, also when not selected: every derived image needs it) and, with
+        ``materialize``, every selected variant too.
+        """
+        if self.strategy != "relight" or self.base is None:
+            return tuple(s.name for s in self.variants)
+        rest = tuple(s.name for s in self.variants if s.name != self.base.name) if self.materialize else ()
+        return (self.base.name, *rest)
+
+    @property
+    def derived_specs(self) -> tuple[VariantSpec, ...]:
+        """Selected variants that are not stored (derived from the base when read)."""
+        stored = set(self.stored_names)
+        return tuple(s for s in self.variants if s.name not in stored)
+
+    @property
+    def stored_specs(self) -> tuple[VariantSpec, ...]:
+        """Specs of :attr:`stored_names`, in that order."""
+        by_name = {s.name: s for s in self.variants}
+        if self.base is not None:
+            by_name.setdefault(self.base.name, self.base)
+        return tuple(by_name[n] for n in self.stored_names)
 
 
 def open_stage_for_reading(stage_path: str | Path):

@@ -1,11 +1,28 @@
 """Render a dataset (or one stage) with any backend: images, ground truth, hashes, resume.
 
+Storage model.  With one light and RGB transport every variant's image is exactly
+``canonical * L / L_canonical`` plus its stage's seeded noise
+(:func:`ccnord_usd.render.relight.derive_variant`), so by default (strategy ``relight``) a scene
+stores only what needs the renderer: its ``canonical`` image, and the complete ground truth of
+every selected variant (colour, noise variance and seed).  The other variants are *derived*:
+read through :func:`ccnord_usd.open_dataset`, exported with ``ccnord export``, or written as
+files with ``--materialize``; a derived image is bit-identical to the file ``--materialize``
+writes (same function, same noise).  ``--strategy render`` renders and stores every variant.
+
 Layout written by :func:`render_dataset` for backend ``<b>``::
 
-    DIR/renders/<b>/scene_NNNNN/<variant>.exr   linear float32 RGB OpenEXR (ZIP), header below
-    DIR/renders/<b>/scene_NNNNN/record.json     what was written for the scene (resume record)
+    DIR/renders/<b>/scene_NNNNN/canonical.exr   linear float32 RGB OpenEXR (ZIP), header below
+    DIR/renders/<b>/scene_NNNNN/<variant>.exr   only with --materialize or --strategy render
+    DIR/renders/<b>/scene_NNNNN/record.json     what was written or derived for the scene (resume record)
     DIR/renders/<b>/ground_truth.csv            scene,variant,file,r,g,b,noise_variance,noise_seed
-    DIR/renders/<b>/images.json                 SHA-256 of every image (also given to the manifest)
+    DIR/renders/<b>/images.json                 SHA-256 of every stored file, derived variants (also given to the manifest)
+
+``ground_truth.csv`` has one row per variant, stored or derived, and keeps its columns; ``file``
+is the stored file (relative to ``DIR``) or empty (:data:`DERIVED_FILE`) for a derived variant,
+so a reader that needs files fails loudly instead of reading the wrong image.  ``images.json``
+(and the manifest's ``renders.<b>``) holds ``images`` (path -> SHA-256 of every stored file),
+``derived`` (per scene: the base file and, per derived variant, the SHA-256 of its
+:func:`ccnord_usd.render.relight.derivation_probe`) and the ground truth's SHA-256.
 
 Paths inside ``ground_truth.csv``, ``images.json`` and ``record.json`` are relative to the
 dataset folder ``DIR`` (``renders/<b>/scene_NNNNN/<variant>.exr``), as in the manifest's
@@ -73,6 +90,12 @@ RECORD_NAME = "record.json"
 
 #: Version of record.json / images.json; part of every resume key.
 RECORD_FORMAT = 1
+
+#: Version of the storage model in images.json (2: derived variants are not stored).
+STORAGE_FORMAT = 2
+
+#: ``ground_truth.csv``'s ``file`` value of a derived variant (no file; see the module docstring).
+DERIVED_FILE = ""
 
 CSV_COLUMNS = ("scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed")
 
@@ -212,6 +235,7 @@ def plan_scene(
     strategy: str,
     backend: str,
     options: dict,
+    materialize: bool = False,
 ) -> SceneJob:
     """The job of one scene: its selected variants with colours and noise read from the stage."""
     where = str(stage_path)
@@ -244,6 +268,7 @@ def plan_scene(
         backend=backend,
         options=options,
         stage_sha256=sha256_file(stage_path),
+        materialize=bool(materialize) or strategy != "relight",
     )
 
 
@@ -316,14 +341,19 @@ def _render(backend: Any, job: SceneJob, variant: str, options: RenderOptions) -
 
 
 def run_scene_job(job: SceneJob) -> SceneResult:
-    """Make the images of one scene (the function executors map over jobs).
+    """Make the files and ground-truth entries of one scene (the function executors map over jobs).
 
-    Skips variants whose record entry matches and whose file hash checks; renders the rest
-    (``relight``: one canonical render, then derived; ``render``: one render per variant), adds
-    noise, writes the EXR files atomically and then the merged ``record.json``.
+    Stored variants (:attr:`SceneJob.stored_names`): skipped when their record entry matches
+    and the file hash checks, else rendered (``relight``: the base once, the others derived
+    from it; ``render``: one render per variant), given noise and written atomically, the
+    merged ``record.json`` after each file.  Derived variants (``relight`` without
+    ``materialize``) get a record entry only: no file, the base file's hash and the
+    :func:`ccnord_usd.render.relight.derivation_probe` of their colour and noise.  Files of
+    variants that a previous ``--materialize`` run wrote and that are now derived are removed
+    (the folder then holds exactly what a fresh run writes).
     """
     from ccnord_usd.exr import write_exr
-    from ccnord_usd.render.relight import relight
+    from ccnord_usd.render.relight import derivation_probe, derive_variant
 
     out_dir = job.out_path
     backend = backend_for(job.backend)
@@ -337,11 +367,11 @@ def run_scene_job(job: SceneJob) -> SceneResult:
 
     todo: list[tuple[VariantSpec, str]] = []
     t0 = time.perf_counter()
-    for spec in job.variants:
+    for spec in job.stored_specs:
         key = resume_key(job, spec, versions)
         entry = entries.get(spec.name)
         path = out_dir / f"{spec.name}.exr"
-        if entry and entry.get("key") == key and path.is_file() and sha256_file(path) == entry.get("sha256"):
+        if entry and entry.get("key") == key and entry.get("file") and path.is_file() and sha256_file(path) == entry.get("sha256"):
             result.skipped.append(spec.name)
         else:
             todo.append((spec, key))
@@ -356,12 +386,11 @@ def run_scene_job(job: SceneJob) -> SceneResult:
                 base_image = _render(backend, job, job.base.name, options)
                 seconds["render"] += time.perf_counter() - t0
                 t0 = time.perf_counter()
-            clean = relight(base_image, job.base.rgb, spec.rgb, job.stage_path)
+            image = derive_variant(base_image, job.base.rgb, spec.rgb, spec.noise_variance if spec.noisy else None, spec.noise_seed, job.stage_path)
         else:
-            clean = _render(backend, job, spec.name, options)
+            image = finish_image(_render(backend, job, spec.name, options), spec)
             seconds["render"] += time.perf_counter() - t0
             t0 = time.perf_counter()
-        image = finish_image(clean, spec)
         seconds["derive"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         path = out_dir / f"{spec.name}.exr"
@@ -370,9 +399,7 @@ def run_scene_job(job: SceneJob) -> SceneResult:
             "file": f"renders/{backend_label}/{job.scene}/{spec.name}.exr",
             "sha256": sha256_file(path),
             "key": key,
-            "rgb": [format_float32(c) for c in spec.rgb],
-            "noise_variance": repr(float(spec.noise_variance)) if spec.noisy else "0",
-            "noise_seed": str(int(spec.noise_seed)) if spec.noisy else "",
+            **_spec_fields(spec),
             "strategy": job.strategy,
         }
         # The record follows every image, so a run killed mid-scene keeps what it finished.
@@ -381,6 +408,26 @@ def run_scene_job(job: SceneJob) -> SceneResult:
         seconds["write"] += time.perf_counter() - t0
         result.written.append(spec.name)
 
+    t0 = time.perf_counter()
+    derived = job.derived_specs
+    if derived:
+        assert job.base is not None
+        base_entry = entries[job.base.name]
+        for spec in derived:
+            old = entries.get(spec.name)
+            if old and old.get("file") and (out_dir / f"{spec.name}.exr").is_file():
+                (out_dir / f"{spec.name}.exr").unlink()  # a materialized copy that is now derived
+            entries[spec.name] = {
+                "file": "",
+                "derived_from": job.base.name,
+                "base_sha256": base_entry["sha256"],
+                "probe_sha256": derivation_probe(job.base.rgb, spec.rgb, spec.noise_variance if spec.noisy else None, spec.noise_seed),
+                "key": resume_key(job, spec, versions),
+                **_spec_fields(spec),
+                "strategy": job.strategy,
+            }
+    seconds["derive"] += time.perf_counter() - t0
+
     record = _scene_record(job, out_dir, entries)
     if record != prior:
         atomic_write_text(out_dir / RECORD_NAME, _json(record))
@@ -388,9 +435,30 @@ def run_scene_job(job: SceneJob) -> SceneResult:
     return result
 
 
+def _spec_fields(spec: VariantSpec) -> dict[str, Any]:
+    return {
+        "rgb": [format_float32(c) for c in spec.rgb],
+        "noise_variance": repr(float(spec.noise_variance)) if spec.noisy else "0",
+        "noise_seed": str(int(spec.noise_seed)) if spec.noisy else "",
+    }
+
+
 def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict]) -> dict:
-    """A scene's record: entries of variants not in this run are kept only while their files exist."""
-    kept = {n: e for n, e in entries.items() if (out_dir / f"{n}.exr").is_file()}
+    """A scene's record.
+
+    Stored entries of variants not in this run are kept only while their files exist; derived
+    entries only while the base they were derived from is stored with the same hash.
+    """
+    kept: dict[str, dict] = {}
+    for n, e in entries.items():
+        if e.get("file"):
+            if (out_dir / f"{n}.exr").is_file():
+                kept[n] = e
+    for n, e in entries.items():
+        if not e.get("file"):
+            base = kept.get(str(e.get("derived_from")))
+            if base is not None and base.get("sha256") == e.get("base_sha256"):
+                kept[n] = e
     return {"format": RECORD_FORMAT, "scene": job.scene, "images": dict(sorted(kept.items()))}
 
 
@@ -411,6 +479,23 @@ def ground_truth_csv(records: Iterable[dict]) -> str:
     return buf.getvalue()
 
 
+def derived_section(records: Iterable[dict], backend_name: str) -> dict[str, dict]:
+    """The ``derived`` section of images.json / the manifest: per scene, the stored base and each
+    derived variant's :func:`ccnord_usd.render.relight.derivation_probe` digest."""
+    out: dict[str, dict] = {}
+    for record in records:
+        derived = {n: e for n, e in record["images"].items() if not e.get("file")}
+        if not derived:
+            continue
+        bases = sorted({str(e["derived_from"]) for e in derived.values()})
+        base = bases[0]
+        out[record["scene"]] = {
+            "from": f"renders/{backend_name}/{record['scene']}/{base}.exr",
+            "variants": {n: e["probe_sha256"] for n, e in sorted(derived.items())},
+        }
+    return dict(sorted(out.items()))
+
+
 @dataclass
 class RenderSummary:
     """Outcome of :func:`render_dataset` (``--json`` prints it)."""
@@ -422,6 +507,7 @@ class RenderSummary:
     scenes: int
     images_written: int
     images_skipped: int
+    images_derived: int
     temporaries_removed: int
     ground_truth: str
     images_json: str
@@ -458,6 +544,7 @@ def render_dataset(
     quiet: bool = False,
     executor: Any | None = None,
     on_scene: Callable[[SceneResult], None] | None = None,
+    materialize: bool = False,
 ) -> RenderSummary:
     """Render every scene stage of a dataset and write images, ground truth and hashes.
 
@@ -482,6 +569,9 @@ def render_dataset(
         An :class:`ccnord_usd.render.executor.Executor` to use instead of making one.
     on_scene
         Called in this process with each finished scene's result.
+    materialize
+        Also write the file of every derived variant (``relight``; ``render`` always writes
+        every variant).  Without it a scene stores only its canonical image.
 
     Raises
     ------
@@ -505,7 +595,7 @@ def render_dataset(
         raise InputError(f"backend {backend!r} has an unusable name {backend_name!r}")
     opts = options_to_dict(options or RenderOptions())
     folder = dataset / "renders" / backend_name
-    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts) for scene, path in stages]
+    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts, materialize) for scene, path in stages]
 
     removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
     own_executor = executor is None
@@ -528,14 +618,16 @@ def render_dataset(
     gt_text = ground_truth_csv(records)
     gt_path = folder / "ground_truth.csv"
     atomic_write_text(gt_path, gt_text)
-    images = {e["file"]: e["sha256"] for rec in records for e in rec["images"].values()}
+    images = {e["file"]: e["sha256"] for rec in records for e in rec["images"].values() if e.get("file")}
     record = {
         "format": RECORD_FORMAT,
+        "storage_format": STORAGE_FORMAT,
         "backend": backend_name,
         "folder": f"renders/{backend_name}",
         "backend_versions": dict(sorted(versions.items())),
         "ground_truth": {"file": "ground_truth.csv", "sha256": hashlib.sha256(gt_text.encode("utf-8")).hexdigest()},
         "images": dict(sorted(images.items())),
+        "derived": derived_section(records, backend_name),
     }
     images_path = folder / "images.json"
     atomic_write_text(images_path, _json(record))
@@ -554,6 +646,7 @@ def render_dataset(
         scenes=len(jobs),
         images_written=sum(len(r.written) for r in results.values()),
         images_skipped=sum(len(r.skipped) for r in results.values()),
+        images_derived=sum(1 for rec in records for e in rec["images"].values() if not e.get("file")),
         temporaries_removed=removed,
         ground_truth=str(gt_path),
         images_json=str(images_path),

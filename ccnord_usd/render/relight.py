@@ -100,3 +100,66 @@ def relight(canonical: np.ndarray, base_rgb: tuple[float, float, float], target_
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) image, got shape {img.shape}")
     return img * relight_ratio(base_rgb, target_rgb, where)
+
+
+def derive_variant(
+    canonical: np.ndarray,
+    base_rgb: tuple[float, float, float],
+    target_rgb: tuple[float, float, float],
+    noise_variance: float | None = None,
+    noise_seed: int | None = None,
+    where: str = "",
+) -> np.ndarray:
+    """A variant's image from the canonical image: :func:`relight`, then the variant's noise.
+
+    This is the one code path of every derived image: ``ccnord render --materialize`` writes
+    its result, the dataset reader (:mod:`ccnord_usd.reader`), ``ccnord export`` and
+    ``ccnord verify`` compute it, so all of them give the same bits.
+
+    Parameters
+    ----------
+    canonical
+        (H, W, 3) image rendered under ``base_rgb``.
+    base_rgb, target_rgb
+        Light colours; float32 values (as authored in the stage) held as floats.
+    noise_variance, noise_seed
+        The variant's noise (:func:`ccnord_usd.render.noise.add_noise`); None or a variance of
+        0 gives the clean image.
+
+    Returns
+    -------
+    numpy.ndarray
+        New C-contiguous float32 (H, W, 3) array.  NaN, Inf, negatives and values above 1 are
+        scaled (and get noise) like any other value.
+    """
+    from ccnord_usd.render.noise import add_noise
+
+    img = np.ascontiguousarray(relight(canonical, base_rgb, target_rgb, where), dtype=np.float32)
+    if noise_variance is not None and noise_variance > 0.0:
+        img = add_noise(img, float(noise_variance), int(noise_seed if noise_seed is not None else 0))
+    return img
+
+
+#: Shape of the probe image whose derivation is hashed at render time (8 rows: one per noise block).
+PROBE_SHAPE = (8, 5, 3)
+
+
+def derivation_probe(
+    base_rgb: tuple[float, float, float],
+    target_rgb: tuple[float, float, float],
+    noise_variance: float | None = None,
+    noise_seed: int | None = None,
+) -> str:
+    """SHA-256 (hex) of :func:`derive_variant` applied to a fixed small probe image.
+
+    The probe (``PROBE_SHAPE``, values ``k / 120``) exercises the same colour product and
+    the start of each of the noise seed's row-block streams as the full-size image, at
+    microseconds per variant.  It is recorded for every derived variant at render time and
+    recomputed by ``ccnord verify``: a changed colour, noise variance or seed, or a numpy whose
+    random streams differ, changes it.
+    """
+    import hashlib
+
+    probe = (np.arange(int(np.prod(PROBE_SHAPE)), dtype=np.float32) / np.float32(120.0)).reshape(PROBE_SHAPE)
+    out = derive_variant(probe, base_rgb, target_rgb, noise_variance, noise_seed)
+    return hashlib.sha256(out.tobytes()).hexdigest()

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ccnord_usd.rng import rng_for
-from ccnord_usd.scene import meshes, textures, user_assets
+from ccnord_usd.scene import meshes, textures, textures_natural, user_assets
 from ccnord_usd.spec import DatasetSpec
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION
 
 #: Side of the square support surface of close-up scenes, metres.
 SURFACE_SIZE_M = 4.0
@@ -82,12 +83,26 @@ class AssetPool:
             size = self.spec.texture_size
             if asset_id.startswith("user_tex_"):
                 tex = user_assets.load_user_texture(self._user_textures[int(asset_id[9:])], size)
-            else:
+            elif self.spec.generator_version == LEGACY_GENERATOR_VERSION:
                 j = int(asset_id[4:])
                 kind = textures.TEXTURE_KINDS[j % len(textures.TEXTURE_KINDS)]
                 tex = textures.make_texture(kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size)
+            else:  # measured reflectances, natural-image kinds (docs/scenes.md, "Textures")
+                kind, tone = self.texture_plan(asset_id)
+                tex = textures_natural.make_natural_texture(kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size, tone)
             self._textures[asset_id] = tex
         return tex
+
+    def texture_plan(self, asset_id: str) -> tuple[str, str]:
+        """(kind, tone) of a texture without building it: tone ``"neutral"`` or ``"chromatic"``
+        (generator 0.2.0, :func:`textures_natural.texture_plan`), ``"unknown"`` for 0.1.0 textures
+        (arbitrary RGB) and user textures (kind ``"user"``)."""
+        if asset_id.startswith("user_tex_"):
+            return "user", "unknown"
+        j = int(asset_id[4:])
+        if self.spec.generator_version == LEGACY_GENERATOR_VERSION:
+            return textures.TEXTURE_KINDS[j % len(textures.TEXTURE_KINDS)], "unknown"
+        return textures_natural.texture_plan(j)
 
     def _build_mesh(self, asset_id: str) -> meshes.MeshData | dict[str, meshes.MeshData]:
         rng = rng_for(self.spec.seed, -1, f"mesh:{asset_id}")

@@ -25,6 +25,7 @@ Randomness: only the ``numpy.random.Generator`` passed in.
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 
 import numpy as np
 from PIL import Image
@@ -35,6 +36,9 @@ __all__ = [
     "ALBEDO_MAX",
     "MIX_LEVELS",
     "make_texture",
+    "ColourSource",
+    "legacy_colours",
+    "pick_distinct",
     "srgb_encode",
     "srgb_decode",
     "encode_png",
@@ -136,7 +140,13 @@ def _random_albedos(rng: np.random.Generator, n: int) -> np.ndarray:
 def _distinct_albedos(rng: np.random.Generator, n: int, min_distance: float = 0.12) -> np.ndarray:
     """``n`` albedos, greedily picked from candidates so each pair differs by ``min_distance``
     (Euclidean, linear) where the candidates allow it."""
-    candidates = _random_albedos(rng, 6 * n)
+    return pick_distinct(_random_albedos(rng, 6 * n), n, min_distance)
+
+
+def pick_distinct(candidates: np.ndarray, n: int, min_distance: float) -> np.ndarray:
+    """``n`` rows of ``candidates`` (``(m, 3)``, m >= n), greedily picked in order so each pair differs
+    by ``min_distance`` (Euclidean) where the candidates allow it; then filled with the remaining
+    candidates in order."""
     chosen = [0]
     for i in range(1, candidates.shape[0]):
         if len(chosen) == n:
@@ -150,6 +160,17 @@ def _distinct_albedos(rng: np.random.Generator, n: int, min_distance: float = 0.
         if i not in chosen:
             chosen.append(i)
     return candidates[np.array(chosen)]
+
+
+#: A colour source: ``(rng, n, min_distance) -> (n, 3)`` linear albedos.  ``min_distance=None`` asks
+#: for ``n`` independent draws; a number asks for colours that differ pairwise by that much (linear
+#: RGB, Euclidean) where possible.  The procedural kinds take their colours only from a source.
+ColourSource = Callable[[np.random.Generator, int, "float | None"], np.ndarray]
+
+
+def legacy_colours(rng: np.random.Generator, n: int, min_distance: float | None) -> np.ndarray:
+    """The colour source of generator 0.1.0: arbitrary RGB albedos in [ALBEDO_MIN, ALBEDO_MAX]."""
+    return _random_albedos(rng, n) if min_distance is None else _distinct_albedos(rng, n, min_distance)
 
 
 def _mix_table(colours: np.ndarray, levels: int) -> np.ndarray:
@@ -178,12 +199,12 @@ def _paint(index: np.ndarray, table_linear: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _uniform(rng: np.random.Generator, size: int) -> np.ndarray:
-    return _paint(np.zeros((size, size), dtype=np.int64), _random_albedos(rng, 1))
+def _uniform(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
+    return _paint(np.zeros((size, size), dtype=np.int64), source(rng, 1, None))
 
 
-def _gradient(rng: np.random.Generator, size: int) -> np.ndarray:
-    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
+def _gradient(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
+    colours = source(rng, int(rng.integers(2, 4)), 0.2)
     table = _mix_table(colours, MIX_LEVELS)
     ii = np.arange(size)[:, None]
     jj = np.arange(size)[None, :]
@@ -208,7 +229,7 @@ def _gradient(rng: np.random.Generator, size: int) -> np.ndarray:
     return _paint((kx * jj + ky * ii) % size, table[levels])
 
 
-def _smooth_noise(rng: np.random.Generator, size: int) -> np.ndarray:
+def _smooth_noise(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
     sigma_px = size * (0.02 + 0.08 * rng.random())  # feature size 2-10 % of the tile
     # Gaussian-filtered white noise, drawn directly as its (periodic) Fourier series: complex
     # Gaussian coefficients times the Gaussian's transfer function, only where that exceeds 1e-6
@@ -224,15 +245,15 @@ def _smooth_noise(rng: np.random.Generator, size: int) -> np.ndarray:
     lo, hi = float(field.min()), float(field.max())
     t = (field - lo) / (hi - lo) if hi > lo else np.zeros_like(field)
     index = np.rint(t * (MIX_LEVELS - 1)).astype(np.int64)
-    colours = _distinct_albedos(rng, int(rng.integers(2, 4)), 0.2)
+    colours = source(rng, int(rng.integers(2, 4)), 0.2)
     return _paint(index, _mix_table(colours, MIX_LEVELS))
 
 
-def _sharp(rng: np.random.Generator, size: int) -> np.ndarray:
+def _sharp(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
     if rng.random() < 0.5:  # Voronoi cells on the torus
         cells = int(rng.integers(6, 25))
         seeds = rng.random((cells, 2)) * size
-        colours = _distinct_albedos(rng, int(rng.integers(3, 7)), 0.15)
+        colours = source(rng, int(rng.integers(3, 7)), 0.15)
         cell_colour = rng.integers(0, colours.shape[0], size=cells)
         coord = np.arange(size, dtype=np.float32) + np.float32(0.5)
         dx = np.abs(coord[None, :] - seeds[:, 0:1].astype(np.float32))
@@ -252,7 +273,7 @@ def _sharp(rng: np.random.Generator, size: int) -> np.ndarray:
         return _paint(cell_colour[nearest], colours)
     # random rectangles (wrapping around the tile) over a ground colour
     count = int(rng.integers(5, 20))
-    colours = _distinct_albedos(rng, int(rng.integers(3, 7)), 0.15)
+    colours = source(rng, int(rng.integers(3, 7)), 0.15)
     index = np.zeros((size, size), dtype=np.int64)
     for _ in range(count):
         y0, x0 = (int(v) for v in rng.integers(0, size, size=2))
@@ -266,12 +287,12 @@ def _sharp(rng: np.random.Generator, size: int) -> np.ndarray:
 _MOTIFS = ("dot", "ring", "star", "diamond", "square", "cross")
 
 
-def _motif(rng: np.random.Generator, size: int) -> np.ndarray:
+def _motif(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
     n = int(rng.integers(2, 9))  # cells per side
     shape = _MOTIFS[int(rng.integers(0, len(_MOTIFS)))]
     stagger = n % 2 == 0 and rng.random() < 0.5
     radius = 0.2 + 0.22 * rng.random()  # in cell units
-    colours = _distinct_albedos(rng, 1 + int(rng.integers(1, 3)), 0.2)  # ground + 1-2 motif colours
+    colours = source(rng, 1 + int(rng.integers(1, 3)), 0.2)  # ground + 1-2 motif colours
     # cell-local coordinates in [-0.5, 0.5): per row (y) and per column for even / odd rows (x)
     k = np.arange(size)
     row = (k * n) // size
@@ -319,19 +340,19 @@ def _period(rng: np.random.Generator, size: int) -> int:
     return size // repeats[int(rng.integers(0, len(repeats)))]
 
 
-def _pattern(rng: np.random.Generator, size: int) -> np.ndarray:
+def _pattern(rng: np.random.Generator, size: int, source: ColourSource = legacy_colours) -> np.ndarray:
     style = ("checker", "stripes", "plaid")[int(rng.integers(0, 3))]
     ii = np.arange(size)[:, None]
     jj = np.arange(size)[None, :]
     if style == "checker":
         p = _period(rng, size)
-        colours = _distinct_albedos(rng, 2, 0.25)
+        colours = source(rng, 2, 0.25)
         index = ((2 * (ii % p)) // p + (2 * (jj % p)) // p) % 2
         return _paint(index, colours)
     if style == "stripes":
         p = _period(rng, size)
         bands = int(rng.integers(2, 5))
-        colours = _distinct_albedos(rng, bands, 0.2)
+        colours = source(rng, bands, 0.2)
         cuts = np.sort(rng.choice(np.arange(1, p), size=min(bands - 1, p - 1), replace=False))
         direction = int(rng.integers(0, 3))  # 0 vertical stripes, 1 horizontal, 2 diagonal
         coord = jj + 0 * ii if direction == 0 else ii + 0 * jj if direction == 1 else ii + jj
@@ -340,7 +361,7 @@ def _pattern(rng: np.random.Generator, size: int) -> np.ndarray:
     # plaid: vertical and horizontal bands averaged in linear space
     p = _period(rng, size)
     bands = int(rng.integers(2, 4))
-    colours = _distinct_albedos(rng, bands, 0.2)
+    colours = source(rng, bands, 0.2)
     cuts = np.sort(rng.choice(np.arange(1, p), size=min(bands - 1, p - 1), replace=False))
     bu = np.searchsorted(cuts, jj % p, side="right")
     bv = np.searchsorted(cuts, ii % p, side="right")
@@ -359,7 +380,7 @@ _BUILDERS = {
 }
 
 
-def make_texture(kind: str, rng: np.random.Generator, size: int = 256) -> np.ndarray:
+def make_texture(kind: str, rng: np.random.Generator, size: int = 256, colours: ColourSource | None = None) -> np.ndarray:
     """A procedural texture of ``kind``.
 
     Parameters
@@ -371,11 +392,16 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 256) -> np.nda
     size
         Side in pixels (>= 8).  ``pattern`` periods divide ``size``; a size with no divisor
         in 2..16 gives one period per tile.
+    colours
+        Where the colours come from (:data:`ColourSource`); default :func:`legacy_colours`, the
+        arbitrary RGB albedos of generator 0.1.0 (generator 0.2.0 passes measured reflectances,
+        :mod:`ccnord_usd.scene.reflectances`).
 
     Returns
     -------
     numpy.ndarray
-        ``(size, size, 3)`` uint8, sRGB-encoded; every linear channel in [0.03, 0.9].
+        ``(size, size, 3)`` uint8, sRGB-encoded; with the default colours every linear channel is
+        in [0.03, 0.9]; every texel is a convex mix of the source's colours.
 
     Raises
     ------
@@ -387,7 +413,7 @@ def make_texture(kind: str, rng: np.random.Generator, size: int = 256) -> np.nda
         raise ValueError(f"unknown texture kind {kind!r}; expected one of {', '.join(TEXTURE_KINDS)}")
     if int(size) != size or size < 8:
         raise ValueError(f"texture size must be an integer >= 8, got {size!r}")
-    image = builder(rng, int(size))
+    image = builder(rng, int(size), legacy_colours if colours is None else colours)
     return np.ascontiguousarray(image, dtype=np.uint8)
 
 

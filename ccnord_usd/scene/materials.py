@@ -1,0 +1,87 @@
+"""Which texture a surface gets, by its role in the scene (generator 0.2.0).
+
+Real rooms have near-neutral walls and floors more often than objects have near-neutral colours;
+:func:`pick_texture` draws a texture id of the pool for a surface of a given role:
+
+1. with a user texture folder, a user texture with probability :data:`USER_TEXTURE_SHARE`;
+2. else a tone: ``"neutral"`` with probability :data:`ROLE_NEUTRAL_SHARE` [role], else
+   ``"chromatic"``;
+3. then a kind with the weights :data:`ROLE_KIND_WEIGHTS` [role] among the pool textures of that
+   tone (kinds with no texture of that tone drop out), and a texture of that kind and tone, uniformly.
+
+The shares and weights are choices documented in docs/scenes.md ("Textures").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccnord_usd.scene.pool import AssetPool
+
+__all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "pick_texture"]
+
+ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
+
+#: With a user texture folder, the expected share of surfaces that show a user texture.
+USER_TEXTURE_SHARE = 0.5
+
+#: Probability that a surface of each role takes a near-neutral texture.
+ROLE_NEUTRAL_SHARE: dict[str, float] = {"object": 0.3, "closeup_surface": 0.5, "floor": 0.5, "wall": 0.75}
+
+#: Relative weights of the texture kinds per role (missing kinds: weight 0).
+ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
+    "object": {
+        "uniform": 1.0, "gradient": 1.0, "smooth_noise": 1.0, "sharp": 1.0, "motif": 1.0, "pattern": 1.0,
+        "fine_noise": 1.0, "luminance_detail": 1.0, "wood": 1.0, "fabric": 1.0, "stone": 1.0, "paper": 0.5,
+    },
+    "closeup_surface": {
+        "uniform": 0.5, "smooth_noise": 0.5, "pattern": 0.5, "fine_noise": 1.0, "luminance_detail": 1.0,
+        "wood": 2.0, "fabric": 1.5, "stone": 1.5, "paper": 1.0,
+    },
+    "floor": {
+        "uniform": 0.5, "fine_noise": 1.0, "luminance_detail": 1.0, "pattern": 0.5, "sharp": 0.25,
+        "wood": 3.0, "fabric": 1.5, "stone": 2.0,
+    },
+    "wall": {
+        "uniform": 2.0, "fine_noise": 2.0, "luminance_detail": 2.0, "paper": 2.0, "gradient": 0.25,
+        "pattern": 0.5, "motif": 0.25, "stone": 0.5, "smooth_noise": 0.5,
+    },
+}
+
+
+def _choose(rng: np.random.Generator, weights: np.ndarray) -> int:
+    cumulative = np.cumsum(weights)
+    return int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right"))
+
+
+def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
+    """A texture id of ``pool`` for a surface of ``role`` (one of :data:`ROLES`).
+
+    Deterministic in ``rng``: draws one or two uniforms (user share, tone), one for the kind and one
+    for the texture.  For pools whose textures have no known tone (generator 0.1.0), the tone draw is
+    made but every procedural texture of the chosen kind qualifies.
+
+    Raises
+    ------
+    ValueError
+        For an unknown role.
+    """
+    if role not in ROLE_NEUTRAL_SHARE:
+        raise ValueError(f"unknown surface role {role!r}; expected one of {', '.join(ROLES)}")
+    ids = pool.texture_ids()
+    user = [t for t in ids if t.startswith("user_")]
+    if user and rng.random() < USER_TEXTURE_SHARE:
+        return user[int(rng.integers(len(user)))]
+    plans = [(t, *pool.texture_plan(t)) for t in ids if not t.startswith("user_")]
+    tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
+    of_tone = [p for p in plans if p[2] in (tone, "unknown")] or plans
+    weights = ROLE_KIND_WEIGHTS[role]
+    kinds = sorted({p[1] for p in of_tone if weights.get(p[1], 0.0) > 0.0})
+    if not kinds:
+        kinds = sorted({p[1] for p in of_tone})
+        w = np.ones(len(kinds))
+    else:
+        w = np.array([weights[k] for k in kinds], dtype=np.float64)
+    kind = kinds[min(_choose(rng, w), len(kinds) - 1)]
+    candidates = [p[0] for p in of_tone if p[1] == kind]
+    return candidates[int(rng.integers(len(candidates)))]

@@ -1,0 +1,366 @@
+"""Textures of generator 0.2.0: measured colours and natural-image statistics.
+
+:data:`NATURAL_TEXTURE_KINDS` are the paper's six kinds of :mod:`ccnord_usd.scene.textures`
+(``uniform``, ``gradient``, ``smooth_noise``, ``sharp``, ``motif``, ``pattern``; the same builders,
+fed with measured colours instead of arbitrary RGB) and
+
+``fine_noise``        a palette colour modulated in luminance only by a Gaussian random field with a
+                      1/f amplitude spectrum (power spectrum slope -2, like natural images);
+``luminance_detail``  luminance-dominated variation: a 1/f luminance field times a slowly varying,
+                      low-amplitude mix between a palette colour and a less saturated version of it;
+``wood``              flat-sawn boards: warped growth rings (earlywood / latewood of two palette
+                      colours of wood hue) times fine grain elongated along the board;
+``fabric``            woven threads (plain, twill or basket weave) of one or two colours, each
+                      thread shaded across its width, with per-thread tone jitter and fuzz;
+``stone``             multi-scale (fractal, power slope -2.6 ... -3.2) noise over two or three
+                      colours, with veins (turbulent sine bands) or speckles;
+``paper``             near-white paper: fine fibres (short random segments) and 1/f fuzz, darkening
+                      by at most 8 %.
+
+Colours: every texel is a convex mix of palette colours (:mod:`ccnord_usd.scene.reflectances`) times a
+luminance factor in [0, 1] (darkening only), so it lies in the convex hull of the measured colours and
+black.  Each texture has a *tone*: ``"neutral"`` textures take only near-neutral colours,
+``"chromatic"`` ones draw near-neutral colours with probability :data:`CHROMATIC_NEUTRAL_SHARE`.
+
+Every kind is tileable (periodic over the tile; fields are Fourier series, distances and segments wrap
+around the tile).  Textures are ``(size, size, 3)`` uint8 sRGB, built as an index image into a small
+table of linear colours (quantised to at most :data:`LEVELS` luminance levels) so only the table is
+encoded.  Randomness: only the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccnord_usd.scene import reflectances as refl
+from ccnord_usd.scene import textures as tex0
+
+__all__ = [
+    "NATURAL_TEXTURE_KINDS",
+    "TONES",
+    "CHROMATIC_NEUTRAL_SHARE",
+    "LEVELS",
+    "texture_plan",
+    "make_natural_texture",
+    "gaussian_field",
+]
+
+NATURAL_TEXTURE_KINDS: tuple[str, ...] = tex0.TEXTURE_KINDS + (
+    "fine_noise",
+    "luminance_detail",
+    "wood",
+    "fabric",
+    "stone",
+    "paper",
+)
+TONES: tuple[str, ...] = ("neutral", "chromatic")
+
+#: Probability that a colour of a ``"chromatic"`` texture is near-neutral (grey grounds, white
+#: motifs).
+CHROMATIC_NEUTRAL_SHARE = 0.2
+#: Luminance levels of the modulated kinds (finer than the 8-bit output).
+LEVELS = 256
+#: Share of ``"neutral"`` textures among the kinds that take either tone (paper is always neutral,
+#: wood always chromatic); with them 43.75 % of a 192-texture pool is neutral (see docs/scenes.md).
+NEUTRAL_TEXTURE_SHARE = 0.4
+
+_WOOD_HUE_DEG = (40.0, 90.0)  # CIELAB hue angle of wood colours (orange-brown to yellow-brown)
+
+
+def texture_plan(index: int) -> tuple[str, str]:
+    """(kind, tone) of procedural pool texture ``index`` (pure function of the index).
+
+    Kinds cycle through :data:`NATURAL_TEXTURE_KINDS`; ``paper`` is neutral, ``wood`` chromatic,
+    and of every five textures of another kind (by ``index // 12``) two are neutral.
+    """
+    kinds = NATURAL_TEXTURE_KINDS
+    kind = kinds[index % len(kinds)]
+    if kind == "paper":
+        return kind, "neutral"
+    if kind == "wood":
+        return kind, "chromatic"
+    return kind, ("neutral" if (index // len(kinds)) % 5 in (0, 2) else "chromatic")
+
+
+# --------------------------------------------------------------------------------------------
+# Fields
+# --------------------------------------------------------------------------------------------
+
+
+def gaussian_field(
+    rng: np.random.Generator,
+    size: int,
+    power_slope: float,
+    stretch: tuple[float, float] = (1.0, 1.0),
+    low_cut: float = 1.0,
+) -> np.ndarray:
+    """A periodic Gaussian random field with power spectrum ``|f|^power_slope`` (f in cycles/tile).
+
+    Parameters
+    ----------
+    rng
+        Source of the complex Gaussian Fourier coefficients.
+    size
+        Side in pixels.
+    power_slope
+        Exponent of the power spectrum (-2: amplitude 1/f, natural-image statistics; more negative:
+        smoother).
+    stretch
+        Factors on the (x, y) frequency before the power law: ``(4, 1)`` makes features 4x longer
+        along x (grain).
+    low_cut
+        Frequencies below this (cycles/tile) get the power of ``low_cut`` (no DC: mean 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(size, size)`` float64, zero mean, unit standard deviation (a constant field stays 0).
+    """
+    ky = np.fft.fftfreq(size, 1.0 / size)[:, None]
+    kx = np.arange(size // 2 + 1, dtype=np.float64)[None, :]
+    f = np.sqrt((kx * stretch[0]) ** 2 + (ky * stretch[1]) ** 2)
+    amplitude = np.maximum(f, low_cut) ** (0.5 * power_slope)
+    amplitude[0, 0] = 0.0
+    coeff = rng.standard_normal((2, size, size // 2 + 1))
+    field = np.fft.irfft2((coeff[0] + 1j * coeff[1]) * amplitude, s=(size, size))
+    std = float(field.std())
+    return field / std if std > 0 else field
+
+
+def _unit(field: np.ndarray, spread: float = 2.5) -> np.ndarray:
+    """Map a zero-mean unit-variance field linearly onto [0, 1] (``-spread`` sigma -> 0, clipped)."""
+    return np.clip((field + spread) / (2.0 * spread), 0.0, 1.0)
+
+
+def _levels(t: np.ndarray, levels: int) -> np.ndarray:
+    return np.rint(np.clip(t, 0.0, 1.0) * (levels - 1)).astype(np.int64)
+
+
+# --------------------------------------------------------------------------------------------
+# Colours
+# --------------------------------------------------------------------------------------------
+
+
+def _grey_of(colour: np.ndarray, palette: refl.Palette) -> np.ndarray:
+    """The grey with the luminance of ``colour``: a convex mix of the two neutral entries around it
+    (or the darkest neutral darkened), so it stays in the measured hull."""
+    greys = palette.neutral
+    y = palette.rgb[greys] @ refl.RGB_TO_XYZ[1]
+    target = float(colour @ refl.RGB_TO_XYZ[1])
+    if target <= y[0]:
+        return palette.rgb[greys[0]] * (target / y[0] if y[0] > 0 else 0.0)
+    order = np.argsort(y, kind="stable")
+    ys, gs = y[order], greys[order]
+    k = int(np.clip(np.searchsorted(ys, target), 1, ys.shape[0] - 1))
+    w = float(np.clip((target - ys[k - 1]) / (ys[k] - ys[k - 1]), 0.0, 1.0)) if ys[k] > ys[k - 1] else 0.0
+    return (1.0 - w) * palette.rgb[gs[k - 1]] + w * palette.rgb[gs[k]]
+
+
+def _wood_colours(rng: np.random.Generator, palette: refl.Palette) -> tuple[np.ndarray, np.ndarray]:
+    """(earlywood, latewood): a palette colour of wood hue and a darker one of similar hue."""
+    lab = palette.lab
+    hue = np.degrees(np.arctan2(lab[:, 2], lab[:, 1])) % 360.0
+    c = palette.chroma
+    wood = (hue >= _WOOD_HUE_DEG[0]) & (hue <= _WOOD_HUE_DEG[1]) & (c >= 8.0) & (c <= 45.0)
+    light = np.flatnonzero(wood & (lab[:, 0] >= 45.0) & (lab[:, 0] <= 82.0))
+    a = int(light[int(rng.integers(0, light.shape[0]))])
+    dark = np.flatnonzero(wood & (lab[:, 0] <= lab[a, 0] - 8.0) & (lab[:, 0] >= lab[a, 0] - 30.0) & (np.abs(hue - hue[a]) < 15.0))
+    pick = int(rng.integers(0, max(1, dark.shape[0])))
+    if dark.shape[0] == 0:
+        return palette.rgb[a], palette.rgb[a] * 0.6
+    return palette.rgb[a], palette.rgb[int(dark[pick])]
+
+
+def _luminance_table(colours: np.ndarray, k_low: float, levels: int = LEVELS) -> np.ndarray:
+    """``(len(colours) * levels, 3)``: each colour times ``k`` for ``levels`` steps of k in [k_low, 1]."""
+    k = np.linspace(k_low, 1.0, levels)
+    return (colours[:, None, :] * k[None, :, None]).reshape(-1, 3)
+
+
+# --------------------------------------------------------------------------------------------
+# Kinds
+# --------------------------------------------------------------------------------------------
+
+
+def _fine_noise(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    colour = source(rng, 1, None)
+    k_low = float(rng.uniform(0.35, 0.75))
+    t = _unit(gaussian_field(rng, size, -2.0))
+    return tex0._paint(_levels(t, LEVELS), _luminance_table(colour, k_low))
+
+
+def _luminance_detail(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    base = source(rng, 1, None)[0]
+    # the chroma detail: towards the grey of the same luminance by up to `amount` (lower chroma)
+    other = _grey_of(base, palette)
+    amount = float(rng.uniform(0.25, 0.7))
+    k_low = float(rng.uniform(0.45, 0.8))
+    lum = _unit(gaussian_field(rng, size, -2.0))
+    mix = _unit(gaussian_field(rng, size, -3.5, low_cut=2.0))
+    mix_levels = 16
+    tint = base[None, :] * (1.0 - amount * np.linspace(0.0, 1.0, mix_levels)[:, None]) + other[None, :] * (amount * np.linspace(0.0, 1.0, mix_levels)[:, None])
+    table = _luminance_table(tint, k_low, 64)
+    return tex0._paint(_levels(mix, mix_levels) * 64 + _levels(lum, 64), table)
+
+
+def _wood(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    rings = int(rng.integers(3, 13))  # rings across the tile (integer: periodic in y)
+    warp_amp = float(rng.uniform(0.3, 1.5))  # in rings
+    early, late = _wood_colours(rng, palette)
+    sharpness = float(rng.uniform(2.0, 6.0))
+    grain_amp = float(rng.uniform(0.08, 0.22))
+    warp = gaussian_field(rng, size, -4.0, stretch=(0.35, 1.0), low_cut=1.0)
+    y = (np.arange(size, dtype=np.float64)[:, None] + 0.5) / size
+    u = y * rings + warp_amp * warp
+    r = u - np.floor(u)  # position within a ring
+    late_w = r**sharpness  # latewood towards the end of each ring
+    grain = _unit(gaussian_field(rng, size, -2.0, stretch=(6.0, 1.0)))
+    ring_levels, grain_levels = 32, 32
+    mix = np.linspace(0.0, 1.0, ring_levels)[:, None]
+    colours = early[None, :] * (1.0 - mix) + late[None, :] * mix
+    table = _luminance_table(colours, 1.0 - grain_amp, grain_levels)
+    return tex0._paint(_levels(late_w, ring_levels) * grain_levels + _levels(grain, grain_levels), table)
+
+
+def _fabric(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    periods = [p for p in (3, 4, 5, 6, 8) if size % p == 0 and (size // p) % 4 == 0]
+    p = periods[int(rng.integers(0, len(periods)))] if periods else max(1, size // 4)
+    n = size // p  # threads per tile
+    weave = ("plain", "twill", "basket")[int(rng.integers(0, 3))]
+    colours = source(rng, 2, 0.1)
+    if rng.random() < 0.5:
+        colours = colours[:1].repeat(2, axis=0)  # one colour (plain-dyed)
+    jitter = rng.uniform(0.0, 0.12, size=(2, n))  # per-thread tone: [0] warps, [1] wefts
+    fuzz = _unit(gaussian_field(rng, size, -2.0))
+    idx = np.arange(size)
+    thread = idx // p
+    across = ((idx % p) + 0.5) / p  # position across a thread, (0, 1)
+    r, c = thread[:, None], thread[None, :]
+    if weave == "plain":
+        warp_up = (r + c) % 2 == 0
+    elif weave == "twill":
+        warp_up = (c - r) % 4 < 2
+    else:
+        warp_up = (r // 2 + c // 2) % 2 == 0
+    profile = 0.55 + 0.45 * np.sin(np.pi * across)  # shading across the thread, 1 at its middle
+    shade_warp = profile[None, :] * (1.0 - jitter[0][c])  # warps run along y: shaded across x
+    shade_weft = profile[:, None] * (1.0 - jitter[1][r])
+    shade = np.where(warp_up, shade_warp, shade_weft) * (0.9 + 0.1 * fuzz)
+    k_low = 0.55 * 0.88 * 0.9
+    levels = 128
+    t = (shade - k_low) / (1.0 - k_low)
+    table = _luminance_table(colours, k_low, levels)
+    return tex0._paint(np.where(warp_up, 0, levels) + _levels(t, levels), table)
+
+
+def _stone(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    slope = float(rng.uniform(-3.2, -2.6))
+    colours = source(rng, int(rng.integers(2, 4)), 0.08)
+    vein_colour = source(rng, 1, 0.0)[0] if rng.random() < 0.5 else colours[0] * float(rng.uniform(0.35, 0.7))
+    style = "veins" if rng.random() < 0.5 else "speckles"
+    body = _unit(gaussian_field(rng, size, slope))
+    ramp_levels, vein_levels = 64, 16
+    ramp = tex0._mix_table(colours, ramp_levels)
+    mix = np.linspace(0.0, 1.0, vein_levels)[:, None, None]
+    table = (ramp[None, :, :] * (1.0 - mix) + vein_colour[None, None, :] * mix).reshape(-1, 3)
+    if style == "veins":
+        while True:
+            kx, ky = (int(v) for v in rng.integers(-3, 4, size=2))
+            if kx or ky:
+                break
+        turbulence = gaussian_field(rng, size, -3.0)
+        width = float(rng.uniform(0.04, 0.15))
+        ii = np.arange(size)[:, None]
+        jj = np.arange(size)[None, :]
+        phase = 2.0 * np.pi * (kx * jj + ky * ii) / size + float(rng.uniform(1.0, 3.0)) * turbulence
+        vein = np.clip(1.0 - np.abs(np.sin(phase)) / width, 0.0, 1.0)
+    else:
+        density = float(rng.uniform(0.01, 0.06))
+        vein = (rng.random((size, size)) < density).astype(np.float64)
+    return tex0._paint(_levels(vein, vein_levels) * ramp_levels + _levels(body, ramp_levels), table)
+
+
+def _paper(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+    greys = palette.neutral
+    white = greys[palette.lab[greys, 0] >= 85.0]
+    base = palette.rgb[white[int(rng.integers(0, white.shape[0]))]]
+    # tint it slightly towards a light low-chroma entry (cream, bluish white), staying near-neutral
+    tints = palette.tints[palette.lab[palette.tints, 0] >= 85.0]
+    if tints.shape[0]:
+        tint = palette.rgb[tints[int(rng.integers(0, tints.shape[0]))]]
+        t = float(rng.uniform(0.0, 0.5))
+        mixed = (1.0 - t) * base + t * tint
+        if refl.chroma_ab(mixed) < refl.NEAR_NEUTRAL_CHROMA:
+            base = mixed
+    fibres = np.zeros(size * size, dtype=np.float64)
+    count = int(size * size / 40)
+    length = rng.integers(4, 16, size=count)
+    steps = int(length.max())
+    start = rng.random((count, 2)) * size
+    angle = rng.random(count) * np.pi
+    weight = rng.uniform(0.3, 1.0, size=count)
+    s = np.arange(steps, dtype=np.float64)[None, :]
+    keep = s < length[:, None]
+    ys = np.floor(start[:, 0:1] + s * np.sin(angle)[:, None]).astype(np.int64) % size
+    xs = np.floor(start[:, 1:2] + s * np.cos(angle)[:, None]).astype(np.int64) % size
+    np.add.at(fibres, (ys * size + xs)[keep], np.broadcast_to(weight[:, None], keep.shape)[keep])
+    fibres = np.minimum(fibres.reshape(size, size), 2.0) / 2.0
+    fuzz = _unit(gaussian_field(rng, size, -2.0))
+    darkening = 0.05 * fibres + 0.03 * (1.0 - fuzz)  # at most 8 %
+    k_low = 0.92
+    return tex0._paint(_levels((1.0 - darkening - k_low) / (1.0 - k_low), LEVELS), _luminance_table(base[None, :], k_low))
+
+
+_NATURAL_BUILDERS = {
+    "fine_noise": _fine_noise,
+    "luminance_detail": _luminance_detail,
+    "wood": _wood,
+    "fabric": _fabric,
+    "stone": _stone,
+    "paper": _paper,
+}
+
+
+def make_natural_texture(
+    kind: str, rng: np.random.Generator, size: int = 256, tone: str = "chromatic", palette: refl.Palette | None = None
+) -> np.ndarray:
+    """A generator-0.2.0 texture of ``kind`` and ``tone``.
+
+    Parameters
+    ----------
+    kind
+        One of :data:`NATURAL_TEXTURE_KINDS`.
+    rng
+        The only source of randomness; the same generator state gives identical pixels.
+    size
+        Side in pixels (>= 8).
+    tone
+        ``"neutral"`` (only near-neutral colours) or ``"chromatic"`` (near-neutral colours with
+        probability :data:`CHROMATIC_NEUTRAL_SHARE`); ``paper`` and ``wood`` choose their own colours.
+    palette
+        Default: :func:`ccnord_usd.scene.reflectances.load_palette`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(size, size, 3)`` uint8 sRGB; every texel a convex mix of palette colours times a factor in
+        [0, 1].
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or tone, or a size below 8.
+    """
+    if kind not in NATURAL_TEXTURE_KINDS:
+        raise ValueError(f"unknown texture kind {kind!r}; expected one of {', '.join(NATURAL_TEXTURE_KINDS)}")
+    if tone not in TONES:
+        raise ValueError(f"unknown texture tone {tone!r}; expected one of {', '.join(TONES)}")
+    if int(size) != size or size < 8:
+        raise ValueError(f"texture size must be an integer >= 8, got {size!r}")
+    palette = refl.load_palette() if palette is None else palette
+    source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette)
+    if kind in tex0.TEXTURE_KINDS:
+        image = tex0.make_texture(kind, rng, int(size), colours=source)
+    else:
+        image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette)
+    return np.ascontiguousarray(image, dtype=np.uint8)

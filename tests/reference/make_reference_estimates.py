@@ -56,8 +56,9 @@ from tests.reference.images import (  # noqa: E402
 HARNESS = Path(os.environ.get("CC_REF_HARNESS", "/work/shared/tools/cc_reference/run_reference.sh"))
 OUT_JSON = DATA_DIR / "reference_estimates.json"
 
-#: The reference scene: ``ccnord generate DIR --scenes 1 --seed 12 --resolution 176x121``.
+#: The reference scene: ``ccnord generate DIR --scenes 1 --seed 12 --resolution 176x121 --generator-version 0.1.0``.
 RENDER_SEED, RENDER_SCENES, RENDER_RESOLUTION, RENDER_SCENE = 12, 1, "176x121", "scene_00000"
+GENERATOR_VERSION = "0.1.0"
 #: Variants used: clean ones of three families and the noisy ones (the first two in the file).
 CLEAN_VARIANTS = ("canonical", "cluster_00", "cluster_07", "offctc_01")
 
@@ -85,6 +86,11 @@ METHOD_CALLS: dict[str, dict[str, object]] = {
     "lsrs": {"call": "spatial_adaption_edge(I,100); e=sum(I)./sum(R)", "input": "img01",
              "parameters": {"patch_size": 100, "effective_block": 101}},
 }
+#: Candidate policies for the negative pixels of noisy images (stored as ``reference_preprocessed``).
+PREPROCESS = {
+    "abs": lambda img: np.abs(img),  # what general_cc.m does itself
+    "clip0": lambda img: np.maximum(img, np.float32(0.0)),
+}
 WGE_SOURCE = "public copy of Gijsenij's weightedGE.m and compute_spvar.m (repository not identified)"
 
 
@@ -101,9 +107,10 @@ def render_specs(work: Path, replace: bool) -> list[dict]:
     from ccnord_usd.exr import read_exr
 
     ds = work / "dataset"
+    shutil.rmtree(ds, ignore_errors=True)  # a scratch folder: always a fresh dataset and render
     ccnord("generate", str(ds), "--scenes", str(RENDER_SCENES), "--seed", str(RENDER_SEED),
-           "--resolution", RENDER_RESOLUTION, "-q")
-    ccnord("render", str(ds), "--backend", "vtk", "--workers", "1")
+           "--resolution", RENDER_RESOLUTION, "--generator-version", GENERATOR_VERSION, "-q")
+    ccnord("render", str(ds), "--backend", "vtk", "--workers", "1", "--materialize")
     folder = ds / "renders" / "vtk" / RENDER_SCENE
     fresh = folder / "canonical.exr"
     stored = DATA_DIR / RENDER_FILE
@@ -134,8 +141,8 @@ def render_specs(work: Path, replace: bool) -> list[dict]:
             "noise_variance": var, "noise_seed": int(r["noise_seed"]) if var > 0 else None,
             "noisy": var > 0,
             "render": {"generate": f"ccnord generate DIR --scenes {RENDER_SCENES} --seed {RENDER_SEED} "
-                                   f"--resolution {RENDER_RESOLUTION}",
-                       "render": "ccnord render DIR --backend vtk --workers 1",
+                                   f"--resolution {RENDER_RESOLUTION} --generator-version {GENERATOR_VERSION}",
+                       "render": "ccnord render DIR --backend vtk --workers 1 --materialize",
                        "scene": RENDER_SCENE, "backend_versions": versions},
         }
         derived = rendered_image(spec)
@@ -148,13 +155,14 @@ def render_specs(work: Path, replace: bool) -> list[dict]:
     return specs
 
 
-def octave_versions() -> str:
+def octave_versions(work: Path) -> str:
+    """Octave's and the image package's versions (run in ``work``: Octave may leave an octave-workspace file)."""
     octave = os.environ.get("OCTAVE", "octave-cli")
-    v = subprocess.run([octave, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
+    v = subprocess.run([octave, "--version"], capture_output=True, text=True, cwd=work).stdout.splitlines()[0]
     pkgv = subprocess.run([octave, "--no-gui", "--norc", "-q", "--eval",
                            "pkg load image; l = pkg('list'); for k = 1:numel(l), "
                            "if strcmp(l{k}.name, 'image'), disp(l{k}.version); end; end"],
-                          capture_output=True, text=True).stdout.strip()
+                          capture_output=True, text=True, cwd=work).stdout.strip()
     return f"{v}; octave-image {pkgv}"
 
 
@@ -162,7 +170,7 @@ def run_harness(paths: list[Path], msgp_timeout: int) -> list[dict]:
     cmd = ["bash", str(HARNESS), "--methods", ",".join(METHODS), "--white-level", "1.0",
            "--msgp-timeout", str(msgp_timeout), *map(str, paths)]
     log("running " + " ".join(cmd[:8]) + f" ... ({len(paths)} images)")
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=paths[0].parent)
     lines = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
     if proc.returncode != 0:
         log(f"harness exit status {proc.returncode}; stderr tail:\n{proc.stderr[-2000:]}")
@@ -188,11 +196,19 @@ def main(argv: list[str] | None = None) -> int:
         rendered = [im["regenerate"] | {"id": im["id"]} for im in old["images"] if im["regenerate"]["generator"] == "rendered"]
     specs = synthetic_specs() + rendered
     images, paths = [], []
+    extra: dict[str, tuple[str, str]] = {}
     for spec in specs:
         img = build_image(spec)
         path = work / f"{spec['id']}.npy"
         np.save(path, img)
         paths.append(path)
+        if spec.get("noisy"):
+            # The reference GI and MSGP fail on negative pixels: also run every reference on the two
+            # candidate policies for negatives, so that a port's documented policy has numbers to match.
+            for policy, pre in PREPROCESS.items():
+                p2 = work / f"{spec['id']}__{policy}.npy"
+                np.save(p2, pre(img))
+                extra[str(p2)] = (spec["id"], policy)
         m = img.max(axis=2)
         images.append({
             "id": spec["id"],
@@ -208,17 +224,22 @@ def main(argv: list[str] | None = None) -> int:
             },
             "reference": {},
         })
-    by_path = {str(p): im for p, im in zip(paths, images)}
+        if spec.get("noisy"):
+            images[-1]["reference_preprocessed"] = {policy: {} for policy in PREPROCESS}
+    by_path = {str(p): im["reference"] for p, im in zip(paths, images)}
+    by_id = {im["id"]: im for im in images}
+    for p2, (iid, policy) in extra.items():
+        by_path[p2] = by_id[iid]["reference_preprocessed"][policy]
     sources: dict[str, str] = {}
-    for line in run_harness(paths, args.msgp_timeout):
-        im = by_path.get(line["image"])
-        if im is None:
+    for line in run_harness([*paths, *map(Path, extra)], args.msgp_timeout):
+        target = by_path.get(line["image"])
+        if target is None:
             continue
         meth = line["method"]
         if "error" in line:
-            im["reference"][meth] = {"error": line["error"]}
+            target[meth] = {"error": line["error"]}
         else:
-            im["reference"][meth] = {"estimate": line["estimate"], "seconds": round(float(line["seconds"]), 4)}
+            target[meth] = {"estimate": line["estimate"], "seconds": round(float(line["seconds"]), 4)}
             sources.setdefault(meth, line["source"])
     methods = {}
     for meth in METHODS:
@@ -231,9 +252,10 @@ def main(argv: list[str] | None = None) -> int:
         "description": "Estimates of the authors' MATLAB code (GNU Octave) on images rebuilt by tests/reference/images.py; "
                        "see tests/reference/README.md",
         "white_level": 1.0,
-        "octave": octave_versions(),
+        "octave": octave_versions(work),
         "harness": "shared/tools/cc_reference/run_reference.sh (driver.m); img255 = 255*img, img01 = img",
         "tool": "tests/reference/make_reference_estimates.py",
+        "reference_preprocessed": "noisy images only: the same references run on abs(img) and on max(img, 0)",
         "methods": methods,
         "images": images,
     }

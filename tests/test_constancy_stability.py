@@ -10,7 +10,7 @@ import pytest
 from ccnord_usd.constancy import methods as M
 from ccnord_usd.constancy._image import NEUTRAL, InvalidImageError
 from ccnord_usd.constancy.learning import log_chroma_histogram
-from ccnord_usd.constancy.methods.msgp import mean_shift_mode
+from ccnord_usd.constancy.methods.msgp import angular_mean_shift
 from ccnord_usd.errors import InputError
 from tests.test_constancy_scenes import LIGHT, angle_deg, mondrian, rng, under
 
@@ -173,23 +173,31 @@ def test_weighted_gray_edge_iterations_are_bounded():
 
 
 def test_mean_shift_dark_isolated_seed_terminates():
-    # Two clusters with weight, and one isolated seed whose window holds no weight (a dark pixel):
-    # in the reference code its mean becomes 0/0 = NaN and the loop never ends.
+    # A bright cluster and two dark points 3 degrees apart, the grayest (they seed first). The first
+    # window (around the dark seed itself) holds both, so the mean moves and becomes unit length; its
+    # next window (angle * |m - p|^2 < 0.001) holds no point: in the reference code the mean becomes NaN
+    # and `while true` never ends. Here the seed ends at its last mean.
     g = np.random.default_rng(0)
     a = np.array([0.8, 0.5, 0.3])
-    pts = a / np.linalg.norm(a) + g.normal(0, 0.01, (200, 3))
-    dark = np.array([[0.0, 0.0, 1.0]])
-    points = np.vstack([pts, dark])
-    points /= np.linalg.norm(points, axis=1, keepdims=True)
-    weights = np.concatenate([np.ones(200), [0.0]])
-    seeds = np.vstack([dark, points[:3]])
-    mode, iterations = mean_shift_mode(points, weights, seeds, 0.1, max_iterations=50)
-    assert iterations <= 50
-    assert mode is not None and np.isfinite(mode).all()
-    assert angle_deg(mode, a) < 2.0
-    # only the dark seed: every seed dropped, reported as None, still terminates
-    mode, iterations = mean_shift_mode(points, weights, dark, 0.1, max_iterations=50)
-    assert mode is None and iterations == 1
+    pts = a / np.linalg.norm(a) * 0.9 + g.normal(0, 0.002, (200, 3))
+    d1, d2 = np.array([0.2, 0.3, 1.0]), np.array([0.2, 0.36, 1.0])
+    dark = 0.02 * np.vstack([d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)])
+    points = np.vstack([dark, pts])
+    greyness = np.concatenate([[0.0, 0.01], np.linspace(0.1, 0.2, 200)])
+    res = angular_mean_shift(points, greyness, 0.1, max_iterations=50)
+    assert res.empty_windows >= 1 and res.iterations <= 50
+    assert np.isfinite(res.centres).all()
+    counts = np.bincount(res.labels)
+    big = int(np.argmax(counts))
+    assert counts[big] >= 190 and res.labels[0] != big and res.labels[0] == res.labels[1]
+    assert angle_deg(res.centres[big], a) < 1.0
+
+
+def test_mean_shift_iterations_are_bounded():
+    g = np.random.default_rng(1)
+    points = np.abs(g.normal(0.5, 0.2, (300, 3)))
+    res = angular_mean_shift(points, g.uniform(size=300), 0.1, max_iterations=1)
+    assert res.iterations == 1 and res.labels.shape == (300,)
 
 
 def test_msgp_with_a_dark_isolated_candidate_terminates():

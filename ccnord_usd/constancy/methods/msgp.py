@@ -1,23 +1,40 @@
-"""Mean-shifted gray pixels (MSGP, Qian et al. 2019): the mode of the gray-pixel colours.
+"""Mean-shifted gray pixels (MSGP, Qian et al. 2019): the largest cluster of gray-pixel colours.
 
-1. Gray-pixel measure per pixel (Yang et al. 2015, angular form of Qian et al.):
-   the angle between (|d log R|, |d log G|, |d log B|) (derivative of Gaussian,
-   sigma 0.5) and (1, 1, 1); normalised, flat / saturated (max >= 0.95) / dark
-   (sum <= 8/255) / masked pixels set to the largest value; 7x7 box filter.
-2. The ``npre_percent`` % (1 %) grayest pixels are the candidates; each is
-   represented by its unit RGB direction, weighted by its brightness (sum).
-3. Mean shift with a flat kernel of ``bandwidth`` (0.1, chord distance on the
-   unit sphere, about 5.7 degrees) from ``n_seeds`` seeds spread evenly over the
-   candidates ranked by grayness; the estimate is the weighted mean direction
-   of the candidates around the mode with the largest weight.
+A port of the authors' ``GPconstancy_meanshift.m`` with its angular ranking
+(``GetGreyidx_angular.m``) and mean shift (``angular_HGMeanShiftCluster_betterinit.m``,
+kernel ``'flatangle'``), settings of ``MSGP_example.m``:
 
-Termination: every seed's loop is bounded by ``max_iterations``; a seed whose
-window holds no weight (a dark, isolated seed: the reference's mean becomes
-NaN and its loop never ends) is dropped at once.  If no seed survives, the
-estimate is the weighted mean of all candidates (neutral if they are all black).
+1. Gray-pixel map: per pixel the angle between (|d log R|, |d log G|, |d log B|)
+   (``DerivGauss.m``, sigma 0.5) and (1, 1, 1); flat pixels get the largest
+   angle; 7x7 mean filter (wrap-around).  *Then* the masked pixels (saturated:
+   max channel >= 0.95, dark: sum <= 8/255, outside the user mask) get the
+   map's largest value: masking comes after the filter, as in the reference.
+2. Candidates: with ``N = floor(npre_percent * H * W / 100)``, every pixel whose
+   value is <= the N-th smallest, in column-major order; if that is more than
+   N (ties), every ``floor(count / N)``-th of them.  All-zero pixels are
+   dropped; the rest are divided by their largest channel value.
+3. Mean shift, seeded from the grayest unvisited candidate until every
+   candidate has been visited.  A candidate ``p`` is in the window of the mean
+   ``m`` when ``angle(m, p) * |m - p|^2 < 0.01 * bandwidth``; the new mean is the
+   unit mean of the window's unit vectors; a seed stops when ``|m' - m| *
+   angle(m', m) < 1e-3 * bandwidth`` and merges with the first earlier cluster
+   with ``|m - c| * angle(m, c) < bandwidth / 2``.  Each window votes for its
+   points; a point belongs to the cluster with the most votes (the first on
+   ties).
+4. The estimate is the mean RGB of the cluster with the most points.
 
-Seeding is our choice (the reference starts from many candidates); evenly
-spread seeds keep the cost bounded at n_seeds x candidates per iteration.
+Everything runs in float64 on the image as given (the ranking is decided by
+tiny differences; float32 changes which pixels are candidates).
+
+Deliberate deviations from the reference (measured in ``docs/benchmark.md``):
+
+* a window that holds no point (a dark, isolated mean: the reference's mean
+  becomes NaN and its ``while true`` loop never ends) ends that seed at its
+  last mean, which then merges or becomes a cluster as a converged one would;
+* a seed stops after ``max_iterations`` (the reference has no bound);
+* negative pixels (noise) follow the project's policy (the reference takes the
+  logarithm of a negative number and fails); at least one candidate on tiny
+  images (the reference indexes element 0); neutral if every candidate is black.
 
 References
 ----------
@@ -25,83 +42,214 @@ Y. Qian, S. Pertuz, J. Nikkanen, J.-K. Kamarainen, J. Matas, "Revisiting Gray
 Pixel for Statistical Illumination Estimation", VISAPP 2019.
 K.-F. Yang, S.-B. Gao, Y.-J. Li, "Efficient illuminant estimation for color
 constancy using grey pixels", CVPR 2015.
+Code: github.com/yanlinqian/Mean-shifted-Gray-Pixel (``greypixel``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_mask, as_scaled_planes, channel_max, channel_sum, finish, or_all
-from ccnord_usd.constancy.methods._grayness import angular_grayness, box7, smallest
+from ccnord_usd.constancy._image import as_mask, channel_max, channel_sum, finish
+from ccnord_usd.constancy.methods._grayness import (
+    angular_grayness,
+    gray_pixel_planes,
+    grayest_threshold,
+    number_of_gray_pixels,
+)
+
+#: ``uint16`` vote counters of the reference saturate here.
+_VOTE_MAX = 65535
 
 
-def mean_shift_mode(
-    points: np.ndarray,
-    weights: np.ndarray,
-    seeds: np.ndarray,
-    bandwidth: float,
-    *,
-    max_iterations: int = 100,
-    tolerance: float = 1e-3,
-) -> tuple[np.ndarray | None, int]:
-    """Flat-kernel weighted mean shift on unit vectors; the heaviest mode.
+@dataclass(frozen=True)
+class MeanShiftResult:
+    """Clusters of :func:`angular_mean_shift`.
+
+    Attributes
+    ----------
+    labels
+        (N,) cluster index of every point (0-based; the cluster with most votes).
+    centres
+        (K, 3) cluster centres.
+    seeds
+        Number of seeds run.
+    iterations
+        Largest number of iterations of one seed.
+    empty_windows
+        Seeds ended by an empty window (where the reference never terminates).
+    """
+
+    labels: np.ndarray
+    centres: np.ndarray
+    seeds: int
+    iterations: int
+    empty_windows: int
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """``normc`` of one 3-vector (a zero vector stays zero)."""
+    n = math.sqrt(float(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+    return v / n if n > 0.0 else v.copy()
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """``real(acos(dot(a, b)))``: 0 for a dot product just above 1."""
+    d = float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+    return math.acos(min(1.0, max(-1.0, d)))
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """The reference's cluster distance ``|a - b| * angle(a, b)``."""
+    diff = a - b
+    return math.sqrt(float(diff @ diff)) * _angle(a, b)
+
+
+class _Window:
+    """Exact window test of the reference, evaluated only on points that can pass it.
+
+    A point ``p`` at angle ``t`` from the mean ``m`` has ``|m - p|^2 >= |m|^2
+    sin^2 t`` (for ``t < pi / 2``), so ``t * |m|^2 * sin^2 t < band`` is
+    necessary.  Points outside a slightly widened cone are skipped; the rest
+    get the reference's arithmetic, so the result is the same as testing all.
+    """
+
+    def __init__(self, points: np.ndarray, band_sq: float) -> None:
+        self.p = np.ascontiguousarray(points.T)  # (3, N)
+        sq = self.p * self.p
+        self.unit = self.p / np.sqrt(sq[0] + sq[1] + sq[2])
+        self.band_sq = band_sq
+        self._cos_cache: dict[float, float] = {}
+
+    def _cos_bound(self, mean_sq: float) -> float:
+        """Cosine below which no point can be inside the window of a mean with ``|m|^2 = mean_sq``."""
+        key = round(mean_sq, 12)
+        if key in self._cos_cache:
+            return self._cos_cache[key]
+        limit = self.band_sq / mean_sq if mean_sq > 0.0 else math.inf
+        if limit >= math.pi / 2.0:
+            bound = -2.0  # no pruning: every point is tested
+        else:
+            lo, hi = 0.0, math.pi / 2.0  # t sin^2 t is increasing on [0, pi/2]
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if mid * math.sin(mid) ** 2 < limit:
+                    lo = mid
+                else:
+                    hi = mid
+            bound = math.cos(min(math.pi / 2.0, hi * 1.01 + 1e-9)) - 1e-9
+        self._cos_cache[key] = bound
+        return bound
+
+    def inside(self, mean: np.ndarray) -> np.ndarray:
+        """Indices (ascending) of the points with ``angle(m, p) * |m - p|^2 < band``."""
+        mn = _unit(mean)
+        u = self.unit
+        dot = u[0] * mn[0]
+        dot += u[1] * mn[1]
+        dot += u[2] * mn[2]
+        cand = np.flatnonzero(dot >= self._cos_bound(float(mean @ mean)))
+        if cand.size == 0:
+            return cand
+        p = self.p[:, cand]
+        d0, d1, d2 = mean[0] - p[0], mean[1] - p[1], mean[2] - p[2]
+        eu = d0 * d0 + d1 * d1 + d2 * d2
+        ang = np.arccos(np.minimum(dot[cand], 1.0))
+        return cand[ang * eu < self.band_sq]
+
+
+def _merge_votes(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Sum of two sparse (indices, counts) vote vectors, saturating like ``uint16``."""
+    idx = np.concatenate([a[0], b[0]])
+    cnt = np.concatenate([a[1], b[1]])
+    uniq, inv = np.unique(idx, return_inverse=True)
+    total = np.bincount(inv, weights=cnt, minlength=uniq.size).astype(np.int64)
+    return uniq, np.minimum(total, _VOTE_MAX)
+
+
+def angular_mean_shift(
+    points: np.ndarray, greyness: np.ndarray, bandwidth: float, *, max_iterations: int = 1000
+) -> MeanShiftResult:
+    """Qian et al.'s angular mean shift (``'flatangle'`` kernel) with the seeding by grayness.
 
     Parameters
     ----------
     points
-        (N, 3) unit vectors.
-    weights
-        (N,) non-negative weights.
-    seeds
-        (S, 3) starting unit vectors.
+        (N, 3) float64 points, none all-zero (RGB divided by the largest value).
+    greyness
+        Seed priority: the grayest (smallest) unvisited point seeds next (first
+        in order on ties).  Only the first N values are used, as in the reference.
     bandwidth
-        Kernel radius (chord distance).
-    tolerance
-        A seed stops when it moves less than ``tolerance * bandwidth``.
+        The reference's bandwidth (window ``angle * |m - p|^2 < 0.01 * bandwidth``).
+    max_iterations
+        Bound on the iterations of one seed (the reference has none).
 
     Returns
     -------
-    mode, iterations
-        The unit mode with the largest window weight (None if every seed was
-        dropped because its window held no weight), and the iterations run
-        (always <= ``max_iterations``).
+    MeanShiftResult
+        Always terminates: every seed visits at least itself.
     """
-    modes = np.array(seeds, dtype=np.float64, copy=True)
-    alive = np.ones(len(modes), dtype=bool)
-    moving = alive.copy()
-    cos_min = 1.0 - 0.5 * float(bandwidth) ** 2  # chord <= h  <=>  cosine >= 1 - h^2 / 2
-    tol = float(tolerance) * float(bandwidth)
-    # float32 products over all candidates at once, with numpy's own einsum loops: multithreaded
-    # BLAS on these small matrices was 40x slower on a loaded machine (thread wake-ups).
-    p32 = np.ascontiguousarray(points.T, dtype=np.float32)  # (3, N)
-    wp32 = np.ascontiguousarray(np.column_stack([points * weights[:, None], weights]).T, dtype=np.float32)  # (4, N)
-    it = 0
-    for it in range(1, int(max_iterations) + 1):
-        idx = np.flatnonzero(moving)
-        cos = np.einsum("sk,kn->sn", modes[idx].astype(np.float32), p32)  # (S, N)
-        win = (cos >= cos_min).astype(np.float32)
-        acc = np.einsum("sn,kn->sk", win, wp32).astype(np.float64)  # weighted sums of points, and of weights
-        new, wsum = acc[:, :3], acc[:, 3]
-        norms = np.sqrt((new * new).sum(axis=1))
-        ok = (wsum > 0.0) & (norms > 0.0)
-        # a window without weight (dark, isolated seed): drop the seed instead of dividing 0 by 0
-        alive[idx[~ok]] = False
-        moving[idx[~ok]] = False
-        idx, new, norms = idx[ok], new[ok], norms[ok]
-        new /= norms[:, None]
-        shift = np.sqrt(((new - modes[idx]) ** 2).sum(axis=1))
-        modes[idx] = new
-        moving[idx[shift <= tol]] = False
-        if not moving.any():
+    pts = np.asarray(points, dtype=np.float64)
+    n = pts.shape[0]
+    if n == 0:
+        raise ValueError("angular_mean_shift needs at least one point")
+    band_sq = 0.01 * float(bandwidth)
+    stop = 1e-3 * float(bandwidth)
+    window = _Window(pts, band_sq)
+    order = np.argsort(np.asarray(greyness, dtype=np.float64)[:n], kind="stable")
+    visited = np.zeros(n, dtype=bool)
+    centres: list[np.ndarray] = []
+    members: list[np.ndarray] = []
+    votes: list[tuple[np.ndarray, np.ndarray]] = []
+    seeds = most_iterations = empty = 0
+    ptr = 0
+    while True:
+        while ptr < n and visited[order[ptr]]:
+            ptr += 1
+        if ptr == n:
             break
-    if not alive.any():
-        return None, it
-    cos = np.einsum("sk,kn->sn", modes[alive].astype(np.float32), p32)
-    mass = np.einsum("sn,n->s", (cos >= cos_min).astype(np.float32), wp32[3])
-    best = modes[alive][int(np.argmax(mass))]
-    return best, it
+        seeds += 1
+        mean = pts[order[ptr]].copy()
+        touched: list[np.ndarray] = []
+        old = mean
+        for it in range(1, int(max_iterations) + 1):
+            inside = window.inside(mean)
+            old = _unit(mean)
+            if inside.size == 0:
+                mean = old  # the reference's mean would be NaN here, forever
+                empty += 1
+                most_iterations = max(most_iterations, it)
+                break
+            touched.append(inside)
+            visited[inside] = True
+            u = window.unit[:, inside]
+            mean = _unit(u.sum(axis=1) / inside.size)
+            most_iterations = max(most_iterations, it)
+            diff = mean - old
+            if math.sqrt(float(diff @ diff)) * _angle(mean, old) < stop:
+                break
+        my_members = np.concatenate(touched)
+        idx, cnt = np.unique(my_members, return_counts=True)
+        my_votes = (idx, np.minimum(cnt, _VOTE_MAX).astype(np.int64))
+        merge = next((c for c in range(len(centres)) if _distance(mean, centres[c]) < bandwidth / 2.0), -1)
+        if merge >= 0:
+            nc, no = my_members.size, members[merge].size
+            centres[merge] = mean * (nc / (nc + no)) + old * (no / (nc + no))
+            members[merge] = np.unique(np.concatenate([members[merge], my_members]))
+            votes[merge] = _merge_votes(votes[merge], my_votes)
+        else:
+            centres.append(mean)
+            members.append(my_members)
+            votes.append(my_votes)
+    labels = np.zeros(n, dtype=np.int64)
+    best = np.zeros(n, dtype=np.int64)
+    for c, (idx, cnt) in enumerate(votes):
+        win = cnt > best[idx]
+        best[idx[win]] = cnt[win]
+        labels[idx[win]] = c
+    return MeanShiftResult(labels, np.array(centres), seeds, most_iterations, empty)
 
 
 def msgp(
@@ -110,48 +258,59 @@ def msgp(
     *,
     npre_percent: float = 1.0,
     bandwidth: float = 0.1,
-    n_seeds: int = 32,
-    max_iterations: int = 100,
+    max_iterations: int = 1000,
     saturation_level: float | None = 0.95,
     dark_level: float = 8.0 / 255.0,
 ) -> np.ndarray:
-    """MSGP estimate (unit-norm RGB)."""
+    """MSGP estimate (unit-norm RGB).
+
+    Parameters
+    ----------
+    image
+        (H, W, 3) linear RGB, white level 1 (the thresholds are absolute).
+        NaN / Inf raise :class:`~ccnord_usd.constancy._image.InvalidImageError`.
+    mask
+        Optional (H, W) boolean, True where a pixel may be used.
+    npre_percent
+        Percentage of pixels that are mean-shift candidates (1 %).
+    bandwidth
+        Mean-shift bandwidth in the reference's units (0.1).
+    max_iterations
+        Bound on the iterations of one mean-shift seed.
+    saturation_level, dark_level
+        Masks: max channel >= saturation_level (None: off), channel sum <= dark_level.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) float64 unit vector; neutral for a black image.
+    """
     if not 0 < npre_percent <= 100:
         raise ValueError(f"npre_percent must be in (0, 100], got {npre_percent}")
     if not bandwidth > 0:
         raise ValueError(f"bandwidth must be > 0, got {bandwidth}")
-    img, scale = as_scaled_planes(image)  # float32, divided by the peak: thresholds scale too
-    keep = as_mask(mask, img.shape[1:])
+    if int(max_iterations) < 1:
+        raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+    img = gray_pixel_planes(image)  # (3, H, W) float64, non-negative
+    h, w = img.shape[1:]
+    excluded = ~as_mask(mask, (h, w))
     if saturation_level is not None:
-        keep &= channel_max(img) < saturation_level / scale
-    keep &= channel_sum(img) > dark_level / scale
-    angle, flat = angular_grayness(img)
-    keep &= ~flat
-    keep = or_all(keep)
-    top = float(angle.max())
-    angle = angle * np.float32(1.0 / top) if top > 0.0 else np.zeros_like(angle)
-    angle[~keep] = 1.0
-    angle = box7(angle)
-    n = angle.size
-    k = max(1, int(math.floor(npre_percent * n / 100.0)))
-    flat_angle = angle.ravel()
-    chosen = smallest(flat_angle, k)
-    chosen = chosen[np.argsort(flat_angle[chosen], kind="stable")]  # grayest first
-    rgb = img.reshape(3, -1)[:, chosen].T.astype(np.float64)
-    peak = float(rgb.max())
-    if not peak > 0.0:
+        excluded |= channel_max(img) >= saturation_level
+    excluded |= channel_sum(img) <= dark_level
+    angle = angular_grayness(img)
+    if excluded.any():
+        angle[excluded] = angle.max()  # after the 7x7 filter, as GPconstancy_meanshift.m
+    k = number_of_gray_pixels(npre_percent, h, w)
+    threshold = grayest_threshold(angle, k)
+    angle_cm = angle.ravel(order="F")  # MATLAB's column-major pixel order
+    chosen = np.flatnonzero(angle_cm <= threshold)
+    if chosen.size > k:
+        chosen = chosen[:: chosen.size // k]
+    greyness = angle_cm[chosen]
+    rgb = np.stack([img[c].ravel(order="F")[chosen] for c in range(3)], axis=1)  # (n, 3)
+    rgb = rgb[(rgb != 0.0).any(axis=1)]
+    if rgb.shape[0] == 0:
         return finish(np.zeros(3))
-    rgb = rgb / peak
-    weights = rgb.sum(axis=1)
-    norms = np.sqrt((rgb * rgb).sum(axis=1))
-    ok = norms > 0.0
-    points = np.zeros_like(rgb)
-    points[ok] = rgb[ok] / norms[ok, None]
-    seed_idx = np.unique(np.linspace(0, len(points) - 1, num=min(int(n_seeds), len(points))).round().astype(int))
-    seeds = points[seed_idx]
-    seeds[~ok[seed_idx]] = 1.0 / math.sqrt(3.0)
-    mode, _ = mean_shift_mode(points, weights, seeds, bandwidth, max_iterations=max_iterations)
-    if mode is None:
-        return finish(rgb.sum(axis=0))
-    win = (2.0 - 2.0 * np.einsum("nk,k->n", points, mode)) <= bandwidth**2
-    return finish((rgb[win]).sum(axis=0) if win.any() else mode)
+    result = angular_mean_shift(rgb / rgb.max(), greyness, bandwidth, max_iterations=max_iterations)
+    counts = np.bincount(result.labels)
+    return finish(rgb[result.labels == int(np.argmax(counts))].mean(axis=0))

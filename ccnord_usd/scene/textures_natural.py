@@ -30,6 +30,8 @@ encoded.  Randomness: only the ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ccnord_usd.scene import reflectances as refl
@@ -116,15 +118,23 @@ def gaussian_field(
     numpy.ndarray
         ``(size, size)`` float64, zero mean, unit standard deviation (a constant field stays 0).
     """
+    amplitude = _amplitude(int(size), float(power_slope), (float(stretch[0]), float(stretch[1])), float(low_cut))
+    coeff = rng.standard_normal((2, size, size // 2 + 1))
+    field = np.fft.irfft2((coeff[0] + 1j * coeff[1]) * amplitude, s=(size, size))
+    std = float(field.std())
+    return field / std if std > 0 else field
+
+
+@functools.lru_cache(maxsize=64)
+def _amplitude(size: int, power_slope: float, stretch: tuple[float, float], low_cut: float) -> np.ndarray:
+    """The (read-only) amplitude of :func:`gaussian_field` on the ``rfft2`` grid."""
     ky = np.fft.fftfreq(size, 1.0 / size)[:, None]
     kx = np.arange(size // 2 + 1, dtype=np.float64)[None, :]
     f = np.sqrt((kx * stretch[0]) ** 2 + (ky * stretch[1]) ** 2)
     amplitude = np.maximum(f, low_cut) ** (0.5 * power_slope)
     amplitude[0, 0] = 0.0
-    coeff = rng.standard_normal((2, size, size // 2 + 1))
-    field = np.fft.irfft2((coeff[0] + 1j * coeff[1]) * amplitude, s=(size, size))
-    std = float(field.std())
-    return field / std if std > 0 else field
+    amplitude.setflags(write=False)
+    return amplitude
 
 
 def _unit(field: np.ndarray, spread: float = 2.5) -> np.ndarray:
@@ -182,19 +192,23 @@ def _luminance_table(colours: np.ndarray, k_low: float, levels: int = LEVELS) ->
 # --------------------------------------------------------------------------------------------
 
 
-def _fine_noise(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _fine_noise(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     colour = source(rng, 1, None)
     k_low = float(rng.uniform(0.35, 0.75))
     t = _unit(gaussian_field(rng, size, -2.0))
     return tex0._paint(_levels(t, LEVELS), _luminance_table(colour, k_low))
 
 
-def _luminance_detail(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _luminance_detail(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     base = source(rng, 1, None)[0]
     # the chroma detail: towards the grey of the same luminance by up to `amount` (lower chroma)
     other = _grey_of(base, palette)
-    amount = float(rng.uniform(0.25, 0.7))
-    k_low = float(rng.uniform(0.45, 0.8))
+    amount = float(rng.uniform(0.1, 0.35))
+    k_low = float(rng.uniform(0.25, 0.55))
     lum = _unit(gaussian_field(rng, size, -2.0))
     mix = _unit(gaussian_field(rng, size, -3.5, low_cut=2.0))
     mix_levels = 16
@@ -203,10 +217,16 @@ def _luminance_detail(rng: np.random.Generator, size: int, source: tex0.ColourSo
     return tex0._paint(_levels(mix, mix_levels) * 64 + _levels(lum, 64), table)
 
 
-def _wood(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _wood(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     rings = int(rng.integers(3, 13))  # rings across the tile (integer: periodic in y)
     warp_amp = float(rng.uniform(0.3, 1.5))  # in rings
-    early, late = _wood_colours(rng, palette)
+    if tone == "neutral":  # weathered, limed or painted wood: a near-neutral colour, darker latewood
+        early = source(rng, 1, None)[0]
+        late = early * float(rng.uniform(0.55, 0.8))
+    else:
+        early, late = _wood_colours(rng, palette)
     sharpness = float(rng.uniform(2.0, 6.0))
     grain_amp = float(rng.uniform(0.08, 0.22))
     warp = gaussian_field(rng, size, -4.0, stretch=(0.35, 1.0), low_cut=1.0)
@@ -222,7 +242,9 @@ def _wood(rng: np.random.Generator, size: int, source: tex0.ColourSource, palett
     return tex0._paint(_levels(late_w, ring_levels) * grain_levels + _levels(grain, grain_levels), table)
 
 
-def _fabric(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _fabric(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     periods = [p for p in (3, 4, 5, 6, 8) if size % p == 0 and (size // p) % 4 == 0]
     p = periods[int(rng.integers(0, len(periods)))] if periods else max(1, size // 4)
     n = size // p  # threads per tile
@@ -253,7 +275,9 @@ def _fabric(rng: np.random.Generator, size: int, source: tex0.ColourSource, pale
     return tex0._paint(np.where(warp_up, 0, levels) + _levels(t, levels), table)
 
 
-def _stone(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _stone(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     slope = float(rng.uniform(-3.2, -2.6))
     colours = source(rng, int(rng.integers(2, 4)), 0.08)
     vein_colour = source(rng, 1, 0.0)[0] if rng.random() < 0.5 else colours[0] * float(rng.uniform(0.35, 0.7))
@@ -280,7 +304,9 @@ def _stone(rng: np.random.Generator, size: int, source: tex0.ColourSource, palet
     return tex0._paint(_levels(vein, vein_levels) * ramp_levels + _levels(body, ramp_levels), table)
 
 
-def _paper(rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette) -> np.ndarray:
+def _paper(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
     greys = palette.neutral
     white = greys[palette.lab[greys, 0] >= 85.0]
     base = palette.rgb[white[int(rng.integers(0, white.shape[0]))]]
@@ -336,7 +362,8 @@ def make_natural_texture(
         Side in pixels (>= 8).
     tone
         ``"neutral"`` (only near-neutral colours) or ``"chromatic"`` (near-neutral colours with
-        probability :data:`CHROMATIC_NEUTRAL_SHARE`); ``paper`` and ``wood`` choose their own colours.
+        probability :data:`CHROMATIC_NEUTRAL_SHARE`); ``paper`` is always near-white, chromatic
+        ``wood`` takes palette colours of wood hue.
     palette
         Default: :func:`ccnord_usd.scene.reflectances.load_palette`.
 
@@ -362,5 +389,5 @@ def make_natural_texture(
     if kind in tex0.TEXTURE_KINDS:
         image = tex0.make_texture(kind, rng, int(size), colours=source)
     else:
-        image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette)
+        image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette, tone)
     return np.ascontiguousarray(image, dtype=np.uint8)

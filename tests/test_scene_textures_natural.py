@@ -1,0 +1,168 @@
+"""Textures of generator 0.2.0: 1/f statistics, measured colours only, tileable, deterministic."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from ccnord_usd.rng import rng_for
+from ccnord_usd.scene import reflectances as refl, textures, textures_natural as tn
+from ccnord_usd.scene.materials import pick_texture
+from ccnord_usd.scene.pool import AssetPool
+from ccnord_usd.spec import spec_from_recipe
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION
+
+KINDS = tn.NATURAL_TEXTURE_KINDS
+
+
+def _linear(image: np.ndarray) -> np.ndarray:
+    return textures.srgb_decode(image / 255.0)
+
+
+def _power_slope(image: np.ndarray, band: tuple[float, float] = (4.0, 96.0)) -> float:
+    """Least-squares slope of log power against log frequency (cycles/tile) of the radially averaged
+    power spectrum of the linear luminance, over ``band``."""
+    y = _linear(image) @ refl.RGB_TO_XYZ[1]
+    y = y - y.mean()
+    power = np.abs(np.fft.fft2(y)) ** 2
+    n = y.shape[0]
+    f = np.hypot(*np.meshgrid(np.fft.fftfreq(n, 1.0 / n), np.fft.fftfreq(n, 1.0 / n), indexing="ij"))
+    edges = np.geomspace(band[0], band[1], 17)
+    centres, means = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (f >= lo) & (f < hi)
+        centres.append(np.sqrt(lo * hi))
+        means.append(power[sel].mean())
+    return float(np.polyfit(np.log(centres), np.log(means), 1)[0])
+
+
+@pytest.mark.parametrize("tone", tn.TONES)
+def test_fine_noise_has_a_power_spectrum_slope_near_minus_two(tone: str) -> None:
+    slopes = [_power_slope(tn.make_natural_texture("fine_noise", np.random.default_rng(s), 256, tone)) for s in range(4)]
+    assert all(-2.25 < s < -1.75 for s in slopes), slopes
+    # the measurement tells kinds apart: Gaussian-filtered noise falls off far faster
+    smooth = _power_slope(textures.make_texture("smooth_noise", np.random.default_rng(0), 256), band=(4.0, 24.0))
+    assert smooth < -3.0, smooth
+
+
+def _luminance_and_chromaticity_spread(image: np.ndarray) -> tuple[float, float]:
+    """(coefficient of variation of Y, RMS distance of the rg chromaticities from their mean)."""
+    lin = _linear(image).reshape(-1, 3)
+    y = lin @ refl.RGB_TO_XYZ[1]
+    rg = lin[:, :2] / np.maximum(lin.sum(axis=1, keepdims=True), 1e-9)
+    return float(y.std() / y.mean()), float(np.sqrt(np.sum((rg - rg.mean(axis=0)) ** 2, axis=1).mean()))
+
+
+def test_luminance_kinds_vary_mostly_in_luminance() -> None:
+    detail_chroma, noise_chroma = [], []
+    for seed in range(6):
+        for kind, store in (("luminance_detail", detail_chroma), ("fine_noise", noise_chroma)):
+            cv, chroma = _luminance_and_chromaticity_spread(tn.make_natural_texture(kind, np.random.default_rng(seed), 128))
+            assert cv > 0.05 and chroma < 0.25 * cv, (kind, seed, cv, chroma)
+            store.append(chroma)
+    # luminance_detail adds low-chroma detail; fine_noise keeps the chromaticity (up to 8-bit steps)
+    assert np.median(detail_chroma) > 2.0 * np.median(noise_chroma)
+    # a texture of sharp colour changes is not luminance-dominated
+    cv, chroma = _luminance_and_chromaticity_spread(textures.make_texture("sharp", np.random.default_rng(1), 128))
+    assert chroma > 0.25 * cv
+
+
+@pytest.fixture(scope="module")
+def palette_hull_points() -> np.ndarray:
+    return refl.load_palette().rgb
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_texel_lies_in_the_palette_gamut(kind: str, palette_hull_points: np.ndarray) -> None:
+    # texels are convex mixes of palette colours darkened by a factor in [0, 1]: inside the hull of
+    # the palette and black, up to the 8-bit sRGB quantisation: half a step is at most 4.5e-3 linear
+    # (at the top of the range), at most sqrt(3) times that along a facet normal
+    for tone in tn.TONES:
+        for seed in range(2):
+            image = tn.make_natural_texture(kind, np.random.default_rng(seed), 96, tone)
+            colours = np.unique(image.reshape(-1, 3), axis=0)
+            inside = refl.in_measured_gamut(_linear(colours), palette_hull_points, 7.8e-3)
+            assert inside.all(), (kind, tone, seed, colours[~inside][:3])
+            if tone == "neutral" or kind == "paper":
+                # quantisation can add up to ~1 C*ab unit to a near-neutral colour
+                assert float(refl.chroma_ab(_linear(colours)).max()) < refl.NEAR_NEUTRAL_CHROMA + 1.0, (kind, seed)
+
+
+def test_uniform_textures_take_a_palette_entry_or_a_near_neutral_mix() -> None:
+    palette = refl.load_palette()
+    encoded = textures._to_u8(palette.rgb)
+    for seed in range(40):
+        image = tn.make_natural_texture("uniform", np.random.default_rng(seed), 16, "chromatic")
+        colour = image[0, 0]
+        assert (image == colour).all()
+        is_entry = bool(np.any(np.all(encoded == colour, axis=1)))
+        assert is_entry or refl.chroma_ab(_linear(colour)) < refl.NEAR_NEUTRAL_CHROMA + 1.0, (seed, colour)
+    # and arbitrary RGB albedos (generator 0.1.0) are not palette entries
+    legacy = textures.make_texture("uniform", np.random.default_rng(0), 16)[0, 0]
+    assert not np.any(np.all(encoded == legacy, axis=1))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_textures_are_deterministic_and_tileable(kind: str) -> None:
+    a = tn.make_natural_texture(kind, np.random.default_rng(21), 128, "chromatic")
+    b = tn.make_natural_texture(kind, np.random.default_rng(21), 128, "chromatic")
+    assert a.shape == (128, 128, 3) and a.dtype == np.uint8
+    assert textures.encode_png(a) == textures.encode_png(b)
+    c = tn.make_natural_texture(kind, np.random.default_rng(22), 128, "chromatic")
+    assert not np.array_equal(a, c)
+    # tileable: the wrap-around step (last row to first) is no stronger than the strongest step
+    # between neighbouring rows inside the tile (a pattern's period boundary repeats inside it)
+    x = a.astype(np.float64)
+    for axis in (0, 1):
+        other = 1 - axis
+        inner = np.abs(np.diff(x, axis=axis)).mean(axis=(other, 2))
+        seam = float(np.abs(np.take(x, 0, axis=axis) - np.take(x, -1, axis=axis)).mean())
+        assert seam <= 1.05 * inner.max() + 1.0, (kind, axis, seam, inner.max())
+
+
+def test_the_tileability_check_sees_a_seam() -> None:
+    # the same 1/f field without the periodic wrap: a crop of a larger tile is not tileable
+    big = tn.make_natural_texture("fine_noise", np.random.default_rng(3), 256, "chromatic")
+    x = big[:128, :128].astype(np.float64)
+    inner = np.abs(np.diff(x, axis=0)).mean(axis=(1, 2))
+    seam = float(np.abs(x[0] - x[-1]).mean())
+    assert seam > 1.05 * inner.max() + 1.0
+
+
+def test_bad_kind_tone_or_size_is_refused() -> None:
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="kind"):
+        tn.make_natural_texture("marble", rng, 64)
+    with pytest.raises(ValueError, match="tone"):
+        tn.make_natural_texture("wood", rng, 64, "pastel")
+    with pytest.raises(ValueError, match="size"):
+        tn.make_natural_texture("wood", rng, 4)
+
+
+def test_pool_uses_natural_textures_for_0_2_0_and_the_first_ones_for_0_1_0() -> None:
+    new = AssetPool(spec_from_recipe(8, 1, texture_size=64))
+    size = new.spec.texture_size
+    for j in (6, 8, 11):  # fine_noise, wood, paper
+        tex_id = f"tex_{j:04d}"
+        kind, tone = new.texture_plan(tex_id)
+        expected = tn.make_natural_texture(kind, rng_for(8, -1, f"texture:{tex_id}"), size, tone)
+        assert np.array_equal(new.texture(tex_id), expected)
+    old = AssetPool(spec_from_recipe(8, 1, generator_version=LEGACY_GENERATOR_VERSION))
+    expected = textures.make_texture(textures.TEXTURE_KINDS[3], rng_for(8, -1, "texture:tex_0003"), old.spec.texture_size)
+    assert np.array_equal(old.texture("tex_0003"), expected)
+
+
+def test_user_texture_folder_still_feeds_the_pool(tmp_path) -> None:
+    folder = tmp_path / "tex"
+    folder.mkdir()
+    Image.fromarray(np.full((20, 30, 3), (200, 40, 90), dtype=np.uint8)).save(folder / "a.png")
+    spec = spec_from_recipe(8, 1)
+    from dataclasses import replace
+
+    pool = AssetPool(replace(spec, user_textures=str(folder)))
+    assert pool.texture_ids()[-1] == "user_tex_000"
+    assert pool.texture("user_tex_000").shape == (spec.texture_size, spec.texture_size, 3)
+    picks = [pick_texture(np.random.default_rng(k), pool, "object") for k in range(400)]
+    share = sum(p == "user_tex_000" for p in picks) / len(picks)
+    assert 0.4 < share < 0.6

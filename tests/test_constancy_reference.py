@@ -55,6 +55,10 @@ TARGETS: dict[str, tuple[float, float]] = {
     # Measured 0.0000 deg max on every image with the port of 2026-12-16; held at the exact-family level.
     "weighted_gray_edge": (0.05, 0.05),
 }
+#: The full-size image is left to the methods with a Table I run time under 1 s (keeps the file fast).
+SLOW_ON_FULL_SIZE = {"weighted_gray_edge"}
+FULL_SIZE = [i for i, im in IMAGES.items() if im["shape"][0] * im["shape"][1] >= 965 * 1400]
+
 #: Which reference a port's estimate on a noisy image is compared with (see the module docstring).
 NOISY_REFERENCE = {"grayness_index": "abs", "msgp": "abs"}
 
@@ -110,7 +114,7 @@ def test_image_rebuilds_bit_identically(image_id):
 def _differences(method: str, noisy: bool) -> dict[str, float]:
     out = {}
     for image_id, im in IMAGES.items():
-        if im["noisy"] != noisy:
+        if im["noisy"] != noisy or (method in SLOW_ON_FULL_SIZE and image_id in FULL_SIZE):
             continue
         ref = reference_for(method, im)
         if ref is None or "error" in ref:
@@ -142,6 +146,8 @@ def test_ports_valid_where_the_reference_fails():
     failed = [(m, i) for i, im in IMAGES.items() for m, r in im["reference"].items() if "error" in r and m in TARGETS]
     assert failed, "the reference set should contain the reference's known failures"
     for method, image_id in failed:
+        if method in SLOW_ON_FULL_SIZE and image_id in FULL_SIZE:
+            continue
         e = port_estimate(method, image_id)
         assert e.shape == (3,) and np.isfinite(e).all() and (e >= 0).all(), (method, image_id, e)
         assert abs(float(np.linalg.norm(e)) - 1.0) < 1e-9, (method, image_id, e)

@@ -164,8 +164,14 @@ def options_to_dict(options: RenderOptions) -> dict:
 
 
 def format_float32(value: float) -> str:
-    """Shortest decimal that reads back as the same float32 (colours are authored as float3)."""
-    return str(np.float32(value))
+    """Shortest decimal that reads back as the same float32 (colours are authored as float3).
+
+    Independent of numpy's global print options: importing colour-science sets
+    ``legacy="1.13"``, under which ``str(np.float32(x))`` keeps only 6 digits and no longer
+    reads back as the same float32 (a derived image would then differ in the last bit).
+    """
+    with np.printoptions(legacy=False):
+        return str(np.float32(value))
 
 
 def format_rgb(rgb: Iterable[float]) -> str:
@@ -545,6 +551,7 @@ def render_dataset(
     executor: Any | None = None,
     on_scene: Callable[[SceneResult], None] | None = None,
     materialize: bool = False,
+    scheduler: str | None = None,
 ) -> RenderSummary:
     """Render every scene stage of a dataset and write images, ground truth and hashes.
 
@@ -572,6 +579,10 @@ def render_dataset(
     materialize
         Also write the file of every derived variant (``relight``; ``render`` always writes
         every variant).  Without it a scene stores only its canonical image.
+    scheduler
+        Run the scene jobs on Dask: ``"local"`` (a ``LocalCluster`` of ``workers`` processes) or a
+        scheduler address ``tcp://HOST:PORT`` (see :func:`ccnord_usd.render.executor.make_executor`).
+        Ignored when ``executor`` is given.
 
     Raises
     ------
@@ -599,7 +610,7 @@ def render_dataset(
 
     removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
     own_executor = executor is None
-    ex = make_executor(workers) if own_executor else executor
+    ex = make_executor(workers, scheduler) if own_executor else executor
     results: dict[str, SceneResult] = {}
     try:
         finished = ex.map_unordered(run_scene_job, jobs)

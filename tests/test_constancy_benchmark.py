@@ -232,3 +232,67 @@ def test_benchmark_on_a_tiny_real_rendered_dataset(tmp_path):
     for row in summary["rows"]:
         assert all(math.isfinite(float(row[c])) for c in ("mean", "median", "worst25"))
     assert (d / "reports" / "error_vs_runtime.png").is_file()
+
+
+def test_sample_is_seeded_deterministic_and_stratified(dataset):
+    from ccnord_usd.constancy.benchmark import read_ground_truth, stratified_sample
+
+    images, _ = read_ground_truth(dataset / "renders" / "vtk")
+    keep, info = stratified_sample(images, 6, seed=0)
+    assert stratified_sample(images, 6, seed=0)[0] == keep and len(keep) == 6 and keep == sorted(keep)
+    strata = {}
+    for i in keep:
+        strata[images[i].stratum] = strata.get(images[i].stratum, 0) + 1
+    # 18 images: cluster/clean 9, cluster/noisy 3, offctc/clean 3, offctc/noisy 3 -> 3, 1, 1, 1
+    assert strata == {("-", "cluster", "clean"): 3, ("-", "cluster", "noisy"): 1, ("-", "offctc", "clean"): 1, ("-", "offctc", "noisy"): 1}
+    assert info.strata[("-", "cluster", "clean")] == (3, 9)
+    seeds = {tuple(stratified_sample(images, 6, seed=s)[0]) for s in range(6)}
+    assert len(seeds) > 1  # the seed changes which images are drawn
+    assert stratified_sample(images, 100)[0] == list(range(len(images)))
+    r = run_ccnord("benchmark", str(dataset), "--methods", "gray_world", "--sample", "6", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["images"] == 6 and summary["sample"].startswith("stratified sample of 6 of 18 test images (seed 0")
+    assert "**Sample:** stratified sample of 6 of 18" in (dataset / "reports" / "benchmark.md").read_text()
+    full = run_benchmark(dataset, methods="gray_world", write=False)
+    part = run_benchmark(dataset, methods="gray_world", write=False, sample=6)
+    by_key = {(r.scene, r.variant): i for i, r in enumerate(full.images)}
+    for j, rec in enumerate(part.images):  # a sampled image scores what it scores in the full run
+        assert part.methods[0].errors["ciede2000"][j] == full.methods[0].errors["ciede2000"][by_key[(rec.scene, rec.variant)]]
+
+
+def test_shared_per_image_work_gives_the_numbers_of_the_metric_functions(dataset):
+    from ccnord_usd.constancy.benchmark import _SharedImage, read_ground_truth
+    from ccnord_usd.constancy.metrics import delta_e_corrected, recovery_angular_error, reproduction_angular_error
+    from ccnord_usd.exr import read_exr
+
+    images, canonical = read_ground_truth(dataset / "renders" / "vtk")
+    g = rng("shared-estimates")
+    for rec in images[:4]:
+        img, _ = read_exr(rec.path)
+        can, _ = read_exr(canonical[rec.scene])
+        shared = _SharedImage(rec, img, can)
+        for est in (g.uniform(0.05, 1.0, 3), np.array([1.0, 0.0, 0.0]), np.asarray(rec.rgb)):
+            got = shared.errors(est)
+            assert got["ciede2000"] == delta_e_corrected(img, est, np.asarray(rec.rgb), can)
+            assert got["recovery"] == float(recovery_angular_error(est, np.asarray(rec.rgb)))
+            assert got["reproduction"] == float(reproduction_angular_error(est, np.asarray(rec.rgb)))
+            assert shared.errors(est) == got  # the memoised value
+
+
+def test_benchmark_of_derived_images_equals_benchmark_of_materialized_files(tmp_path):
+    from ccnord_usd.render.pipeline import render_dataset
+    from render_backends.base import RenderOptions
+    from tests.test_render_pipeline import make_dataset
+
+    opts = RenderOptions(supersampling=1, resolution=(40, 28))
+    plain = make_dataset(tmp_path / "plain", 2)
+    mat = make_dataset(tmp_path / "mat", 2)
+    render_dataset(plain, options=opts, workers=1, quiet=True)
+    render_dataset(mat, options=opts, workers=1, quiet=True, materialize=True)
+    assert not (plain / "renders" / "vtk" / "scene_00000" / "cluster_01.exr").exists()
+    methods = "gray_world,gray_edge_1,lch_ridge"
+    a = run_benchmark(plain, methods=methods, write=False)
+    b = run_benchmark(mat, methods=methods, write=False)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
+    assert len(a.images) == 6 and strip(a.rows()) == strip(b.rows())

@@ -23,7 +23,10 @@ The benchmark is the project's own (:func:`ccnord_usd.constancy.benchmark.run_be
 ground-truth file that lists only the chosen images (``WORK/bench_subset``).  With ``--skip-ciede2000``
 the bench calls the same registry estimators and
 :func:`ccnord_usd.constancy.metrics.recovery_angular_error` itself and skips the CIEDE2000 metric (the
-angular error is what the targets need; about 3x faster).
+angular error is what the targets need; about 3x faster).  Cost of the methods on this 2-core
+machine at 700x482: about 3.9 s per image for the 11 together (WGE 1.2 s, GI 0.7 s, MSGP 0.55 s), so
+200 scenes x 5 variants take about 30 min with 2 workers on an idle machine; ``--variants-per-scene 3``
+about 20 min.  The column "s / image" is the median of each method's seconds per image (one thread).
 """
 
 from __future__ import annotations
@@ -145,7 +148,10 @@ def _recovery_scene(job: tuple[str, list[tuple[str, str, str, tuple[float, float
             img = reader[(scene, variant)]["image"]
         row = {}
         for sp in specs:
-            est = checked_estimate(sp.name, sp.estimate(img))
+            t0 = time.perf_counter()
+            raw = sp.estimate(img)
+            row["seconds:" + sp.name] = time.perf_counter() - t0
+            est = checked_estimate(sp.name, raw)
             row[sp.name] = float(recovery_angular_error(est, np.asarray(rgb)))
         out.append(row)
     return out
@@ -238,6 +244,7 @@ def main() -> int:
 
     t0 = time.perf_counter()
     errors: dict[str, list[float]] = {m: [] for m in methods}
+    seconds: dict[str, list[float]] = {m: [] for m in methods}
     if args.skip_ciede2000:
         from ccnord_usd.progress import progress
         from ccnord_usd.render.executor import make_executor
@@ -255,6 +262,7 @@ def main() -> int:
             for row in out or []:
                 for m in methods:
                     errors[m].append(row[m])
+                    seconds[m].append(row["seconds:" + m])
         benchmark_note = "registry estimators + recovery_angular_error (--skip-ciede2000)"
     else:
         from ccnord_usd.constancy.benchmark import GROUND_TRUTH_COLUMNS, run_benchmark
@@ -268,6 +276,7 @@ def main() -> int:
         res = run_benchmark(sub, backend="vtk", methods=methods, quiet=False, write=True, workers=args.workers)
         for mr in res.methods:
             errors[mr.spec.name] = list(mr.errors["recovery"])
+            seconds[mr.spec.name] = list(mr.seconds)
         benchmark_note = f"ccnord_usd.constancy.benchmark.run_benchmark (all metrics; reports in {sub / 'reports'})"
     timings["benchmark"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
@@ -282,7 +291,8 @@ def main() -> int:
         label = BUILTIN_METHODS[m].label if m in BUILTIN_METHODS else m
         table.append({"method": m, "label": label, "mean": float(e.mean()), "median": float(np.median(e)),
                       "table1_mean": paper[0] if paper else math.nan, "table1_median": paper[1] if paper else math.nan,
-                      "median_ratio": ratio, "within_2x": bool(paper and 0.5 <= ratio <= 2.0)})
+                      "median_ratio": ratio, "within_2x": bool(paper and 0.5 <= ratio <= 2.0),
+                      "seconds_per_image": float(np.median(seconds[m])) if seconds[m] else math.nan})
     paired = [t for t in table if math.isfinite(t["table1_median"])]
     rho = spearman([t["median"] for t in paired], [t["table1_median"] for t in paired]) if len(paired) > 1 else math.nan
 
@@ -314,12 +324,13 @@ def main() -> int:
         f"### Benchmark beside Table I ({len(tests)} test images: {len(tests) - n_off} cluster, {n_off} off-CTC, "
         f"{n_noisy} noisy; {args.variants_per_scene} per scene)",
         "",
-        "| method | AE mean | AE median | Table I mean | Table I median | median / Table I | within 2x |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| method | AE mean | AE median | Table I mean | Table I median | median / Table I | within 2x | s / image |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
     ]
     for t in table:
         lines.append(f"| {t['label']} | {t['mean']:.3f} | {t['median']:.3f} | {t['table1_mean']:.3f} | "
-                     f"{t['table1_median']:.3f} | {t['median_ratio']:.2f} | {'yes' if t['within_2x'] else 'NO'} |")
+                     f"{t['table1_median']:.3f} | {t['median_ratio']:.2f} | {'yes' if t['within_2x'] else 'NO'} | "
+                     f"{t['seconds_per_image']:.3f} |")
     n_within = sum(t["within_2x"] for t in paired)
     lines += [
         "",

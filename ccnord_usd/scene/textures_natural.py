@@ -119,8 +119,10 @@ def gaussian_field(
         ``(size, size)`` float64, zero mean, unit standard deviation (a constant field stays 0).
     """
     amplitude = _amplitude(int(size), float(power_slope), (float(stretch[0]), float(stretch[1])), float(low_cut))
-    coeff = rng.standard_normal((2, size, size // 2 + 1))
-    field = np.fft.irfft2((coeff[0] + 1j * coeff[1]) * amplitude, s=(size, size))
+    # complex Gaussian coefficients: pairs of standard normals read as (real, imaginary)
+    spectrum = rng.standard_normal(2 * amplitude.size).view(np.complex128).reshape(amplitude.shape)
+    spectrum *= amplitude
+    field = np.fft.irfft2(spectrum, s=(size, size))
     std = float(field.std())
     return field / std if std > 0 else field
 
@@ -318,7 +320,6 @@ def _paper(
         mixed = (1.0 - t) * base + t * tint
         if refl.chroma_ab(mixed) < refl.NEAR_NEUTRAL_CHROMA:
             base = mixed
-    fibres = np.zeros(size * size, dtype=np.float64)
     count = int(size * size / 40)
     length = rng.integers(4, 16, size=count)
     steps = int(length.max())
@@ -329,7 +330,7 @@ def _paper(
     keep = s < length[:, None]
     ys = np.floor(start[:, 0:1] + s * np.sin(angle)[:, None]).astype(np.int64) % size
     xs = np.floor(start[:, 1:2] + s * np.cos(angle)[:, None]).astype(np.int64) % size
-    np.add.at(fibres, (ys * size + xs)[keep], np.broadcast_to(weight[:, None], keep.shape)[keep])
+    fibres = np.bincount((ys * size + xs)[keep], weights=np.broadcast_to(weight[:, None], keep.shape)[keep], minlength=size * size)
     fibres = np.minimum(fibres.reshape(size, size), 2.0) / 2.0
     fuzz = _unit(gaussian_field(rng, size, -2.0))
     darkening = 0.05 * fibres + 0.03 * (1.0 - fuzz)  # at most 8 %

@@ -49,6 +49,27 @@ ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
 }
 
 
+_GROUP_CACHE: dict[tuple[str, tuple[str, ...]], dict[str, dict[str, list[str]]]] = {}
+
+
+def _groups(version: str, ids: tuple[str, ...], pool: AssetPool) -> dict[str, dict[str, list[str]]]:
+    """``{tone: {kind: [ids]}}`` of the procedural textures, for the tones ``"neutral"`` and
+    ``"chromatic"`` (a texture of unknown tone, generator 0.1.0, is in both); a pure function of the
+    generator version and the ids, cached."""
+    key = (version, ids)
+    groups = _GROUP_CACHE.get(key)
+    if groups is None:
+        groups = {"neutral": {}, "chromatic": {}}
+        for t in ids:
+            kind, tone = pool.texture_plan(t)
+            for g in ("neutral", "chromatic") if tone == "unknown" else (tone,):
+                groups[g].setdefault(kind, []).append(t)
+        if len(_GROUP_CACHE) > 16:
+            _GROUP_CACHE.clear()
+        _GROUP_CACHE[key] = groups
+    return groups
+
+
 def _choose(rng: np.random.Generator, weights: np.ndarray) -> int:
     cumulative = np.cumsum(weights)
     return int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right"))
@@ -72,16 +93,15 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     user = [t for t in ids if t.startswith("user_")]
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
-    plans = [(t, *pool.texture_plan(t)) for t in ids if not t.startswith("user_")]
+    groups = _groups(pool.spec.generator_version, tuple(t for t in ids if not t.startswith("user_")), pool)
     tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
-    of_tone = [p for p in plans if p[2] in (tone, "unknown")] or plans
+    of_tone = groups[tone] or groups["chromatic"] or groups["neutral"]
     weights = ROLE_KIND_WEIGHTS[role]
-    kinds = sorted({p[1] for p in of_tone if weights.get(p[1], 0.0) > 0.0})
-    if not kinds:
-        kinds = sorted({p[1] for p in of_tone})
-        w = np.ones(len(kinds))
-    else:
+    kinds = sorted(k for k in of_tone if weights.get(k, 0.0) > 0.0)
+    if kinds:
         w = np.array([weights[k] for k in kinds], dtype=np.float64)
-    kind = kinds[min(_choose(rng, w), len(kinds) - 1)]
-    candidates = [p[0] for p in of_tone if p[1] == kind]
+    else:
+        kinds = sorted(of_tone)
+        w = np.ones(len(kinds))
+    candidates = of_tone[kinds[min(_choose(rng, w), len(kinds) - 1)]]
     return candidates[int(rng.integers(len(candidates)))]

@@ -62,8 +62,14 @@ def catalogue_for(spec: DatasetSpec) -> Catalogue:
 
 
 def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = False, quiet: bool = False,
-                     catalogue: Catalogue | None = None, progress_label: str = "generate") -> GenerationResult:
+                     catalogue: Catalogue | None = None, progress_label: str = "generate",
+                     workers: int | None = None, scheduler: str | None = None, executor: Any | None = None) -> GenerationResult:
     """Generate the dataset ``spec`` into ``dataset_dir``.
+
+    ``workers`` > 1, a Dask ``scheduler`` (``local`` or ``tcp://HOST:PORT``, see
+    :func:`ccnord_usd.render.executor.make_executor`) or an ``executor`` generates chunks of scenes
+    in worker processes; the files and the manifest are byte-identical to a one-process run
+    (every scene and asset is a pure function of the spec and its index or id).
 
     Raises
     ------
@@ -87,32 +93,111 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
     for path in copy_shared_layers(d):
         files[path.relative_to(d).as_posix()] = sha256_file(path)
 
-    scenes = []
-    for index in progress(range(spec.scenes), total=spec.scenes, desc=progress_label, quiet=quiet):
-        scene = generate_scene(spec, pool, catalogue, index)
-        used = []
-        for mesh_id in scene.mesh_ids():
-            rel = mesh_relpath(mesh_id)
-            if rel not in files:
-                files[rel] = sha256_file(write_mesh_asset(d, mesh_id, pool.parts(mesh_id)))
-            used.append(rel)
-        for tex_id in scene.texture_ids():
-            rel = texture_relpath(tex_id)
-            if rel not in files:
-                files[rel] = sha256_file(write_texture_asset(d, tex_id, pool.texture(tex_id)))
-            used.append(rel)
-        stage_rel = stage_relpath(index)
-        files[stage_rel] = sha256_file(write_stage(d, scene))
-        scenes.append({
-            "index": index,
-            "name": scene.name,
-            "setup": scene.setup,
-            "stage": stage_rel,
-            "sha256": files[stage_rel],
-            "assets": sorted(used) + ["assets/layers/camera_rig.usda"],
-            "noise": {name: {"variance": n.variance, "seed": n.seed} for name, n in scene.noise},
-        })
+    if executor is None and scheduler is None and (workers or 1) == 1:
+        scenes = []
+        for index in progress(range(spec.scenes), total=spec.scenes, desc=progress_label, quiet=quiet):
+            entry, used_files = _generate_one(d, spec, pool, catalogue, index, files)
+            files.update(used_files)
+            scenes.append(entry)
+    else:
+        scenes = _generate_chunked(d, spec, catalogue, files, workers=workers, scheduler=scheduler,
+                                   executor=executor, quiet=quiet, progress_label=progress_label)
 
     manifest = new_manifest(spec.to_json(), catalogue.manifest_record(), catalogue.table(), scenes, files)
     write_manifest(d, manifest)
     return GenerationResult(d, manifest, len(scenes), len(files) + 1)
+
+
+def _generate_one(d: Path, spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, index: int,
+                  known: dict[str, str], *, reuse_on_disk: bool = False) -> tuple[dict[str, Any], dict[str, str]]:
+    """Write scene ``index``'s stage and the assets it uses that ``known`` lacks.
+
+    With ``reuse_on_disk`` an asset file that already exists is hashed instead of rewritten:
+    in a chunked generation it was written by this generation (the folders start empty), by this
+    or another worker, atomically and with the same bytes.
+
+    Returns the scene's manifest entry and ``{relpath: sha256}`` of its stage and new assets.
+    """
+    scene = generate_scene(spec, pool, catalogue, index)
+    used: list[str] = []
+    hashes: dict[str, str] = {}
+    wanted = [(mesh_relpath(m), lambda m=m: write_mesh_asset(d, m, pool.parts(m))) for m in scene.mesh_ids()]
+    wanted += [(texture_relpath(t), lambda t=t: write_texture_asset(d, t, pool.texture(t))) for t in scene.texture_ids()]
+    for rel, write in wanted:
+        if rel not in known and rel not in hashes:
+            path = d / rel
+            hashes[rel] = sha256_file(path if reuse_on_disk and path.is_file() else write())
+        used.append(rel)
+    stage_rel = stage_relpath(index)
+    hashes[stage_rel] = sha256_file(write_stage(d, scene))
+    entry = {
+        "index": index,
+        "name": scene.name,
+        "setup": scene.setup,
+        "stage": stage_rel,
+        "sha256": hashes[stage_rel],
+        "assets": sorted(used) + ["assets/layers/camera_rig.usda"],
+        "noise": {name: {"variance": n.variance, "seed": n.seed} for name, n in scene.noise},
+    }
+    return entry, hashes
+
+
+@dataclass(frozen=True)
+class _ChunkJob:
+    """Scenes ``start .. stop-1`` of a spec, generated into ``dataset_dir`` by a worker."""
+
+    dataset_dir: str
+    spec: DatasetSpec
+    catalogue: Catalogue
+    start: int
+    stop: int
+
+
+#: A worker process's asset pools, by spec (meshes and textures are built once per process).
+_WORKER_POOLS: dict[str, AssetPool] = {}
+
+
+def _generate_chunk(job: _ChunkJob) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """Generate one chunk (runs in a worker; idempotent: a rerun writes the same bytes again)."""
+    import json
+
+    key = json.dumps(job.spec.to_json(), sort_keys=True)
+    pool = _WORKER_POOLS.get(key)
+    if pool is None:
+        _WORKER_POOLS.clear()
+        pool = _WORKER_POOLS[key] = AssetPool(job.spec)
+    d = Path(job.dataset_dir)
+    entries: list[dict[str, Any]] = []
+    hashes: dict[str, str] = {}
+    for index in range(job.start, job.stop):
+        entry, written = _generate_one(d, job.spec, pool, job.catalogue, index, hashes, reuse_on_disk=True)
+        hashes.update(written)
+        entries.append(entry)
+    return entries, hashes
+
+
+def chunk_bounds(scenes: int, workers: int, *, per_worker: int = 8, largest: int = 50) -> list[tuple[int, int]]:
+    """Split ``range(scenes)`` into chunks: about ``per_worker`` per worker, at most ``largest`` scenes each."""
+    size = max(1, min(largest, -(-scenes // max(1, workers * per_worker))))
+    return [(a, min(scenes, a + size)) for a in range(0, scenes, size)]
+
+
+def _generate_chunked(d: Path, spec: DatasetSpec, catalogue: Catalogue, files: dict[str, str], *,
+                      workers: int | None, scheduler: str | None, executor: Any | None, quiet: bool,
+                      progress_label: str) -> list[dict[str, Any]]:
+    """Generate every scene in chunks through an executor; adds the hashes to ``files``."""
+    from ccnord_usd.render.executor import make_executor
+
+    ex = executor if executor is not None else make_executor(workers, scheduler)
+    try:
+        bounds = chunk_bounds(spec.scenes, ex.workers)
+        jobs = [_ChunkJob(str(d.resolve()), spec, catalogue, a, b) for a, b in bounds]
+        by_chunk: dict[int, list[dict[str, Any]]] = {}
+        for j, (entries, hashes) in progress(ex.map_unordered(_generate_chunk, jobs), total=len(jobs),
+                                             desc=progress_label, quiet=quiet):
+            by_chunk[j] = entries
+            files.update(hashes)
+    finally:
+        if executor is None:
+            ex.close()
+    return [entry for j in range(len(jobs)) for entry in by_chunk[j]]

@@ -51,8 +51,15 @@ class VerifyReport:
                 "version_notes": self.version_notes}
 
 
-def verify_dataset(dataset_dir: Path, *, quiet: bool = True) -> VerifyReport:
-    """Regenerate ``dataset_dir`` from its manifest and compare every file."""
+def verify_dataset(dataset_dir: Path, *, quiet: bool = True, workers: int | None = None,
+                   scheduler: str | None = None) -> VerifyReport:
+    """Regenerate ``dataset_dir`` from its manifest and compare every file.
+
+    ``workers`` / ``scheduler`` regenerate in worker processes or on Dask (as
+    :func:`ccnord_usd.dataset.generate_dataset`); with a ``scheduler`` the regeneration goes to a
+    temporary ``.tmp-verify-*`` folder inside ``dataset_dir``, which the workers of a cluster see
+    on the shared filesystem (a local temporary folder would exist on this machine only).
+    """
     d = Path(dataset_dir)
     manifest = load_manifest(d)
     try:
@@ -65,8 +72,10 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True) -> VerifyReport:
         if recorded.get(name) != ver:
             report.version_notes.append(f"{name}: manifest has {recorded.get(name)}, running {ver}")
 
-    with tempfile.TemporaryDirectory(prefix="ccnord-verify-") as tmp:
-        fresh = generate_dataset(Path(tmp) / "dataset", spec, quiet=quiet, progress_label="verify").manifest
+    tmp_args = {"prefix": ".tmp-verify-", "dir": d} if scheduler is not None else {"prefix": "ccnord-verify-"}
+    with tempfile.TemporaryDirectory(**tmp_args) as tmp:
+        fresh = generate_dataset(Path(tmp) / "dataset", spec, quiet=quiet, progress_label="verify",
+                                 workers=workers, scheduler=scheduler).manifest
         fresh_root = Path(tmp) / "dataset"
         expected = fresh["files"]
         for rel in sorted(set(expected) | set(manifest["files"])):

@@ -37,3 +37,22 @@ def positive_int(text: str) -> int:
 def non_negative_int(text: str) -> int:
     """An integer >= 0."""
     return _integer(text, 0)
+
+
+def scheduler_address(text: str) -> str:
+    """``local`` or a Dask scheduler address ``tcp://HOST:PORT`` (checked for form only)."""
+    from ccnord_usd.render.dask_executor import check_scheduler_address
+
+    try:
+        return check_scheduler_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_scheduler_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--scheduler ADDRESS`` (run the jobs on Dask instead of the local process pool)."""
+    parser.add_argument(
+        "--scheduler", type=scheduler_address, default=None, metavar="ADDRESS",
+        help="run the jobs on Dask: 'local' starts a LocalCluster of --workers processes; tcp://HOST:PORT uses "
+             "a running Dask scheduler whose workers see DIR on a shared filesystem (default: local process pool)",
+    )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ccnord_usd.cli._args import non_negative_int, positive_int
+from ccnord_usd.cli._args import add_scheduler_argument, non_negative_int, positive_int
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,6 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
     p.add_argument("--workers", type=positive_int, default=1, metavar="N",
                    help="spread the scenes over N processes (default 1; each method still times one thread per image)")
+    add_scheduler_argument(p)
     p.add_argument("--sample", type=positive_int, default=None, metavar="N",
                    help="evaluate a seeded sample of N test images, stratified by setup, family and clean/noisy (reported as such)")
     p.add_argument("--sample-seed", type=non_negative_int, default=0, metavar="S", help="seed of --sample (default 0)")
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = run_benchmark(
         args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
-        workers=args.workers, sample=args.sample, sample_seed=args.sample_seed,
+        workers=args.workers, sample=args.sample, sample_seed=args.sample_seed, scheduler=args.scheduler,
     )
     if args.json:
         summary = {

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ccnord_usd.cli._args import non_negative_int, positive_int, resolution
+from ccnord_usd.cli._args import add_scheduler_argument, non_negative_int, positive_int, resolution
 from ccnord_usd.errors import CheckFailed, InputError
 
 
@@ -27,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--generator-version", default=None, metavar="VERSION",
                    help="scene model to generate with (default: the newest; 0.1.0 reproduces the first datasets)")
     g.add_argument("--force", action="store_true", help="replace a dataset already in DIR")
+    g.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                   help="generate chunks of scenes in N processes (default 1, with --scheduler local the number "
+                        "of cores; the files are the same for any N)")
+    add_scheduler_argument(g)
     g.add_argument("--json", action="store_true", help="print a JSON summary")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=run_generate)
@@ -36,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("dir", type=Path, help="dataset folder")
     v.add_argument("--json", action="store_true", help="print a JSON report")
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    v.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                   help="regenerate chunks of scenes in N processes (default 1, with --scheduler local the number of cores)")
+    add_scheduler_argument(v)
     v.set_defaults(func=run_verify)
 
     i = sub.add_parser("inspect", help="summarise a scene stage", description=(
@@ -73,7 +80,8 @@ def run_generate(args: argparse.Namespace) -> int:
         )
     except (KeyError, ValueError, TypeError) as exc:
         raise InputError(f"{args.recipe or 'recipe'}: {exc}") from exc
-    result = generate_dataset(args.dir, spec, force=args.force, quiet=args.quiet or args.json)
+    result = generate_dataset(args.dir, spec, force=args.force, quiet=args.quiet or args.json,
+                              workers=args.workers, scheduler=args.scheduler)
     if args.json:
         print(json.dumps({"dir": str(args.dir), "scenes": result.scene_count, "files": result.file_count}, sort_keys=True))
     elif not args.quiet:
@@ -84,7 +92,7 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_verify(args: argparse.Namespace) -> int:
     from ccnord_usd.verify import verify_dataset
 
-    report = verify_dataset(args.dir, quiet=args.json or args.quiet)
+    report = verify_dataset(args.dir, quiet=args.json or args.quiet, workers=args.workers, scheduler=args.scheduler)
     if args.json:
         print(json.dumps(report.to_json(), sort_keys=True))
     else:

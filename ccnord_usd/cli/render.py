@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from ccnord_usd.cli._args import non_negative_int, positive_int, resolution
+from ccnord_usd.cli._args import add_scheduler_argument, non_negative_int, positive_int, resolution
 from ccnord_usd.errors import InputError
 
 
@@ -53,6 +53,7 @@ def _run_render(args: argparse.Namespace) -> int:
             strategy=args.strategy,
             options=_options(args),
             workers=workers,
+            scheduler=args.scheduler,
             quiet=quiet,
             materialize=args.materialize,
         )
@@ -100,6 +101,7 @@ def register(subparsers) -> None:
     p.add_argument("--strategy", choices=("relight", "render"), default="relight", help="relight: render canonical once and derive every variant (default); render: render each variant")
     p.add_argument("--materialize", action="store_true", help="also write every derived variant's EXR file (relight; bit-identical to what the reader derives)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
+    add_scheduler_argument(p)
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")
     _add_render_options(p)
     p.set_defaults(func=_run_render)

@@ -386,13 +386,15 @@ def run_benchmark(
     sample: int | None = None,
     sample_seed: int = 0,
     executor=None,
+    scheduler: str | None = None,
 ) -> BenchmarkResult:
     """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
 
     ``sample`` N evaluates the stratified sample :func:`stratified_sample` (seed
     ``sample_seed``) instead of every test image.  ``executor`` (an object with
     ``map_unordered`` and ``close``, as :func:`ccnord_usd.render.executor.make_executor` gives)
-    replaces the one made for ``workers``; it is not closed.
+    replaces the one made for ``workers``; it is not closed.  ``scheduler`` (``"local"`` or
+    ``tcp://HOST:PORT``) runs the scene jobs on Dask instead of the local process pool.
 
     ``workers`` > 1 spreads the scenes over that many processes (each method still runs on one
     thread per image, so its run time keeps its meaning; the numbers are the same as with one
@@ -427,7 +429,7 @@ def run_benchmark(
     root_s = str(root.resolve())
     jobs = [_SceneJob(root_s, backend, tuple(images[i] for i in idx), methods) for idx in groups]
     measured: list[_ImageMeasurement | None] = [None] * len(images)
-    ex = make_executor(workers) if executor is None else executor
+    ex = make_executor(workers, scheduler) if executor is None else executor
     try:
         for j, out in progress(ex.map_unordered(_measure_scene, jobs), total=len(jobs), desc="benchmark", quiet=quiet):
             for i, m in zip(groups[j], out):

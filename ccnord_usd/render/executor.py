@@ -1,22 +1,21 @@
-"""Executors: map a picklable function over picklable jobs, serially or in worker processes.
+"""Executors: map a picklable function over picklable jobs, serially, in worker processes or on Dask.
 
-The render pipeline only needs :meth:`Executor.map_unordered` (results as they finish, each
-with its job's index) and :meth:`Executor.close`.  Backends never see the executor: a job
-function asks :func:`worker_backend` for the backend of its own process, which creates it on
-first use and keeps it for the life of the process (one GL context or Blender subprocess per
-worker, not per job).  A distributed engine therefore replaces :class:`ProcessExecutor`
-without touching the backends, e.g. with Dask::
+The render pipeline (and the benchmark, generation and verification) only needs
+:meth:`Executor.map_unordered` (results as they finish, each with its job's index) and
+:meth:`Executor.close`.  Backends never see the executor: a job function asks
+:func:`worker_backend` for the backend of its own process, which creates it on first use and
+keeps it for the life of the process (one GL context or Blender subprocess per worker, not per
+job).  :func:`make_executor` picks the engine:
 
-    class DaskExecutor:
-        def __init__(self, client): self.client = client
-        def map_unordered(self, fn, jobs):
-            futures = {self.client.submit(fn, job, pure=False): i for i, job in enumerate(jobs)}
-            for fut in dask.distributed.as_completed(futures):
-                yield futures[fut], fut.result()
-        def close(self): pass
+- one worker: :class:`SerialExecutor` (this process);
+- N workers: :class:`ProcessExecutor` (a local process pool, the default);
+- ``scheduler="local"`` or ``"tcp://HOST:PORT"``: :class:`ccnord_usd.render.dask_executor.DaskExecutor`
+  (a Dask ``LocalCluster`` of N worker processes, or an existing Dask cluster whose workers see
+  the dataset folder on a shared filesystem).  Each Dask worker process then holds its own
+  backend through :func:`worker_backend`, exactly like a process-pool worker.
 
-(each Dask worker process then holds its own backend through :func:`worker_backend`, exactly
-like a process-pool worker).
+Whatever the engine, callers collect results by job index, so outputs do not depend on the
+order in which jobs finish.
 """
 
 from __future__ import annotations
@@ -159,12 +158,33 @@ class ProcessExecutor:
         self.close()
 
 
-def make_executor(workers: int | None) -> SerialExecutor | ProcessExecutor:
-    """A :class:`SerialExecutor` for one worker, else a :class:`ProcessExecutor`.
+def make_executor(workers: int | None, scheduler: str | None = None, *, connect_timeout: float | None = None) -> Any:
+    """The executor for ``workers`` processes, or for a Dask ``scheduler``.
 
-    ``workers`` None or 0 means ``os.cpu_count()``.
+    Parameters
+    ----------
+    workers
+        Worker processes (None or 0: ``os.cpu_count()``).  Without ``scheduler``: 1 gives a
+        :class:`SerialExecutor`, more a :class:`ProcessExecutor`.  With ``scheduler="local"``:
+        the number of Dask worker processes; ignored for a scheduler address.
+    scheduler
+        None (the local process pool), ``"local"`` (a Dask ``LocalCluster``) or a Dask scheduler
+        address ``tcp://HOST:PORT``.
+    connect_timeout
+        Seconds to wait for a scheduler address (None: Dask's default).
+
+    Raises
+    ------
+    ValueError
+        For ``workers`` < 1.
+    InputError
+        For a malformed or unreachable scheduler address (see ``DaskExecutor``).
     """
     n = int(workers) if workers else (os.cpu_count() or 1)
     if n < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if scheduler is not None:
+        from ccnord_usd.render.dask_executor import DaskExecutor
+
+        return DaskExecutor(scheduler, n, connect_timeout=connect_timeout)
     return SerialExecutor() if n == 1 else ProcessExecutor(n)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 from scipy import ndimage
 
 from ccnord_usd.constancy import methods as M
 from ccnord_usd.constancy.methods.lsrs import lsrs
+from ccnord_usd.rng import rng_for
 from tests.test_constancy_scenes import (
     LIGHT,
     LIGHT_UNIT,
@@ -57,20 +60,82 @@ def test_shades_of_gray_limits():
     assert angle_deg(M.shades_of_gray(img, p=2000.0), white_patch) < 0.5
 
 
+def _gder(sigma, order):
+    """gDer's 1-D kernels written out from their definition (support 3 sigma, normalised moments)."""
+    r = int(np.floor(3 * sigma + 0.5))
+    x = np.arange(-r, r + 1.0)
+    g = np.exp(-(x**2) / (2 * sigma**2))
+    if order == 0:
+        return g / g.sum()
+    if order == 1:
+        k = -x * g
+        return k / np.sum(x * k)
+    k = (x**2 / sigma**4 - 1 / sigma**2) * g
+    k = k - k.mean()
+    return k / np.sum(0.5 * x**2 * k)
+
+
+def _correlate(ch, kx, ky):
+    """2-D correlation with the separable kernel ky (rows) x kx (columns), edges replicated: shifted sums."""
+    r = len(kx) // 2
+    p = np.pad(np.asarray(ch, float), r, mode="edge")
+    h, w = ch.shape
+    out = np.zeros((h, w))
+    for i, a in enumerate(ky):
+        for j, b in enumerate(kx):
+            out += a * b * p[i : i + h, j : j + w]
+    return out
+
+
 def _edges(img, order, sigma=2.0):
+    k0, k1, k2 = (_gder(sigma, o) for o in (0, 1, 2))
     out = []
     for c in range(3):
         ch = img[..., c].astype(float)
         if order == 1:
-            gx = ndimage.gaussian_filter(ch, sigma, order=(0, 1), mode="nearest", truncate=3.0)
-            gy = ndimage.gaussian_filter(ch, sigma, order=(1, 0), mode="nearest", truncate=3.0)
-            out.append(np.hypot(gx, gy))
+            out.append(np.hypot(_correlate(ch, k1, k0), _correlate(ch, k0, k1)))
         else:
-            gxx = ndimage.gaussian_filter(ch, sigma, order=(0, 2), mode="nearest", truncate=3.0)
-            gyy = ndimage.gaussian_filter(ch, sigma, order=(2, 0), mode="nearest", truncate=3.0)
-            gxy = ndimage.gaussian_filter(ch, sigma, order=(1, 1), mode="nearest", truncate=3.0)
-            out.append(np.sqrt(gxx**2 + 4 * gxy**2 + gyy**2))
+            lxx, lyy, lxy = _correlate(ch, k2, k0), _correlate(ch, k0, k2), _correlate(ch, k1, k1)
+            out.append(np.sqrt(lxx**2 + 4 * lxy**2 + lyy**2))
     return np.stack(out, axis=-1)
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.0, 2.0, 2.6])
+def test_derivative_kernels_are_normalised_as_gder(sigma):
+    from ccnord_usd.constancy.methods._derivatives import gder_kernel, kernel_radius
+
+    r = kernel_radius(sigma)
+    assert r == int(np.floor(3 * sigma + 0.5))
+    x = np.arange(-r, r + 1.0)
+    k0, k1, k2 = (gder_kernel(sigma, o) for o in (0, 1, 2))
+    assert k0.shape == k1.shape == k2.shape == (2 * r + 1,)
+    assert abs(k0.sum() - 1) < 1e-14
+    assert abs(np.sum(x * k1) - 1) < 1e-14 and abs(k1.sum()) < 1e-14  # a unit ramp gives exactly 1
+    assert abs(k2.sum()) < 1e-14  # zero mean: a constant gives 0 (scipy's order-2 kernel does not)
+    assert abs(np.sum(0.5 * x**2 * k2) - 1) < 1e-14  # x^2 / 2 gives exactly 1
+    for o, k in enumerate((k0, k1, k2)):
+        np.testing.assert_allclose(k, _gder(sigma, o), rtol=1e-12, atol=1e-16)
+
+
+def test_derivatives_exact_on_polynomials():
+    from ccnord_usd.constancy.methods._derivatives import gaussian_derivative
+
+    yy, xx = np.mgrid[0:40, 0:50].astype(float)
+    inner = (slice(8, -8), slice(8, -8))
+    ramp = 3.0 * xx - 2.0 * yy
+    np.testing.assert_allclose(gaussian_derivative(ramp, 2.0, 1, 0)[inner], 3.0, atol=1e-12)
+    np.testing.assert_allclose(gaussian_derivative(ramp, 2.0, 0, 1)[inner], -2.0, atol=1e-12)
+    para = 0.5 * (xx - 20) ** 2 + 7.0
+    np.testing.assert_allclose(gaussian_derivative(para, 2.0, 2, 0)[inner], 1.0, atol=1e-10)
+    np.testing.assert_allclose(gaussian_derivative(np.full((20, 30), 5.0), 2.0, 2, 0), 0.0, atol=1e-13)
+    np.testing.assert_allclose(gaussian_derivative(xx * yy, 2.0, 1, 1)[inner], 1.0, atol=1e-10)
+
+
+def test_gray_edge_2_ignores_a_constant_offset():
+    # Zero-mean kernels: adding a constant colour to every pixel changes no 2nd-order edge.
+    img = under(LIGHT, mondrian(purpose="offset")).astype(np.float64) * 0.5
+    shifted = img + np.array([0.2, 0.05, 0.1])
+    assert angle_deg(M.gray_edge_2(shifted), M.gray_edge_2(img)) < 1e-4
 
 
 @pytest.mark.parametrize("order, fn", [(1, M.gray_edge_1), (2, M.gray_edge_2)])
@@ -78,7 +143,7 @@ def test_gray_edge_is_the_minkowski_norm_of_derivatives(order, fn):
     img = under(LIGHT, mondrian())
     e = _interior(_edges(img, order), 3).reshape(-1, 3)
     expected = (e**5).mean(axis=0) ** (1 / 5)
-    np.testing.assert_allclose(fn(img), _unit(expected), atol=1e-10)
+    np.testing.assert_allclose(fn(img), _unit(expected), atol=1e-6)  # derivatives in float32
 
 
 @pytest.mark.parametrize("order, fn", [(1, M.gray_edge_1), (2, M.gray_edge_2)])
@@ -124,6 +189,155 @@ def test_lsrs_exact_when_every_block_has_a_white_pixel():
     refl[::25, ::25] = 1.0  # a white reference pixel in every 25 x 25 block
     img = refl * LIGHT * 0.7
     assert angle_deg(lsrs(img, patch_size=25), LIGHT) < 1e-10
+
+
+def _noisy_scene(purpose="noisy"):
+    img = under(LIGHT, mondrian(72, 90, 9, purpose=purpose)).astype(np.float64)
+    img[20:45, 10:50] = 0.0  # a black region: noise makes about half of it negative
+    return img + rng_for(0, 0, "tests:" + purpose).normal(0, 0.01, img.shape)
+
+
+def test_negative_pixels_policy_gray_world_and_shades_of_gray_use_abs():
+    img = _noisy_scene()
+    assert (img < 0).mean() > 0.05
+    x = np.abs(_interior(img, 1)).reshape(-1, 3)
+    np.testing.assert_allclose(M.gray_world(img), _unit(x.mean(axis=0)), atol=1e-12)
+    np.testing.assert_allclose(M.shades_of_gray(img), _unit((x**5).mean(axis=0) ** 0.2), atol=1e-12)
+    assert angle_deg(M.gray_world(img), M.gray_world(np.maximum(img, 0))) > 0.05  # not clipped to 0
+
+
+@pytest.mark.parametrize("order, fn", [(1, M.gray_edge_1), (2, M.gray_edge_2)])
+def test_negative_pixels_policy_gray_edge_filters_the_signed_image(order, fn):
+    img = _noisy_scene("noisy-ge")
+    e = _interior(_edges(img, order), 3).reshape(-1, 3)
+    np.testing.assert_allclose(fn(img), _unit((e**5).mean(axis=0) ** 0.2), atol=1e-6)
+    assert angle_deg(fn(img), fn(np.abs(img))) > 0.01  # |I| before the filter would differ
+
+
+def _pca_reference(img, percent=3.5):
+    """illuminantEstimator.m's rule, spelled out: column-major pixels, stable full sort, abs eigenvector."""
+    data = np.transpose(img, (1, 0, 2)).reshape(-1, 3).astype(float)  # MATLAB's reshape(img, [], 3)
+    n = len(data)
+    l = data.mean(axis=0)
+    l /= np.linalg.norm(l)
+    order = np.argsort(data @ l, kind="stable")
+    dark = order[: int(np.ceil(n * percent / 100))]
+    bright = order[int(np.floor(n * (100 - percent) / 100)) - 1 :]
+    sel = data[np.concatenate([dark, bright])]
+    vals, vecs = np.linalg.eigh(sel.T @ sel)
+    return _unit(np.abs(vecs[:, np.argmax(vals)]))
+
+
+def test_pca_selection_counts_follow_the_reference():
+    from ccnord_usd.constancy.methods.pca import selection_counts
+
+    assert selection_counts(1000, 3.5) == (35, 964)  # 35 dark; ranks 965..1000 (36) bright
+    assert selection_counts(2000, 3.5) == (70, 1929)  # an integer n p / 100 still gives one more bright pixel
+
+
+def test_pca_ranks_every_pixel_black_ones_included():
+    refl = mondrian(60, 80, 10, purpose="pca-black")
+    refl[10:40, 5:60] = 0.0  # a third of the pixels black: all of them rank at the dark end
+    img = under(LIGHT, refl)
+    ref = _pca_reference(img)
+    assert angle_deg(M.pca(img), ref) < 1e-9
+    lit = img[img.max(axis=2) > 0][None]  # dropping the black pixels first changes the estimate
+    assert angle_deg(_pca_reference(lit), ref) > 0.1
+
+
+def test_pca_ties_and_negative_pixels_as_the_reference():
+    img = np.round(under(LIGHT, mondrian(50, 70, 7, purpose="pca-ties")) * 8) / 8  # few values: ties everywhere
+    img[:, :12] = 1.0  # saturated pixels are ranked too
+    assert angle_deg(M.pca(img), _pca_reference(img)) < 1e-9
+    noisy = _noisy_scene("pca-noise")
+    assert angle_deg(M.pca(noisy), _pca_reference(noisy)) < 1e-9  # signed pixels, as the reference
+
+
+def _lsrs_reference(img, size):
+    """spatial_adaption_edge.m + demo, spelled out: odd size, blocks from the top left, smaller edge blocks."""
+    size = size + 1 if size % 2 == 0 else size
+    h, w, _ = img.shape
+    img = img.astype(float)
+    if size > min(h, w):
+        refl = img / img.reshape(-1, 3).max(axis=0)
+    elif size <= 1:
+        refl = np.ones_like(img)
+    else:
+        refl = np.zeros_like(img)
+        rows = list(range(0, (h // size) * size, size)) + ([(h // size) * size] if h % size else [])
+        cols = list(range(0, (w // size) * size, size)) + ([(w // size) * size] if w % size else [])
+        for r0 in rows:
+            for c0 in cols:
+                blk = img[r0 : min(r0 + size, h), c0 : min(c0 + size, w)]
+                m = blk.reshape(-1, 3).max(axis=0)
+                refl[r0 : r0 + blk.shape[0], c0 : c0 + blk.shape[1]] = np.where(m != 0, blk / np.where(m != 0, m, 1), 0)
+    return _unit(img.reshape(-1, 3).sum(axis=0) / refl.reshape(-1, 3).sum(axis=0))
+
+
+def test_lsrs_block_size_is_made_odd():
+    from ccnord_usd.constancy.methods.lsrs import block_size
+
+    assert block_size(100) == 101 and block_size(101) == 101 and block_size(15) == 15
+    img = under(LIGHT, mondrian(241, 350, 23, purpose="lsrs-odd"))
+    np.testing.assert_array_equal(lsrs(img), lsrs(img, patch_size=101))
+    assert angle_deg(lsrs(img, patch_size=100), lsrs(img, patch_size=99)) > 1e-3  # 101 is not 99
+
+
+@pytest.mark.parametrize("shape, size", [((241, 350), 100), ((90, 300), 100), ((64, 64), 1), ((50, 75), 25), ((202, 303), 100)])
+def test_lsrs_tiling_follows_the_reference(shape, size):
+    img = under(LIGHT, mondrian(*shape, 13, purpose="lsrs-tiles"))
+    img[: shape[0] // 3, : shape[1] // 4] = 0.0  # a black corner: blocks with maximum 0
+    assert angle_deg(lsrs(img, patch_size=size), _lsrs_reference(img, size)) < 1e-9
+    noisy = img + rng_for(0, 0, "tests:lsrs-noise").normal(0, 0.01, img.shape)
+    assert angle_deg(lsrs(noisy, patch_size=size), _lsrs_reference(noisy, size)) < 1e-9  # signed
+
+
+def _wge_reference(img, kappa=10.0, p=5.0, sigma=2.0, iterations=10, level=1.0):
+    """weightedGE.m's loop spelled out on the whole image (float64, cumulative division)."""
+    k0, k1 = _gder(sigma, 0), _gder(sigma, 1)
+    tmp = img.astype(float).copy()
+    ill = np.full(3, 1 / np.sqrt(3))
+    final = ill.copy()
+    b = int(np.floor(sigma)) + 1
+    for _ in range(iterations):
+        tmp = tmp / (np.sqrt(3) * ill)
+        dx = np.stack([_correlate(tmp[..., c], k1, k0) for c in range(3)])
+        dy = np.stack([_correlate(tmp[..., c], k0, k1) for c in range(3)])
+        mag = np.sqrt(dx**2 + dy**2)
+        spec = np.hypot(dx.sum(0), dy.sum(0)) / np.sqrt(3)
+        grad = np.sqrt((mag**2).sum(0))
+        keep = np.ones(tmp.shape[:2], bool)
+        keep[b:-b, b:-b] &= True
+        keep[:b], keep[-b:], keep[:, :b], keep[:, -b:] = False, False, False, False
+        keep &= ~ndimage.binary_dilation(tmp.max(axis=2) == level, np.ones((3, 3), bool))
+        keep &= mag.max(0) > 0
+        wgt = np.minimum((spec[keep] / grad[keep]) ** kappa, 1.0)
+        ill = np.array([np.sum((mag[c][keep] * wgt) ** p) ** (1 / p) for c in range(3)])
+        ill /= np.linalg.norm(ill)
+        final = final * ill
+        final /= np.linalg.norm(final)
+        if np.degrees(np.arccos(min(1.0, ill.sum() / np.sqrt(3)))) < 0.05:
+            break
+    return final
+
+
+def test_weighted_gray_edge_follows_the_reference_loop():
+    img = under(LIGHT, specular_scene(64, 80, purpose="wge-ref")).astype(np.float64)
+    img[10:30, 10:30] = 1.0  # clipped: masked (3x3 dilated) in the first iteration, where max == 1 exactly
+    assert angle_deg(M.weighted_gray_edge(img), _wge_reference(img)) < 1e-8
+    assert angle_deg(M.weighted_gray_edge(img), M.weighted_gray_edge(img, saturation_level=None)) > 1e-6
+    hdr = img * 1.5  # nothing equals the level: no pixel is masked as saturated (== test, not >=)
+    np.testing.assert_allclose(M.weighted_gray_edge(hdr), M.weighted_gray_edge(hdr, saturation_level=None), atol=1e-14)
+    noisy = _noisy_scene("wge-noise")
+    assert angle_deg(M.weighted_gray_edge(noisy), _wge_reference(noisy)) < 1e-8  # signed derivatives
+
+
+def test_weighted_gray_edge_stops_after_ten_iterations():
+    img = under(LIGHT, specular_scene(48, 64, purpose="wge-iter"))
+    ten = M.weighted_gray_edge(img, tolerance_deg=0.0)
+    np.testing.assert_array_equal(ten, M.weighted_gray_edge(img, tolerance_deg=0.0, max_iterations=10))
+    assert inspect.signature(M.weighted_gray_edge).parameters["max_iterations"].default == 10
+    assert angle_deg(ten, M.weighted_gray_edge(img, tolerance_deg=0.0, max_iterations=2)) > 1e-6  # still moving
 
 
 def test_grayness_index_and_msgp_find_the_gray_pixels():

@@ -5,7 +5,22 @@ Conventions (every estimator in :mod:`ccnord_usd.constancy.methods` follows them
 * The input is a linear RGB image of shape (H, W, 3), any real dtype.  It is
   converted to float64.  NaN or Inf anywhere raises :class:`InvalidImageError`
   (a :class:`ccnord_usd.errors.InputError` and a :class:`ValueError`).
-* Negative values (sensor or added noise) are clipped to 0 before estimation.
+* Negative values (sensor or added noise, spread around 0) follow ONE policy,
+  that of van de Weijer's ``general_cc.m``: they stay signed through linear
+  steps (sums, projections, filters) and the absolute value is taken where a
+  method needs a non-negative quantity, at the point where the reference takes
+  it.  Gray World / Shades of Gray / White Patch: ``|I|`` (general_cc's
+  ``abs()`` of unfiltered data); Gray-Edge and Weighted Gray-Edge: derivatives
+  of the signed image, then their magnitude (general_cc's ``abs()`` after
+  ``gDer``); PCA: signed projections and ``X^T X``, ``abs()`` of the eigenvector
+  (Cheng's code); LSRS: signed sums and block maxima (Gao's code).  Methods
+  that need non-negative pixels themselves (logarithms, chromaticities,
+  histograms) take ``|I|`` at the input: the helpers' default,
+  :data:`NEGATIVE_POLICY` = ``"abs"`` (:func:`apply_negative_policy`).
+  Taking ``|I|`` before a linear step instead biases it (folded noise does not
+  average out): on 9 noisy images (noise s.d. 0.005-0.01, up to 32 % black)
+  it moved Gray-Edge up to 1.9, LSRS 2.0 and PCA 0.49 degrees away from the
+  authors' code; clipping to 0 moved Gray World up to 2.0 degrees.
 * Values far above 1 (HDR) are accepted; the saturation mask of a method only
   removes pixels at or above its ``saturation_level`` (``None`` disables it).
 * ``mask`` is an optional (H, W) boolean array, True where a pixel may be used.
@@ -33,22 +48,39 @@ NEUTRAL: np.ndarray = np.full(3, 1.0 / math.sqrt(3.0))
 NEUTRAL.setflags(write=False)
 
 
+#: The policy for negative pixel values shared by every estimator: ``"abs"``
+#: (``|I|``, as ``general_cc.m`` does).  ``"keep"`` (signed values, for linear
+#: filtering before the absolute value is taken) and ``"clip"`` (0) are the
+#: other choices accepted by the helpers.
+NEGATIVE_POLICY = "abs"
+_NEGATIVE_CHOICES = ("abs", "keep", "clip")
+
+
 class InvalidImageError(InputError, ValueError):
     """An image that no estimator accepts (wrong shape, empty, NaN or Inf)."""
 
 
-def _check_finite(arr: np.ndarray) -> None:
-    """Raise InvalidImageError if ``arr`` holds NaN or Inf (max and min propagate both: no mask array)."""
+def _check_finite(arr: np.ndarray) -> float:
+    """Raise InvalidImageError if ``arr`` holds NaN or Inf (max and min propagate both: no mask array).
+
+    Returns the peak, the largest absolute value (0.0 for a black image).
+    """
+    hi, lo = arr.max(), arr.min()
     if arr.dtype.kind in "iub":
-        return
-    if np.isfinite(arr.max()) and np.isfinite(arr.min()):
-        return
+        return max(float(hi), -float(lo))
+    if np.isfinite(hi) and np.isfinite(lo):
+        return max(float(hi), -float(lo))
     bad = int(np.count_nonzero(~np.isfinite(arr)))
     raise InvalidImageError(f"image contains {bad} NaN or Inf value(s); estimators need finite linear RGB")
 
 
 def _validated(image: np.ndarray) -> np.ndarray:
     """``image`` as an array after the checks every method shares (shape, pixels, dtype, finite)."""
+    return _validated_and_peak(image)[0]
+
+
+def _validated_and_peak(image: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`_validated` and the image's peak (largest absolute value), from the same pass."""
     arr = np.asarray(image)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise InvalidImageError(f"expected an (H, W, 3) RGB image, got shape {arr.shape}")
@@ -56,11 +88,41 @@ def _validated(image: np.ndarray) -> np.ndarray:
         raise InvalidImageError(f"image has no pixels (shape {arr.shape})")
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
         raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
-    _check_finite(arr)
+    return arr, _check_finite(arr)
+
+
+def apply_negative_policy(arr: np.ndarray, negative: str = NEGATIVE_POLICY) -> np.ndarray:
+    """Apply a negative-value policy to a float array in place (and return it).
+
+    ``"abs"``: ``|x|`` (the shared policy, :data:`NEGATIVE_POLICY`); ``"keep"``:
+    unchanged; ``"clip"``: ``max(x, 0)``.
+    """
+    if negative == "abs":
+        np.abs(arr, out=arr)
+    elif negative == "clip":
+        np.maximum(arr, arr.dtype.type(0), out=arr)
+    elif negative != "keep":
+        raise ValueError(f"negative must be one of {_NEGATIVE_CHOICES}, got {negative!r}")
     return arr
 
 
-def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bool = False) -> np.ndarray:
+def validated_image(image: np.ndarray) -> np.ndarray:
+    """The input as an (H, W, 3) array after the shared checks (no copy, no conversion)."""
+    return _validated(image)
+
+
+def validated_image_and_peak(image: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`validated_image` and the peak (largest absolute value; 0.0 for a black image)."""
+    return _validated_and_peak(image)
+
+
+def as_linear_image(
+    image: np.ndarray,
+    *,
+    clip_negative: bool | None = None,
+    planes: bool = False,
+    negative: str = NEGATIVE_POLICY,
+) -> np.ndarray:
     """Validate an (H, W, 3) linear RGB image and return it as a float64 copy.
 
     With ``planes=True`` the copy is channel-first, (3, H, W) C-contiguous, which
@@ -71,21 +133,25 @@ def as_linear_image(image: np.ndarray, *, clip_negative: bool = True, planes: bo
     image
         (H, W, 3) real array.  H, W >= 1.
     clip_negative
-        Clip negative values (noise) to 0.
+        Deprecated spelling kept for callers: ``True`` means ``negative="clip"``,
+        ``False`` means ``negative="keep"``; ``None`` (default) uses ``negative``.
+    negative
+        Policy for negative values (noise): ``"abs"`` (default, the shared
+        policy: ``|I|`` as in ``general_cc.m``), ``"keep"`` or ``"clip"``.
 
     Raises
     ------
     InvalidImageError
         Wrong shape, no pixels, non-real dtype, or any NaN / Inf value.
     """
+    if clip_negative is not None:
+        negative = "clip" if clip_negative else "keep"
     arr = _validated(image)
     out = np.array(arr.transpose(2, 0, 1) if planes else arr, dtype=np.float64, order="C", copy=True)
-    if clip_negative:
-        np.maximum(out, 0.0, out=out)
-    return out
+    return apply_negative_policy(out, negative)
 
 
-def as_scaled_planes(image: np.ndarray) -> tuple[np.ndarray, float]:
+def as_scaled_planes(image: np.ndarray, *, negative: str = NEGATIVE_POLICY) -> tuple[np.ndarray, float]:
     """Validated (3, H, W) float32 planes divided by the image's peak, and the peak.
 
     For methods that filter whole images: float32 halves the memory traffic
@@ -93,11 +159,11 @@ def as_scaled_planes(image: np.ndarray) -> tuple[np.ndarray, float]:
     float64.  Dividing by the peak (largest absolute value; 1 for a black
     image) first means huge values cannot overflow and tiny ones do not become
     subnormal.  Absolute thresholds of a method (saturation level, dark level)
-    must be divided by the returned peak.  Negatives are clipped to 0; NaN / Inf
-    raise :class:`InvalidImageError` as in :func:`as_linear_image`.
+    must be divided by the returned peak.  Negatives follow ``negative`` (default
+    the shared policy ``"abs"``: ``|I|``); NaN / Inf raise
+    :class:`InvalidImageError` as in :func:`as_linear_image`.
     """
-    arr = _validated(image)
-    peak = max(float(arr.max()), -float(arr.min()))
+    arr, peak = _validated_and_peak(image)
     if not peak > 0.0:
         return np.zeros((3, *arr.shape[:2]), dtype=np.float32), 1.0
     src = arr.transpose(2, 0, 1)
@@ -106,8 +172,49 @@ def as_scaled_planes(image: np.ndarray) -> tuple[np.ndarray, float]:
         out *= np.float32(1.0 / peak)
     else:
         out = np.array(np.asarray(src, dtype=np.float64) * (1.0 / peak), dtype=np.float32, order="C")
-    np.maximum(out, np.float32(0.0), out=out)
-    return out, peak
+    return apply_negative_policy(out, negative), peak
+
+
+def as_planes64(image: np.ndarray, *, negative: str = NEGATIVE_POLICY) -> tuple[np.ndarray, float, np.ndarray]:
+    """Validated (3, H, W) float64 planes divided by a power of two, that power, and the validated input.
+
+    For methods whose result depends on small differences between pixels
+    (rankings, maxima) or that must follow float64 reference code closely: the
+    division by ``2**k`` (``k`` chosen so that the peak absolute value lies in
+    [1, 2); ``2**0`` for a black image) is exact, so the order of pixels and
+    every ratio are those of the input, while huge values cannot overflow in
+    squares and tiny ones do not become subnormal.  The third return value is
+    the validated (H, W, 3) input array (not a copy) for masks that must be
+    computed on the original values (saturation: ``max == level``).
+    """
+    arr, peak = _validated_and_peak(image)
+    scale = 1.0
+    if peak > 0.0:
+        scale = math.ldexp(1.0, math.frexp(peak)[1] - 1)
+    out = np.array(arr.transpose(2, 0, 1), dtype=np.float64, order="C", copy=True)
+    if scale != 1.0:
+        out *= 1.0 / scale
+    return apply_negative_policy(out, negative), scale, arr
+
+
+def saturated_pixels(arr: np.ndarray, level: float | None, *, equal: bool = False) -> np.ndarray:
+    """(H, W) bool: pixels of an (H, W, 3) image whose largest channel reaches ``level`` (not dilated).
+
+    ``equal=True`` tests ``max == level`` (Gijsenij's ``weightedGE.m``) instead of
+    ``max >= level`` (``general_cc.m``).  ``level=None``: no pixel.  The test is
+    made on the values given (the original input, before any scaling).
+    """
+    if level is None:
+        return np.zeros(arr.shape[:2], dtype=bool)
+    cmax = np.maximum(np.maximum(arr[..., 0], arr[..., 1]), arr[..., 2])
+    return cmax == level if equal else cmax >= level
+
+
+def dilate33(sat: np.ndarray) -> np.ndarray:
+    """3x3 dilation of a boolean (H, W) mask (outside the image counts as False: ``dilation33.m``)."""
+    if not sat.any():
+        return sat
+    return ndimage.binary_dilation(sat, structure=np.ones((3, 3), dtype=bool))
 
 
 def as_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:

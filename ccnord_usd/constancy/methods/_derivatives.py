@@ -1,12 +1,28 @@
-"""Gaussian derivatives of image channels (van de Weijer's ``gDer`` convention).
+"""Gaussian derivatives of image channels, following van de Weijer's ``gDer.m``.
 
-Kernels are sampled Gaussians (derivatives) truncated at 3 sigma, images are
-extended by replicating the edge pixel (MATLAB ``imfilter(..., 'replicate')``,
-scipy ``mode='nearest'``).  ``sigma = 0`` means no filtering (order 0) or
-central differences (order > 0).
+Kernel (1-D, separable), for ``sigma > 0``: support ``x = -r..r`` with
+``r = floor(3 sigma + 0.5)`` (the Gaussian is cut off at 3 sigma), sampled
+``G(x) = exp(-x^2 / (2 sigma^2))`` and
+
+* order 0: ``G / sum(G)`` (sums to 1);
+* order 1: ``-x G``, scaled so that ``sum(x k) = 1`` (a unit ramp gives exactly 1);
+* order 2: ``(x^2 / sigma^4 - 1 / sigma^2) G``, made zero-mean (its mean is
+  subtracted, so a constant gives exactly 0) and then scaled so that
+  ``sum(x^2 k / 2) = 1`` (a parabola ``x^2 / 2`` gives exactly 1).
+
+scipy's ``gaussian_filter(order=...)`` kernels are not normalised this way (its
+2nd-order kernel is not zero-mean and has ``sum(x^2 k / 2) = 0.921`` at sigma 2),
+which changes the balance of ``Lxx``, ``Lyy`` and ``Lxy`` in the 2nd-order edge
+strength.  The image is filtered by correlation (MATLAB ``filter2``) after
+replicating its edge pixels (``fill_border.m``; scipy ``mode='nearest'``), so
+the result has the input's size.  ``sigma = 0`` (which gDer cannot do: its
+kernel is 0/0) means no filtering (order 0) or central differences (order > 0).
 """
 
 from __future__ import annotations
+
+import functools
+import math
 
 import numpy as np
 from scipy import ndimage
@@ -14,10 +30,46 @@ from scipy import ndimage
 TRUNCATE = 3.0
 
 
+def kernel_radius(sigma: float) -> int:
+    """Half-width of the kernels: ``floor(3 sigma + 0.5)`` pixels (gDer's ``filtersize``)."""
+    return int(math.floor(TRUNCATE * float(sigma) + 0.5))
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel(sigma: float, order: int) -> np.ndarray:
+    r = kernel_radius(sigma)
+    x = np.arange(-r, r + 1, dtype=np.float64)
+    g = np.exp(x * x / (-2.0 * sigma * sigma)) / (math.sqrt(2.0 * math.pi) * sigma)
+    if order == 0:
+        k = g / g.sum()
+    elif order == 1:
+        k = -(x / sigma**2) * g
+        k = k / np.sum(x * k)
+    elif order == 2:
+        k = (x * x / sigma**4 - 1.0 / sigma**2) * g
+        k = k - k.sum() / k.size
+        k = k / np.sum(0.5 * x * x * k)
+    else:
+        raise ValueError(f"derivative order must be 0, 1 or 2, got {order}")
+    k.setflags(write=False)
+    return k
+
+
+def gder_kernel(sigma: float, order: int) -> np.ndarray:
+    """The 1-D correlation kernel of ``gDer`` (float64, length ``2 r + 1``); see the module docstring."""
+    if not sigma > 0:
+        raise ValueError(f"sigma must be > 0 for a Gaussian kernel, got {sigma}")
+    return _kernel(float(sigma), int(order))
+
+
 def gaussian_derivative(channel: np.ndarray, sigma: float, dx: int, dy: int) -> np.ndarray:
-    """The (dy, dx)-th Gaussian derivative of a 2-D array (x = column, y = row)."""
+    """The (dy, dx)-th Gaussian derivative of a 2-D array (x = column, y = row), gDer's kernels.
+
+    The output has the input's dtype (float32 stays float32; scipy accumulates in float64).
+    """
     if sigma > 0:
-        return ndimage.gaussian_filter(channel, sigma, order=(dy, dx), mode="nearest", truncate=TRUNCATE)
+        out = ndimage.correlate1d(channel, gder_kernel(sigma, dx), axis=1, mode="nearest")
+        return ndimage.correlate1d(out, gder_kernel(sigma, dy), axis=0, mode="nearest", output=out)
     out = channel
     for axis, n in ((1, dx), (0, dy)):
         for _ in range(n):
@@ -36,7 +88,7 @@ def gradient_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def second_order_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
-    """sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2), van de Weijer's 2nd-order edge strength."""
+    """sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2), van de Weijer's 2nd-order edge strength (``norm_derivative.m``)."""
     gxx = gaussian_derivative(channel, sigma, 2, 0)
     gyy = gaussian_derivative(channel, sigma, 0, 2)
     gxy = gaussian_derivative(channel, sigma, 1, 1)

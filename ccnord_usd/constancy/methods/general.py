@@ -2,10 +2,24 @@
 
 The estimate of channel c is the Minkowski p-norm over the kept pixels of the
 n-th order Gaussian-derivative edge strength of channel c (n = 0: the smoothed
-channel itself).  Gray World is (0, 1, 0), Shades of Gray (0, p, 0), White
-Patch (0, inf, 0), Gray-Edge (1 or 2, p, sigma).  Kept pixels: not saturated
-(max channel >= ``saturation_level``, dilated 3x3), not within ``sigma + 1``
-pixels of the border, and inside the user mask.
+channel itself), with gDer's kernels (:mod:`._derivatives`).  Gray World is
+(0, 1, 0), Shades of Gray (0, p, 0), White Patch (0, inf, 0), Gray-Edge (1 or
+2, p, sigma).  Kept pixels, as in ``general_cc.m``: not saturated (max channel
+of the input >= ``saturation_level``, 3x3 dilated), not within
+``floor(sigma) + 1`` pixels of the border (``set_border(mask, sigma + 1)``),
+and inside the user mask.
+
+Negative pixels (noise): ``general_cc.m`` takes ``abs()`` of the data whose
+Minkowski norm it computes.  Without filtering (Gray World, Shades of Gray,
+White Patch) that is ``|I|``, the shared policy of
+:mod:`ccnord_usd.constancy._image`; with filtering the signed image is filtered
+and the absolute value of the result is used (for derivatives the edge
+magnitude is non-negative anyway), exactly as in the reference.
+
+Deviations from ``general_cc.m`` (kept on purpose): a mask that removes every
+pixel falls back to all pixels (the reference divides 0 by 0); ``sigma = 0``
+with derivatives uses central differences (gDer's kernel is 0/0 there);
+the Minkowski mean is taken instead of the sum (the same direction).
 
 References
 ----------
@@ -20,16 +34,24 @@ import math
 import numpy as np
 
 from ccnord_usd.constancy._image import (
+    apply_negative_policy,
     as_linear_image,
     as_scaled_planes,
     as_mask,
+    dilate33,
     finish,
     minkowski_mean,
     or_all,
     remove_border,
+    saturated_pixels,
     saturation_keep,
+    validated_image,
 )
 from ccnord_usd.constancy.methods._derivatives import gaussian_derivative, gradient_magnitude, second_order_magnitude
+
+
+#: What the filtering path does with negative values before filtering: "keep" (signed), as general_cc.m.
+FILTER_NEGATIVE = "keep"
 
 
 def kept_pixels(
@@ -71,15 +93,17 @@ def general_cc(
     mask
         (H, W) bool, True where pixels may be used.
     saturation_level
-        Pixels whose largest channel reaches it are removed (3x3 dilated).  The
-        reference uses the clip level of the data (255 for 8-bit); the rendered
-        datasets are exposure-scaled to [0, 1], so the default is 1.0.
+        Pixels whose largest channel (of the input as given) reaches it are
+        removed (3x3 dilated).  The reference uses 255 on 8-bit-scaled data; the
+        rendered datasets are exposure-scaled to [0, 1], so the default is 1.0.
+        ``None``: no saturation mask.
 
     Notes
     -----
     With derivatives or smoothing (``njet > 0`` or ``sigma > 0``) the image is
-    filtered in float32 after division by its peak (statistics in float64);
-    Gray World / Shades of Gray / White Patch work in float64.
+    filtered in float32 after division by its peak (statistics in float64;
+    about 1e-5 degrees from float64 filtering); Gray World / Shades of Gray /
+    White Patch work in float64.  Negative values: see the module docstring.
 
     Returns
     -------
@@ -92,14 +116,21 @@ def general_cc(
     if sigma < 0:
         raise ValueError(f"sigma must be >= 0, got {sigma}")
     if njet == 0 and sigma == 0:
-        img = as_linear_image(image, planes=True)  # plain statistics: float64, exact
-        scale = 1.0
+        # plain statistics: float64; the saturation test on the signed input, then |I| (general_cc's abs)
+        img = as_linear_image(image, planes=True, negative="keep")
+        sat = saturated_pixels(img.transpose(1, 2, 0), saturation_level)
+        apply_negative_policy(img, "abs")
     else:
-        # Filtering: float32 planes divided by the peak (derivative squares cannot overflow).
-        img, scale = as_scaled_planes(image)
-    keep = kept_pixels(img, mask, saturation_level, int(math.floor(sigma)) + 1, scale)
-    if not float(img.max()) > 0.0:
-        return finish(np.zeros(3))
+        # Filtering: float32 planes divided by the peak (derivative squares cannot overflow),
+        # signed as in general_cc.m, which takes abs() of the filter output.
+        arr = validated_image(image)
+        sat = saturated_pixels(arr, saturation_level)  # on the input values, before any scaling
+        img, _ = as_scaled_planes(arr, negative=FILTER_NEGATIVE)
+    keep = as_mask(mask, img.shape[1:])
+    keep &= ~dilate33(sat)
+    keep = or_all(remove_border(keep, int(math.floor(sigma)) + 1))
+    if not (float(img.max()) > 0.0 or float(img.min()) < 0.0):
+        return finish(np.zeros(3))  # black image
     everything = bool(keep.all())
     est = np.empty(3)
     for c in range(3):

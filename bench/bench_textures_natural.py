@@ -57,6 +57,14 @@ def main() -> None:
         all_cpu += cpu
         print("  " + _row(kind, times, f"CPU time median {np.median(cpu):6.2f} ms"))
     print("  " + _row("ALL KINDS", everything, f"CPU time median {np.median(all_cpu):6.2f} ms"))
+    legacy, legacy_cpu = [], []
+    for kind in textures.TEXTURE_KINDS:  # the same run, for comparison: generator 0.1.0's textures
+        for i in range(args.repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            textures.make_texture(kind, np.random.default_rng(i + 1), args.size)
+            legacy.append((time.perf_counter() - t0) * 1e3)
+            legacy_cpu.append((time.process_time() - c0) * 1e3)
+    print("  " + _row("0.1.0 KINDS", legacy, f"CPU time median {np.median(legacy_cpu):6.2f} ms"))
 
     spec = replace(spec_from_recipe(args.seed, 1), texture_pool_size=args.pool, texture_size=args.size)
     for version in (spec.generator_version, LEGACY_GENERATOR_VERSION):

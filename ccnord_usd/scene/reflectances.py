@@ -38,6 +38,7 @@ from ccnord_usd.scene.textures import pick_distinct
 __all__ = [
     "PALETTE_PATH",
     "NEAR_NEUTRAL_CHROMA",
+    "NEUTRAL_LIGHTNESS_SKEW",
     "RGB_TO_XYZ",
     "Palette",
     "load_palette",
@@ -59,6 +60,11 @@ NEAR_NEUTRAL_CHROMA = 5.0
 RGB_TO_XYZ = np.array(
     [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]], dtype=np.float64
 )
+
+#: Near-neutral lightness is ``L0 + (L1 - L0) * u**skew`` over the neutral entries' L* range
+#: [L0, L1] = [10, 97], u uniform: light greys and whites (walls, paper, appliances) are commoner than
+#: dark greys; median L* 63 (a choice, docs/scenes.md).
+NEUTRAL_LIGHTNESS_SKEW = 0.7
 
 #: Largest lightness gap (L*) between a grey and the chromatic colour that tints it.
 _TINT_LIGHTNESS_GAP = 8.0
@@ -166,12 +172,12 @@ def load_palette(path: str | None = None) -> Palette:
 
 def _near_neutral(rng: np.random.Generator, n: int, palette: Palette) -> np.ndarray:
     """``(n, 3)`` near-neutral albedos: a grey between the two neutral entries around a lightness
-    drawn uniformly in the neutral entries' L* range, tinted towards a low-chroma entry of similar
+    drawn in the neutral entries' L* range (``L0 + (L1 - L0) u**NEUTRAL_LIGHTNESS_SKEW``), tinted towards a low-chroma entry of similar
     lightness (within 8 L*) by a random amount, halved until C*ab is below the threshold.  Each is a
     convex mix of palette entries."""
     greys = palette.neutral
     lightness = palette.lab[greys, 0]
-    target = rng.uniform(lightness[0], lightness[-1], size=n)
+    target = lightness[0] + (lightness[-1] - lightness[0]) * rng.random(n) ** NEUTRAL_LIGHTNESS_SKEW
     pick = rng.random(n)
     amount = rng.random(n)
     grey = np.stack([np.interp(target, lightness, palette.rgb[greys, c]) for c in range(3)], axis=-1)

@@ -3,6 +3,10 @@
 1st order: per-channel gradient magnitude sqrt(Lx^2 + Ly^2); 2nd order:
 sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2); Gaussian scale sigma = 2, p = 5
 (``general_cc(1, 5, 2)`` and ``general_cc(2, 5, 2)``, the reference demo).
+Derivatives use ``gDer.m``'s normalised kernels (see
+:mod:`ccnord_usd.constancy.methods._derivatives`) on the signed image (noise
+stays signed; the edge magnitude is non-negative), replicated edges; a border
+of ``floor(sigma) + 1`` pixels and saturated pixels (3x3 dilated) are removed.
 
 References
 ----------

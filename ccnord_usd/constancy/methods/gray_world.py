@@ -1,7 +1,9 @@
 """Gray World: the average reflectance of a scene is achromatic.
 
 Estimate = mean of each channel over the kept pixels; ``general_cc(0, 1, 0)``
-(1-pixel border and saturated pixels removed, as in the reference code).
+(1-pixel border and saturated pixels, max channel >= ``saturation_level``
+3x3 dilated, removed, as in the reference code).  Negative pixels (noise)
+count as ``|I|``, as ``general_cc.m``'s ``abs()``.  Computed in float64.
 
 References
 ----------

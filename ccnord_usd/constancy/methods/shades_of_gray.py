@@ -2,7 +2,8 @@
 
 Default p = 5 (van de Weijer's demo settings, ``general_cc(0, 5, 0)``); p = 1 is
 Gray World, p = inf White Patch.  Values are normalised by their maximum before
-powering, so any p is safe from overflow.
+powering, so any p is safe from overflow.  Masks (border, saturation) as Gray
+World; negative pixels count as ``|I|`` (``general_cc.m``'s ``abs()``).
 
 References
 ----------

@@ -20,6 +20,15 @@ DEFAULT_RECIPE = RECIPE_DIR / "default.json"
 
 SETUPS = ("closeup", "indoor")
 
+#: Exposure rules: ``percentile`` (generator 0.2.0: the light intensity puts the ``exposure_percentile``-th
+#: percentile of the canonical luminance, estimated by ray casting, at ``exposure_target``;
+#: see ``ccnord_usd/scene/exposure.py``).  Generator 0.1.0 has its fixed rule ``I = pi * d_min^2``.
+EXPOSURE_RULES = ("percentile",)
+#: Spec fields that generator 0.1.0 neither uses nor writes into the manifest.
+DEFAULT_EXPOSURE = {"exposure_rule": "percentile", "exposure_percentile": 99.0, "exposure_target": 0.8,
+                    "exposure_clip_fraction": 0.001, "exposure_median_max": 0.3}
+_FIELDS_AFTER_0_1_0 = ("generator_version", *DEFAULT_EXPOSURE)
+
 
 @dataclass(frozen=True)
 class NoisePolicy:
@@ -72,6 +81,13 @@ class DatasetSpec:
         The scene model (one of :data:`ccnord_usd.version.GENERATOR_VERSIONS`); new datasets get
         :data:`ccnord_usd.version.GENERATOR_VERSION`, and ``0.1.0`` still makes the first datasets
         byte for byte.
+    exposure_rule, exposure_percentile, exposure_target, exposure_clip_fraction, exposure_median_max
+        Generator 0.2.0's exposure (``ccnord_usd/scene/exposure.py``): with rule ``percentile`` the
+        canonical image's ``exposure_percentile``-th percentile of luminance (Rec.709 Y, estimated by
+        ray casting) is put at ``exposure_target`` (0 < target < 1), unless more than
+        ``exposure_clip_fraction`` of the pixels would clip (a channel above 1) or the median luminance
+        would exceed ``exposure_median_max``; then the intensity is lowered until neither does.  Not
+        used by generator 0.1.0, and left out of its manifests.
     """
 
     seed: int
@@ -87,6 +103,11 @@ class DatasetSpec:
     user_meshes: str | None = None
     user_textures: str | None = None
     generator_version: str = GENERATOR_VERSION
+    exposure_rule: str = DEFAULT_EXPOSURE["exposure_rule"]
+    exposure_percentile: float = DEFAULT_EXPOSURE["exposure_percentile"]
+    exposure_target: float = DEFAULT_EXPOSURE["exposure_target"]
+    exposure_clip_fraction: float = DEFAULT_EXPOSURE["exposure_clip_fraction"]
+    exposure_median_max: float = DEFAULT_EXPOSURE["exposure_median_max"]
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -104,6 +125,19 @@ class DatasetSpec:
             raise ValueError("asset pools need at least 2 entries each")
         if self.generator_version not in GENERATOR_VERSIONS:
             raise ValueError(f"generator_version must be one of {', '.join(GENERATOR_VERSIONS)}, got {self.generator_version!r}")
+        if self.exposure_rule not in EXPOSURE_RULES:
+            raise ValueError(f"exposure_rule must be one of {', '.join(EXPOSURE_RULES)}, got {self.exposure_rule!r}")
+        if not 0.0 < self.exposure_percentile <= 100.0:
+            raise ValueError(f"exposure_percentile must be in (0, 100], got {self.exposure_percentile}")
+        if not 0.0 < self.exposure_target < 1.0:
+            raise ValueError(f"exposure_target must be in (0, 1), got {self.exposure_target}")
+        if not 0.0 < self.exposure_clip_fraction < 1.0:
+            raise ValueError(f"exposure_clip_fraction must be in (0, 1), got {self.exposure_clip_fraction}")
+        if not 0.0 < self.exposure_median_max < 1.0:
+            raise ValueError(f"exposure_median_max must be in (0, 1), got {self.exposure_median_max}")
+        if self.generator_version == LEGACY_GENERATOR_VERSION:  # unused there: one canonical 0.1.0 spec
+            for name, value in DEFAULT_EXPOSURE.items():
+                object.__setattr__(self, name, value)
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-serialisable dict (lists for tuples), the form stored in the manifest."""
@@ -114,7 +148,8 @@ class DatasetSpec:
         d["noise"] = {"noisy_fraction": self.noise.noisy_fraction, "variances": list(self.noise.variances)}
         d["illuminant_sources"] = {k: v for k, v in self.illuminant_sources}
         if self.generator_version == LEGACY_GENERATOR_VERSION:
-            del d["generator_version"]  # the form of manifests written before the field existed
+            for name in _FIELDS_AFTER_0_1_0:  # the form of manifests written before these fields existed
+                del d[name]
         return d
 
     @classmethod
@@ -135,6 +170,11 @@ class DatasetSpec:
             user_meshes=d.get("user_meshes"),
             user_textures=d.get("user_textures"),
             generator_version=str(d.get("generator_version", LEGACY_GENERATOR_VERSION)),
+            exposure_rule=str(d.get("exposure_rule", DEFAULT_EXPOSURE["exposure_rule"])),
+            exposure_percentile=float(d.get("exposure_percentile", DEFAULT_EXPOSURE["exposure_percentile"])),
+            exposure_target=float(d.get("exposure_target", DEFAULT_EXPOSURE["exposure_target"])),
+            exposure_clip_fraction=float(d.get("exposure_clip_fraction", DEFAULT_EXPOSURE["exposure_clip_fraction"])),
+            exposure_median_max=float(d.get("exposure_median_max", DEFAULT_EXPOSURE["exposure_median_max"])),
         )
 
 
@@ -158,5 +198,10 @@ def spec_from_recipe(seed: int, scenes: int, recipe: dict[str, Any] | None = Non
         texture_size=int(r["texture_size"]),
         generator_version=str(r.get("generator_version", GENERATOR_VERSION)),
     )
+    exposure = r.get("exposure")
+    if exposure is not None:
+        values.update(exposure_rule=str(exposure["rule"]), exposure_percentile=float(exposure["percentile"]),
+                      exposure_target=float(exposure["target"]), exposure_clip_fraction=float(exposure["clip_fraction"]),
+                      exposure_median_max=float(exposure["median_max"]))
     values.update({k: v for k, v in overrides.items() if v is not None})
     return DatasetSpec(**values)

@@ -89,6 +89,9 @@ class SceneDescription:
     illuminants: tuple[Illuminant, ...]
     noise: tuple[tuple[str, NoiseDescription], ...]
     generator_version: str
+    #: Generator 0.2.0: the composition facts of the ray-cast estimate (a
+    #: :class:`ccnord_usd.scene.composition.CompositionReport`); None for 0.1.0.
+    composition: object | None = None
 
     @property
     def name(self) -> str:

@@ -23,6 +23,8 @@ Every draw comes from ``rng_for(seed, index, purpose)``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
@@ -36,8 +38,11 @@ from ccnord_usd.scene.description import (
     PlacedObject,
     SceneDescription,
 )
-from ccnord_usd.scene.pool import AssetPool, room_asset_id, surface_asset_id
+from ccnord_usd.scene.composition import MAX_MISS_FRACTION, MAX_OBJECT_COVERAGE, composition_report
+from ccnord_usd.scene.exposure import ExposureRule, SceneRayCaster, intensity_for_target, scene_meshes
+from ccnord_usd.scene.pool import AssetPool, cyclorama_asset_id, room_asset_id, surface_asset_id
 from ccnord_usd.spec import DatasetSpec
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION
 
 #: Camera rig (``stages/layers/camera_rig.usda``): a 35 mm lens on a 36 mm wide sensor.
 FOCAL_LENGTH_MM = 35.0
@@ -50,16 +55,95 @@ _GAP_M = 0.01  # clearance between footprints of neighbouring objects
 #: pixel by 1; a light close to some surface would leave the rest of the image dark.
 LIGHT_CANDIDATES = 24
 
+#: Generator 0.2.0 picks each surface's texture by its role (ccnord_usd.scene.materials.pick_texture).
+_ROLE_TEXTURES = True
+
 #: With user folders, the expected share of objects (and surfaces) that take a user mesh (texture).
 USER_ASSET_SHARE = 0.5
 
 
 def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, index: int) -> SceneDescription:
-    """The description of scene ``index`` of the dataset ``spec`` (pure, deterministic)."""
+    """The description of scene ``index`` of the dataset ``spec`` (pure, deterministic).
+
+    The spec's generator version selects the scene model: ``0.1.0`` (flat support surface, light
+    farthest from all geometry, ``I = pi * d_min^2``) or ``0.2.0`` (cyclorama backdrop, composition
+    rules and camera-like exposure, see :mod:`ccnord_usd.scene.composition`).  Both share the asset
+    picks and the object layout.
+    """
     if not 0 <= index < spec.scenes:
         raise ValueError(f"scene index {index} outside 0..{spec.scenes - 1}")
     setup = scene_setup(spec, index)
     rng = rng_for(spec.seed, index, "layout")
+    layout = _layout(spec, pool, index, setup, rng, _texture_picker(spec, pool, rng))
+    aspect = spec.resolution[0] / spec.resolution[1]
+    vertical_aperture = HORIZONTAL_APERTURE_MM / aspect
+    illuminants = catalogue.scene_illuminants(spec.seed, index)
+    composition = None
+    support = layout.support
+    if spec.generator_version == LEGACY_GENERATOR_VERSION:
+        half_fov = math.atan(min(HORIZONTAL_APERTURE_MM, vertical_aperture) / 2.0 / FOCAL_LENGTH_MM)
+        if layout.room is None:
+            camera, light = _closeup_camera_and_light(rng, layout.centre, layout.content_radius, half_fov, layout.boxes, vertical_aperture)
+        else:
+            camera, light = _indoor_camera_and_light(rng, layout.centre, layout.room, layout.discs, layout.boxes, vertical_aperture)
+    else:
+        support, camera, light, composition = _compose(spec, pool, rng, layout, vertical_aperture)
+
+    return SceneDescription(
+        dataset_seed=spec.seed,
+        index=index,
+        setup=setup,
+        resolution=spec.resolution,
+        objects=(support, *layout.placed),
+        camera=camera,
+        light=light,
+        illuminants=illuminants,
+        noise=noise_for_scene(spec, index),
+        generator_version=spec.generator_version,
+        composition=composition,
+    )
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Assets and object placement of a scene (shared by every generator version)."""
+
+    support: PlacedObject
+    placed: tuple[PlacedObject, ...]
+    discs: tuple[tuple[float, float, float], ...]
+    boxes: tuple[tuple[np.ndarray, np.ndarray], ...]
+    room: tuple[float, float, float] | None
+    centre: np.ndarray
+    content_radius: float
+
+
+def _texture_picker(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator) -> Callable[[str], str]:
+    """``pick(role) -> texture id`` drawing from the scene's rng.
+
+    Generator 0.1.0: uniform over the procedural textures (half the surfaces from the user folder
+    when one is given), whatever the role.  Later versions use
+    :func:`ccnord_usd.scene.materials.pick_texture` where it exists.
+    """
+    procedural_textures = [t for t in pool.texture_ids() if not t.startswith("user_")]
+    user_textures = [t for t in pool.texture_ids() if t.startswith("user_")]
+
+    def pick_legacy(role: str) -> str:
+        # With a user folder, half the surfaces (on average) show a user image.
+        if user_textures and rng.random() < USER_ASSET_SHARE:
+            return user_textures[int(rng.integers(len(user_textures)))]
+        return procedural_textures[int(rng.integers(len(procedural_textures)))]
+
+    if spec.generator_version == LEGACY_GENERATOR_VERSION or not _ROLE_TEXTURES:
+        return pick_legacy
+    try:
+        from ccnord_usd.scene.materials import pick_texture as pick_by_role
+    except ImportError:
+        return pick_legacy
+    return lambda role: pick_by_role(rng, pool, role)
+
+
+def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.random.Generator,
+            pick_texture: Callable[[str], str]) -> _Layout:
     lead = _lead_asset(spec, pool, index)
     excluded = {lead}
     if index + 1 < spec.scenes and scene_setup(spec, index + 1) == setup:
@@ -67,14 +151,6 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
     all_ids = pool.mesh_ids(setup)
     candidates = [m for m in all_ids if m not in excluded and not m.startswith("user_")]
     user_meshes = [m for m in all_ids if m not in excluded and m.startswith("user_")]
-    procedural_textures = [t for t in pool.texture_ids() if not t.startswith("user_")]
-    user_textures = [t for t in pool.texture_ids() if t.startswith("user_")]
-
-    def pick_texture() -> str:
-        # With a user folder, half the surfaces (on average) show a user image.
-        if user_textures and rng.random() < USER_ASSET_SHARE:
-            return user_textures[int(rng.integers(len(user_textures)))]
-        return procedural_textures[int(rng.integers(len(procedural_textures)))]
 
     n_objects = int(rng.integers(3, 8))
     n_user = min(int(rng.binomial(n_objects - 1, USER_ASSET_SHARE)), len(user_meshes)) if user_meshes else 0
@@ -87,7 +163,7 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         support = PlacedObject(
             name="Surface",
             mesh=surface_asset_id(),
-            textures=(("", pick_texture()),),
+            textures=(("", pick_texture("closeup_surface")),),
             transform=_translation((0.0, 0.0, 0.0)),
         )
         room = None
@@ -96,8 +172,8 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         depth = 3.0 + 0.5 * int(rng.integers(0, 7))
         height = (2.5, 2.75, 3.0)[int(rng.integers(0, 3))]
         half_extent = (width / 2 - 0.35, depth / 2 - 0.35)
-        wall_tex = pick_texture()
-        floor_tex = pick_texture()
+        wall_tex = pick_texture("wall")
+        floor_tex = pick_texture("floor")
         parts = pool.parts(room_asset_id(width, depth, height))
         support = PlacedObject(
             name="Room",
@@ -129,35 +205,21 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
             PlacedObject(
                 name=f"obj_{k:02d}",
                 mesh=mesh_id,
-                textures=(("", pick_texture()),),
+                textures=(("", pick_texture("object")),),
                 transform=transform,
             )
         )
 
     lo = np.min([b[0] for b in boxes], axis=0)
     hi = np.max([b[1] for b in boxes], axis=0)
-    centre = (lo + hi) / 2.0
-    content_radius = float(np.linalg.norm(hi - lo) / 2.0)
-    aspect = spec.resolution[0] / spec.resolution[1]
-    vertical_aperture = HORIZONTAL_APERTURE_MM / aspect
-    half_fov = math.atan(min(HORIZONTAL_APERTURE_MM, vertical_aperture) / 2.0 / FOCAL_LENGTH_MM)
-
-    if room is None:
-        camera, light = _closeup_camera_and_light(rng, centre, content_radius, half_fov, boxes, vertical_aperture)
-    else:
-        camera, light = _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
-
-    return SceneDescription(
-        dataset_seed=spec.seed,
-        index=index,
-        setup=setup,
-        resolution=spec.resolution,
-        objects=(support, *placed),
-        camera=camera,
-        light=light,
-        illuminants=catalogue.scene_illuminants(spec.seed, index),
-        noise=noise_for_scene(spec, index),
-        generator_version=spec.generator_version,
+    return _Layout(
+        support=support,
+        placed=tuple(placed),
+        discs=tuple(discs),
+        boxes=tuple(boxes),
+        room=room,
+        centre=(lo + hi) / 2.0,
+        content_radius=float(np.linalg.norm(hi - lo) / 2.0),
     )
 
 
@@ -231,6 +293,156 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
         d_min = min(float(light_pos[2]), *walls, *(_box_distance(light_pos, lo, hi) for lo, hi in boxes))
         candidates.append((d_min, light_pos))
     return camera, _pick_light(candidates, light_radius)
+
+
+# -- generator 0.2.0: composition rules and camera-like exposure ---------------------------------
+
+#: Cameras tried per scene, and lights per camera, before the best pair found is kept (0.2.0).
+CAMERA_ATTEMPTS = 4
+LIGHT_ATTEMPTS = 4
+#: A pair this dark (fraction of black rays) or better ends the search at once; otherwise the best
+#: acceptable pair found after ACCEPTABLE_AFTER_CAMERAS cameras is kept.
+GOOD_BLACK_FRACTION = 0.015
+ACCEPTABLE_AFTER_CAMERAS = 2
+
+#: The close-up backdrop of generator 0.2.0 (metres): floor, cove and wall, see meshes.make_cyclorama.
+CYCLORAMA_SIZE_M = {"width": 8.0, "floor_depth": 6.0, "cove_radius": 0.4, "height": 3.0}
+
+#: Indoor: the camera's target is lowered in these steps (metres) until no ray sees above the walls.
+_TARGET_DROP_M = 0.2
+_TARGET_DROPS = 10
+
+
+def exposure_rule(spec: DatasetSpec) -> ExposureRule:
+    """The exposure rule of a 0.2.0 spec (its ``exposure_*`` fields)."""
+    return ExposureRule(spec.exposure_percentile, spec.exposure_target, spec.exposure_clip_fraction, spec.exposure_median_max)
+
+
+def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layout: _Layout, vertical_aperture: float):
+    """Camera, light (with the exposure rule's intensity) and support of a 0.2.0 scene.
+
+    Tries up to :data:`CAMERA_ATTEMPTS` cameras and, for each camera that frames the scene well
+    (no ray misses, no object fills too much), up to :data:`LIGHT_ATTEMPTS` lights, all drawn from
+    ``rng``; keeps the first pair that passes every rule of :mod:`ccnord_usd.scene.composition`, or
+    the best-scoring pair.
+    """
+    closeup = layout.room is None
+    objects = scene_meshes(layout.placed, pool)
+    light_radius = float(rng.uniform(0.01, 0.05)) if closeup else float(rng.uniform(0.03, 0.12))
+    rule = exposure_rule(spec)
+    best = None
+    for _camera_try in range(CAMERA_ATTEMPTS):
+        if closeup:
+            support, camera, draw_light, distance_to_geometry = _closeup_shot(rng, pool, layout, vertical_aperture)
+        else:
+            support, camera, draw_light, distance_to_geometry = _indoor_shot(rng, layout, vertical_aperture)
+        supports = scene_meshes([support], pool)
+        caster = SceneRayCaster(supports + objects, enclosure=len(supports))
+        hits = caster.camera_hits(camera, spec.resolution)
+        drops = 0
+        while not closeup and not hits.hit.all() and drops < _TARGET_DROPS:  # sees above the walls
+            drops += 1
+            t = camera.target
+            camera = replace(camera, target=(t[0], t[1], t[2] - _TARGET_DROP_M))
+            hits = caster.camera_hits(camera, spec.resolution)
+        framing_ok = None
+        for _light_try in range(LIGHT_ATTEMPTS):
+            position = draw_light(rng)
+            d_min = distance_to_geometry(position)
+            estimate = caster.estimate(camera, spec.resolution, position, hits=hits)
+            intensity, _binding = intensity_for_target(estimate.radiance, rule, fallback=math.pi * d_min * d_min)
+            report = composition_report(estimate, intensity, len(supports))
+            light = LightDescription(position=_vec(position), radius=min(light_radius, 0.5 * d_min), intensity=intensity,
+                                     exposure=0.0, min_distance=float(d_min))
+            if best is None or report.score() < best[0].score():
+                best = (report, support, camera, light)
+            if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION:
+                return support, camera, light, report
+            if framing_ok is None:
+                framing_ok = report.miss_fraction <= MAX_MISS_FRACTION and report.max_object_coverage <= MAX_OBJECT_COVERAGE
+            if not framing_ok:
+                break  # no light fixes the framing: next camera
+        if best[0].acceptable and _camera_try + 1 >= ACCEPTABLE_AFTER_CAMERAS:
+            break
+    report, support, camera, light = best
+    return support, camera, light, report
+
+
+def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: float):
+    """A close-up camera, the cyclorama behind the objects as seen from it, and its light sampler."""
+    aspect_half_fov = math.atan(min(HORIZONTAL_APERTURE_MM, vertical_aperture) / 2.0 / FOCAL_LENGTH_MM)
+    azimuth = float(rng.uniform(0.0, 2.0 * math.pi))
+    elevation = math.radians(float(rng.uniform(25.0, 65.0)))
+    distance = max(layout.content_radius / math.sin(aspect_half_fov) * float(rng.uniform(1.05, 1.4)), 0.25)
+    target = layout.centre.copy()
+    camera = _rig_camera(target + distance * _direction(azimuth, elevation), target, vertical_aperture, near=0.01)
+
+    cyc = CYCLORAMA_SIZE_M
+    reach = max(math.hypot(x - target[0], y - target[1]) + r for x, y, r in layout.discs)
+    wall_distance = reach + cyc["cove_radius"] + float(rng.uniform(0.1, 0.5))
+    back = -np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
+    origin = np.array([target[0], target[1], 0.0]) + wall_distance * back
+    transform = _yaw_translation(azimuth + 0.5 * math.pi, origin)  # local +y (towards the wall) = back
+    support = replace(layout.support, mesh=cyclorama_asset_id(**cyc), transform=transform)
+    inverse = np.linalg.inv(np.asarray(transform)[:3, :3])
+    boxes = layout.boxes
+
+    def draw_light(r) -> np.ndarray:
+        light_az = azimuth + math.radians(float(r.uniform(-40.0, 40.0)))
+        light_el = math.radians(float(r.uniform(40.0, 75.0)))
+        return target + float(r.uniform(0.6, 1.6)) * _direction(light_az, light_el)
+
+    def distance_to_geometry(p: np.ndarray) -> float:
+        q = (p - origin) @ inverse  # cyclorama coordinates
+        rc = cyc["cove_radius"]
+        if q[1] > -rc and q[2] < rc:
+            backdrop = rc - math.hypot(q[1] + rc, q[2] - rc)
+        else:
+            backdrop = min(float(q[2]), float(-q[1]))
+        return min(backdrop, *(_box_distance(p, lo, hi) for lo, hi in boxes))
+
+    return support, camera, draw_light, distance_to_geometry
+
+
+def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
+    """An indoor camera at eye height and a lamp sampler (ceiling lamp or standing lamp)."""
+    width, depth, height = layout.room
+    centre, discs, boxes = layout.centre, layout.discs, layout.boxes
+    best = None
+    for _attempt in range(100):
+        pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
+        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + 0.3 for cx, cy, cr in discs)
+        dist = float(np.linalg.norm(pos[:2] - centre[:2]))
+        if clear and (best is None or dist > best[0]):
+            best = (dist, pos)
+        if clear and dist >= 1.8:
+            break
+    position = best[1] if best is not None else np.array([0.0, -depth / 2 + 0.3, 1.6])
+    target = np.array([centre[0], centre[1], min(float(centre[2]), 1.0)]) + rng.normal(0.0, 0.1, 3)
+    camera = _rig_camera(position, target, vertical_aperture, near=0.05)
+    top = max(float(hi[2]) for _, hi in boxes)
+    view = target[:2] - position[:2]
+    view = view / max(float(np.linalg.norm(view)), 1e-9)
+    side = np.array([-view[1], view[0]])
+    margin = 0.4
+
+    def draw_light(r) -> np.ndarray:
+        if r.random() < 0.5:  # ceiling lamp over the camera's side of the content, a little sideways
+            f = float(r.uniform(-0.1, 0.4))
+            xy = position[:2] + f * (centre[:2] - position[:2]) + float(r.uniform(-0.5, 0.5)) * side
+            z_lo = min(max(top + 0.3, height - 0.6), height - 0.25)
+            z = float(r.uniform(z_lo, height - 0.25))
+        else:  # standing lamp beside and behind the camera, above its height
+            xy = position[:2] + float(r.choice([-1.0, 1.0])) * float(r.uniform(0.2, 0.6)) * side - float(r.uniform(0.0, 0.4)) * view
+            z = min(float(position[2]) + float(r.uniform(0.2, 0.5)), height - 0.2)
+        xy = np.clip(xy, [-width / 2 + margin, -depth / 2 + margin], [width / 2 - margin, depth / 2 - margin])
+        return np.array([xy[0], xy[1], z])
+
+    def distance_to_geometry(p: np.ndarray) -> float:
+        walls = (p[0] + width / 2, width / 2 - p[0], p[1] + depth / 2, depth / 2 - p[1])
+        return min(float(p[2]), *walls, *(_box_distance(p, lo, hi) for lo, hi in boxes))
+
+    return layout.support, camera, draw_light, distance_to_geometry
 
 
 def _rig_camera(position, target, vertical_aperture: float, near: float) -> CameraDescription:

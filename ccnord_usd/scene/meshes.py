@@ -44,6 +44,7 @@ __all__ = [
     "make_mesh",
     "make_surface",
     "make_room_shell",
+    "make_cyclorama",
     "faceted_normals",
 ]
 
@@ -939,3 +940,54 @@ def make_room_shell(width: float, depth: float, height: float, subdivisions: int
         "wall_east": _grid_plane("wall_east", (w2, d2, 0.0), (0, -1, 0), (0, 0, 1), depth, height, s),
         "wall_west": _grid_plane("wall_west", (-w2, -d2, 0.0), (0, 1, 0), (0, 0, 1), depth, height, s),
     }
+
+
+def make_cyclorama(width: float, floor_depth: float, cove_radius: float, height: float, cove_segments: int = 12) -> MeshData:
+    """A photographer's cyclorama (infinity cove): a floor that curves up into a backdrop wall.
+
+    In local coordinates the wall is the plane ``y = 0`` facing ``-y`` from ``z = cove_radius`` to
+    ``height``; a quarter-cylinder cove of radius ``cove_radius`` (axis along x through
+    ``y = -cove_radius, z = cove_radius``) joins it to the floor ``z = 0``, which runs from
+    ``y = -cove_radius`` to ``y = -floor_depth``.  The sweep spans ``x`` in ``[-w/2, w/2]``.  Normals
+    face the open side (+z on the floor, -y on the wall, towards the cove's axis in between) and are
+    smooth along the cove; UVs are metres / 0.5 m (``s`` along x from ``-w/2``, ``t`` along the profile
+    from the floor's front edge), so a tileable texture runs continuously from floor to wall.
+
+    Parameters
+    ----------
+    width, floor_depth, cove_radius, height
+        Metres; ``floor_depth > cove_radius`` and ``height > cove_radius``.
+    cove_segments
+        Flat segments approximating the quarter circle (>= 1).
+
+    Returns
+    -------
+    MeshData
+        ``kind = "cyclorama"``, ``2 * (cove_segments + 2)`` triangles.
+    """
+    _check_lengths(width=width, floor_depth=floor_depth, cove_radius=cove_radius, height=height)
+    if not (floor_depth > cove_radius and height > cove_radius):
+        raise ValueError(f"cyclorama: floor_depth {floor_depth} and height {height} must exceed cove_radius {cove_radius}")
+    r = float(cove_radius)
+    a = np.linspace(0.0, 0.5 * np.pi, max(1, int(cove_segments)) + 1)
+    cove = np.stack([-r + r * np.sin(a), r - r * np.cos(a)], axis=1)  # (y, z) from floor end to wall foot
+    cove_n = np.stack([-np.sin(a), np.cos(a)], axis=1)  # towards the cove's axis
+    profile = np.concatenate([[[-float(floor_depth), 0.0]], cove, [[0.0, float(height)]]])
+    prof_n = np.concatenate([[[0.0, 1.0]], cove_n, [[-1.0, 0.0]]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(profile, axis=0), axis=1))])
+    n = profile.shape[0]
+    x = np.array([-0.5 * width, 0.5 * width])
+    pts = np.array([[xx, y, z] for (y, z) in profile for xx in x])  # vertex 2*i + (0|1)
+    nrm = np.array([[0.0, ny, nz] for (ny, nz) in prof_n for _ in x])
+    uv = np.array([[(xx + 0.5 * width), t] for t in arc for xx in x]) / UV_TILE_MAX_M
+    i = np.arange(n - 1)
+    a0, b0, b1, a1 = 2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2  # a: x = -w/2, b: x = +w/2; 0: profile i, 1: i + 1
+    faces = np.concatenate([np.stack([a0, b0, b1], 1), np.stack([a0, b1, a1], 1)], axis=1).reshape(-1, 3)
+    corners = faces.reshape(-1)
+    return MeshData(
+        kind="cyclorama",
+        points=pts.astype(np.float32),
+        face_vertex_indices=corners.astype(np.int32),
+        normals=nrm[corners].astype(np.float32),
+        st=uv[corners].astype(np.float32),
+    )

@@ -32,6 +32,11 @@ def surface_asset_id(size: float = SURFACE_SIZE_M) -> str:
     return f"surface_{round(size * 100):04d}"
 
 
+def cyclorama_asset_id(width: float, floor_depth: float, cove_radius: float, height: float) -> str:
+    """Asset id of a cyclorama backdrop (see :func:`meshes.make_cyclorama`), quantised to centimetres."""
+    return f"cyclorama_w{round(width * 100):04d}_l{round(floor_depth * 100):04d}_r{round(cove_radius * 100):04d}_h{round(height * 100):04d}"
+
+
 @dataclass
 class AssetPool:
     """Lazily built, cached pools of a dataset's meshes and textures."""
@@ -109,6 +114,9 @@ class AssetPool:
         if asset_id.startswith("room_"):
             w, d, h = (int(part[1:]) / 100.0 for part in asset_id[5:].split("_"))
             return meshes.make_room_shell(w, d, h)
+        if asset_id.startswith("cyclorama_"):
+            w, l, r, h = (int(part[1:]) / 100.0 for part in asset_id[10:].split("_"))
+            return meshes.make_cyclorama(w, l, r, h)
         if asset_id.startswith("surface_"):
             s = int(asset_id[8:]) / 100.0
             return meshes.make_surface(s, s)

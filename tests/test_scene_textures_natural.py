@@ -130,6 +130,14 @@ def test_the_tileability_check_sees_a_seam() -> None:
     assert seam > 1.05 * inner.max() + 1.0
 
 
+@pytest.mark.parametrize("size", [8, 9, 50, 97])
+def test_every_kind_builds_at_odd_sizes(size: int) -> None:
+    for kind in KINDS:
+        for tone in tn.TONES:
+            image = tn.make_natural_texture(kind, np.random.default_rng(size), size, tone)
+            assert image.shape == (size, size, 3) and image.dtype == np.uint8
+
+
 def test_bad_kind_tone_or_size_is_refused() -> None:
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="kind"):

@@ -23,7 +23,8 @@ black.  Each texture has a *tone*: ``"neutral"`` textures take only near-neutral
 ``"chromatic"`` ones draw near-neutral colours with probability :data:`CHROMATIC_NEUTRAL_SHARE`.
 
 Every kind is tileable (periodic over the tile; fields are Fourier series, distances and segments wrap
-around the tile).  Textures are ``(size, size, 3)`` uint8 sRGB, built as an index image into a small
+around the tile); ``fabric`` needs a size with a thread width p in {3, 4, 5, 6, 8} dividing it into a
+multiple of 4 threads (any multiple of 12 or 16, e.g. 256), ``pattern`` a size with a divisor in 2..16.  Textures are ``(size, size, 3)`` uint8 sRGB, built as an index image into a small
 table of linear colours (quantised to at most :data:`LEVELS` luminance levels) so only the table is
 encoded.  Randomness: only the ``numpy.random.Generator`` passed in.
 """
@@ -247,9 +248,12 @@ def _wood(
 def _fabric(
     rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
 ) -> np.ndarray:
+    # thread width p: whole threads per tile, a multiple of 4 of them (the weaves repeat over 2 or 4
+    # threads), so the tile is periodic; a size without such a p (not a multiple of 12, 16, 20 or 24
+    # in range) gets threads 2 px wide and one seam
     periods = [p for p in (3, 4, 5, 6, 8) if size % p == 0 and (size // p) % 4 == 0]
-    p = periods[int(rng.integers(0, len(periods)))] if periods else max(1, size // 4)
-    n = size // p  # threads per tile
+    p = periods[int(rng.integers(0, len(periods)))] if periods else 2
+    n = -(-size // p)  # threads per tile (rounded up)
     weave = ("plain", "twill", "basket")[int(rng.integers(0, 3))]
     colours = source(rng, 2, 0.1)
     if rng.random() < 0.5:

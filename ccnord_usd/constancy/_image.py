@@ -18,7 +18,7 @@ Conventions (every estimator in :mod:`ccnord_usd.constancy.methods` follows them
   histograms) take ``|I|`` at the input: the helpers' default,
   :data:`NEGATIVE_POLICY` = ``"abs"`` (:func:`apply_negative_policy`).
   Taking ``|I|`` before a linear step instead biases it (folded noise does not
-  average out): on 9 noisy images (noise s.d. 0.005-0.01, up to 32 % black)
+  average out): on 16 noisy images (noise s.d. 0.005-0.03, up to 32 % black)
   it moved Gray-Edge up to 1.9, LSRS 2.0 and PCA 0.49 degrees away from the
   authors' code; clipping to 0 moved Gray World up to 2.0 degrees.
 * Values far above 1 (HDR) are accepted; the saturation mask of a method only

@@ -69,8 +69,8 @@ def derivative_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     return -x * gauss / (math.pi * ssq), gauss
 
 
-def derivative_magnitude(channel: np.ndarray, sigma: float = 0.5) -> np.ndarray:
-    """``DerivGauss.m``: sqrt(ax^2 + ay^2) of a 2-D float64 array.
+def derivative_magnitude(channel: np.ndarray, sigma: float = 0.5, *, squared: bool = False) -> np.ndarray:
+    """``DerivGauss.m``: sqrt(ax^2 + ay^2) of a 2-D float64 array (``squared``: ax^2 + ay^2).
 
     ``ax`` is the convolution with the kernel ``-x G(x) G(y) / (pi sigma^2)``
     (x = column), ``ay`` with its transpose; edges are replicated.  The 2-D
@@ -84,33 +84,31 @@ def derivative_magnitude(channel: np.ndarray, sigma: float = 0.5) -> np.ndarray:
     np.multiply(ax, ax, out=ax)
     np.multiply(ay, ay, out=ay)
     ax += ay
-    return np.sqrt(ax, out=ax)
+    return ax if squared else np.sqrt(ax, out=ax)
 
 
 def box7(a: np.ndarray) -> np.ndarray:
     """7x7 mean filter with wrap-around borders (MATLAB ``imfilter(a, fspecial('average', 7), 'circular')``).
 
     Like the reference, the sum of the 49 products ``a * (1/49)`` (summed along
-    rows, then columns; direct sums, not a running sum): a window of zeros gives
+    rows, then columns, as direct sums of 2 + 2 + 2 + 1 terms, not a running sum): a window of zeros gives
     exactly 0 and a constant window the constant up to a few ulp.  The
     reference masks pixels that are exactly 0 after this filter.
     """
-    w = 1.0 / 49.0
-    x = np.pad(np.asarray(a, dtype=np.float64) * w, 3, mode="wrap")
     h, wd = a.shape
-    rows = x[:, 0:wd].copy()
-    for k in range(1, 7):
-        rows += x[:, k : k + wd]
-    out = rows[0:h].copy()
-    for k in range(1, 7):
-        out += rows[k : k + h]
-    return out
-
-
-def replace_zeros(a: np.ndarray) -> np.ndarray:
-    """``a`` with exact zeros replaced by :data:`EPS` (a copy; the reference's ``R(R==0) = eps``)."""
-    out = np.array(a, dtype=np.float64, copy=True)
-    out[out == 0.0] = EPS
+    x = np.pad(np.asarray(a, dtype=np.float64) * (1.0 / 49.0), 3, mode="wrap")
+    out = None
+    for axis, n in ((1, wd), (0, h)):
+        if axis == 0:
+            x = out
+        s2 = x[:, :-1] + x[:, 1:] if axis else x[:-1] + x[1:]  # sums of 2, 4, then 4 + 2 + 1 = 7 terms
+        s4 = s2[:, :-2] + s2[:, 2:] if axis else s2[:-2] + s2[2:]
+        if axis:
+            out = s4[:, :n] + s2[:, 4 : 4 + n]
+            out += x[:, 6 : 6 + n]
+        else:
+            out = s4[:n] + s2[4 : 4 + n]
+            out += x[6 : 6 + n]
     return out
 
 
@@ -134,9 +132,9 @@ def log_chroma_grayness(planes: np.ndarray, sigma: float = 0.5) -> tuple[np.ndar
         sm[c] = box7(planes[c])
     zero = (sm[0] == 0.0) | (sm[1] == 0.0) | (sm[2] == 0.0)
     sm[sm == 0.0] = EPS
-    contrast = derivative_magnitude(sm[0], sigma)
+    contrast = derivative_magnitude(sm[0], sigma, squared=True)
     for c in (1, 2):
-        np.maximum(contrast, derivative_magnitude(sm[c], sigma), out=contrast)
+        np.maximum(contrast, derivative_magnitude(sm[c], sigma, squared=True), out=contrast)
     log_norm = np.log(sm[0] + sm[1] + sm[2])
     gr = derivative_magnitude(np.log(sm[0]) - log_norm, sigma)
     gb = derivative_magnitude(np.log(sm[2]) - log_norm, sigma)
@@ -146,7 +144,27 @@ def log_chroma_grayness(planes: np.ndarray, sigma: float = 0.5) -> tuple[np.ndar
     return np.sqrt(gr, out=gr), contrast, zero
 
 
-def angular_grayness(planes: np.ndarray, sigma: float = 0.5) -> np.ndarray:
+def _angle_from_magnitudes(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angle between (m_R, m_G, m_B) (exact zeros -> eps) and (1, 1, 1), ``GetGreyidx_angular.m``'s arithmetic; flat mask."""
+    flat = (m[0] < EPS) & (m[1] < EPS) & (m[2] < EPS)
+    m[m == 0.0] = EPS
+    norm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+    u = 1.0 / math.sqrt(3.0)
+    cosang = (m[0] / norm) * u + (m[1] / norm) * u + (m[2] / norm) * u
+    np.clip(cosang, -1.0, 1.0, out=cosang)  # real(acos(.)) of a dot product just above 1 is 0
+    return np.arccos(cosang), flat
+
+
+def log_planes(planes: np.ndarray) -> np.ndarray:
+    """``log`` of (3, H, W) non-negative planes, exact zeros replaced by ``eps`` first (no log(0))."""
+    logs = np.array(planes, dtype=np.float64, copy=True)
+    logs[logs == 0.0] = EPS
+    return np.log(logs, out=logs)
+
+
+def angular_grayness(
+    planes: np.ndarray, sigma: float = 0.5, *, unfiltered: bool = False, logs: np.ndarray | None = None
+):
     """Angular gray-pixel map of ``GetGreyidx_angular.m`` (second output) for a (3, H, W) float64 image.
 
     Per pixel the angle (radians) between ``(|d log R|, |d log G|, |d log B|)``
@@ -154,20 +172,112 @@ def angular_grayness(planes: np.ndarray, sigma: float = 0.5) -> np.ndarray:
     (1, 1, 1); pixels where all three derivatives are below ``eps`` (flat) get
     the map's largest angle; then a 7x7 mean filter (wrap-around borders).
     Masking by the caller comes after this filter, as in the reference.
+    The sums run in a faster order than the reference's (equal up to
+    round-off; :class:`ReferenceOrderGrayness` recomputes chosen pixels in its
+    order).  ``unfiltered=True`` also returns the angles before the filter and
+    before the flat pixels are replaced, and computes the angle in a faster
+    form (equal up to round-off; for ranking before such a recomputation).  ``logs``: :func:`log_planes` of
+    ``planes`` if already computed.
     """
-    m = np.empty_like(planes, dtype=np.float64)
+    if logs is None:
+        logs = log_planes(planes)
+    m = np.empty_like(logs)
     for c in range(3):
-        m[c] = derivative_magnitude(np.log(replace_zeros(planes[c])), sigma)
-    flat = (m[0] < EPS) & (m[1] < EPS) & (m[2] < EPS)
-    m[m == 0.0] = EPS
-    norm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
-    u = 1.0 / math.sqrt(3.0)
-    cosang = (m[0] / norm) * u + (m[1] / norm) * u + (m[2] / norm) * u
-    np.clip(cosang, -1.0, 1.0, out=cosang)  # real(acos(.)) of a dot product just above 1 is 0
-    angle = np.arccos(cosang)
+        m[c] = derivative_magnitude(logs[c], sigma)
+    if unfiltered:  # a faster form of the same angle (equal up to round-off), for ranking before a recomputation
+        flat = (m[0] < EPS) & (m[1] < EPS) & (m[2] < EPS)
+        np.maximum(m, EPS, out=m)
+        norm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+        cosang = m[0] + m[1]
+        cosang += m[2]
+        cosang /= norm
+        cosang *= 1.0 / math.sqrt(3.0)
+        np.minimum(cosang, 1.0, out=cosang)
+        angle = np.arccos(cosang, out=cosang)
+    else:
+        angle, flat = _angle_from_magnitudes(m)
+    raw = angle.copy() if unfiltered else angle
     if flat.any():
         angle[flat] = angle.max()
-    return box7(angle)
+    return (box7(angle), raw) if unfiltered else box7(angle)
+
+
+class ReferenceOrderGrayness:
+    """The angular gray-pixel map at chosen pixels, summed in the order of the reference's ``conv2``.
+
+    Octave's ``conv2(A, B, 'valid')`` (used by ``imfilter``) adds the products
+    ``B(i, j) * A(..)`` one at a time, kernel column ``j`` outer, row ``i``
+    inner, skipping zero weights.  Near zero the angle is acos of a dot product
+    close to 1, so round-off of the derivative sums moves it by up to about
+    1e-3 relative, enough to reorder MSGP's candidates and seeds.  Summing in
+    the reference's order gives its values bit for bit; doing it only at the
+    pixels that can be candidates keeps the cost small.
+    """
+
+    def __init__(self, planes: np.ndarray, sigma: float = 0.5, *, logs: np.ndarray | None = None) -> None:
+        w = derivative_kernels(sigma)[0].size // 2
+        ssq = float(sigma) ** 2
+        x, y = np.meshgrid(np.arange(-w, w + 1.0), np.arange(-w, w + 1.0))
+        # the 2-D kernel with DerivGauss.m's own arithmetic (the separable factors round differently)
+        self.kernel = -x * np.exp(-(x * x + y * y) / (2.0 * ssq)) / (math.pi * ssq)
+        self.w = w
+        self.h, self.width = planes.shape[1:]
+        self.pw = self.width + 2 * w
+        if logs is None:
+            logs = log_planes(planes)
+        self.logs = [np.pad(logs[c], w, mode="edge").ravel() for c in range(3)]
+        # kernel entries in the reference's order (column j outer, row i inner), zero weights skipped
+        mb = nb = 2 * w + 1
+        self._terms_x = [(i, j, float(self.kernel[i, j])) for j in range(nb) for i in range(mb) if self.kernel[i, j] != 0.0]
+        self._terms_y = [(i, j, float(self.kernel.T[i, j])) for j in range(nb) for i in range(mb) if self.kernel.T[i, j] != 0.0]
+        self.flat_value = 0.0
+
+    def raw_angle_at(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unfiltered angle at the pixels (rows, cols), flat pixels not yet replaced; and the flat mask."""
+        base = rows * self.pw + cols
+        n = 2 * self.w + 1
+        m = np.empty((3, base.size))
+        for c in range(3):
+            flat_log = self.logs[c]
+            # the 5x5 neighbourhood once: A(r + n-1-i, k + n-1-j) for every kernel entry (i, j)
+            nb = {(i, j): flat_log[base + ((n - 1 - i) * self.pw + (n - 1 - j))] for i in range(n) for j in range(n)}
+            ax = np.zeros(base.size)
+            for i, j, b in self._terms_x:
+                ax += b * nb[i, j]
+            ay = np.zeros(base.size)
+            for i, j, b in self._terms_y:
+                ay += b * nb[i, j]
+            m[c] = np.sqrt(ax * ax + ay * ay)
+        return _angle_from_magnitudes(m)
+
+    def angle_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Unfiltered angle at the pixels (rows, cols); flat pixels get :attr:`flat_value`."""
+        angle, flat = self.raw_angle_at(rows, cols)
+        angle[flat] = self.flat_value
+        return angle
+
+    def filtered_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The 7x7-filtered (wrap-around) angle at the pixels (rows, cols), in the reference's order."""
+        h, w = self.h, self.width
+        rows = np.asarray(rows, dtype=np.intp)
+        cols = np.asarray(cols, dtype=np.intp)
+        # output (r, k) adds (1/49) * angle((r + 3 - i) mod h, (k + 3 - j) mod w), j outer, i inner
+        row_off = [((rows + 3 - i) % h) * w for i in range(7)]
+        col_off = [(cols + 3 - j) % w for j in range(7)]
+        need = np.zeros(h * w, dtype=bool)
+        for ro in row_off:
+            for co in col_off:
+                need[ro + co] = True
+        q = np.flatnonzero(need)
+        angle = np.zeros(h * w)
+        angle[q] = self.angle_at(q // w, q % w)
+        weight = 1.0 / 49.0
+        out = np.zeros(rows.size)
+        for j in range(7):
+            co = col_off[j]
+            for i in range(7):
+                out += weight * angle[row_off[i] + co]
+        return out
 
 
 def grayest_threshold(values: np.ndarray, k: int) -> float:

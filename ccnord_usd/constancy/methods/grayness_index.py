@@ -90,7 +90,7 @@ def grayness_index(
     excluded |= channel_sum(img) <= dark_level
     gi, contrast, zero = log_chroma_grayness(img)
     excluded |= zero
-    excluded |= contrast <= delta
+    excluded |= contrast <= delta * delta  # every channel's |d channel| <= delta
     excluded |= np.isinf(gi)
     if excluded.all():
         excluded[:] = False  # documented fallback: rank every pixel

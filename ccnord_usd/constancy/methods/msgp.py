@@ -54,9 +54,11 @@ import numpy as np
 
 from ccnord_usd.constancy._image import as_mask, channel_max, channel_sum, finish
 from ccnord_usd.constancy.methods._grayness import (
+    ReferenceOrderGrayness,
     angular_grayness,
     gray_pixel_planes,
     grayest_threshold,
+    log_planes,
     number_of_gray_pixels,
 )
 
@@ -292,25 +294,126 @@ def msgp(
     if int(max_iterations) < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
     img = gray_pixel_planes(image)  # (3, H, W) float64, non-negative
-    h, w = img.shape[1:]
-    excluded = ~as_mask(mask, (h, w))
-    if saturation_level is not None:
-        excluded |= channel_max(img) >= saturation_level
-    excluded |= channel_sum(img) <= dark_level
-    angle = angular_grayness(img)
-    if excluded.any():
-        angle[excluded] = angle.max()  # after the 7x7 filter, as GPconstancy_meanshift.m
-    k = number_of_gray_pixels(npre_percent, h, w)
-    threshold = grayest_threshold(angle, k)
-    angle_cm = angle.ravel(order="F")  # MATLAB's column-major pixel order
-    chosen = np.flatnonzero(angle_cm <= threshold)
-    if chosen.size > k:
-        chosen = chosen[:: chosen.size // k]
-    greyness = angle_cm[chosen]
-    rgb = np.stack([img[c].ravel(order="F")[chosen] for c in range(3)], axis=1)  # (n, 3)
-    rgb = rgb[(rgb != 0.0).any(axis=1)]
+    rgb, greyness = msgp_candidates(
+        img, mask, npre_percent=npre_percent, saturation_level=saturation_level, dark_level=dark_level
+    )
     if rgb.shape[0] == 0:
         return finish(np.zeros(3))
     result = angular_mean_shift(rgb / rgb.max(), greyness, bandwidth, max_iterations=max_iterations)
     counts = np.bincount(result.labels)
     return finish(rgb[result.labels == int(np.argmax(counts))].mean(axis=0))
+
+
+def masked_gray_pixel_map(
+    planes: np.ndarray,
+    mask: np.ndarray | None = None,
+    *,
+    saturation_level: float | None = 0.95,
+    dark_level: float = 8.0 / 255.0,
+) -> np.ndarray:
+    """MSGP's gray-pixel map of (3, H, W) float64 planes: filtered first, then masked.
+
+    :func:`~ccnord_usd.constancy.methods._grayness.angular_grayness` (7x7 mean
+    filter included), then the masked pixels (outside ``mask``, max channel >=
+    ``saturation_level``, sum <= ``dark_level``) set to the map's largest value.
+    Unmasked pixels keep their values, however close to a masked one they are
+    (``GPconstancy_meanshift.m`` masks after ``GetGreyidx_angular.m`` filtered).
+    """
+    excluded = ~as_mask(mask, planes.shape[1:])
+    if saturation_level is not None:
+        excluded |= channel_max(planes) >= saturation_level
+    excluded |= channel_sum(planes) <= dark_level
+    angle = angular_grayness(planes)
+    if excluded.any():
+        angle[excluded] = angle.max()
+    return angle
+
+
+def candidate_indices(values: np.ndarray, k: int) -> np.ndarray:
+    """The reference's candidate pixels: every ``values <= k-th smallest``, thinned to about ``k``.
+
+    ``values`` is the map in MATLAB's column-major pixel order.  Returns the
+    ascending indices of the values <= the ``k``-th smallest; if there are more
+    than ``k`` of them (ties), every ``floor(count / k)``-th, from the first.
+    """
+    threshold = grayest_threshold(values, k)
+    chosen = np.flatnonzero(values <= threshold)
+    if chosen.size > k:
+        chosen = chosen[:: chosen.size // k]
+    return chosen
+
+
+def reference_gray_pixel_map(
+    planes: np.ndarray,
+    mask: np.ndarray | None = None,
+    *,
+    k: int,
+    saturation_level: float | None = 0.95,
+    dark_level: float = 8.0 / 255.0,
+) -> np.ndarray:
+    """:func:`masked_gray_pixel_map` with the reference's own round-off where it decides the candidates.
+
+    The map is computed fast everywhere, then recomputed in the reference's
+    summation order (:class:`~ccnord_usd.constancy.methods._grayness.ReferenceOrderGrayness`)
+    at every unmasked pixel within a margin of the ``k``-th smallest value, and
+    at the pixels that hold the maxima (the value of flat and of masked
+    pixels).  The margin grows until it exceeds the largest change seen, so the
+    ``k`` smallest values, their order and ties are the reference's.
+    """
+    excluded = ~as_mask(mask, planes.shape[1:])
+    if saturation_level is not None:
+        excluded |= channel_max(planes) >= saturation_level
+    excluded |= channel_sum(planes) <= dark_level
+    logs = log_planes(planes)
+    fast, fast_raw = angular_grayness(planes, unfiltered=True, logs=logs)
+    ref = ReferenceOrderGrayness(planes, logs=logs)
+    del logs
+    top = float(fast_raw.max())
+    r, c = np.nonzero(fast_raw >= top - 1e-9 * max(1.0, top))
+    ref.flat_value = float(ref.raw_angle_at(r, c)[0].max())
+    top = float(fast.max())
+    out = fast.copy()
+    out[excluded] = top
+    kth = grayest_threshold(out, k)
+    margin = 1e-9 + 1e-2 * abs(kth)
+    if excluded.any() and kth + 4.0 * margin >= top - 1e-9 * max(1.0, top):
+        # masked pixels can be candidates: their value (the map's maximum) in the reference's order too
+        r, c = np.nonzero(fast >= top - 1e-9 * max(1.0, top))
+        out[excluded] = float(ref.filtered_at(r, c).max())
+        kth = grayest_threshold(out, k)
+    while True:
+        rows, cols = np.nonzero(~excluded & (out <= kth + 2.0 * margin))
+        exact = ref.filtered_at(rows, cols)
+        change = float(np.abs(exact - out[rows, cols]).max()) if rows.size else 0.0
+        if change <= margin or rows.size == 0:
+            break
+        margin = 2.0 * change
+    out[rows, cols] = exact
+    return out
+
+
+def msgp_candidates(
+    planes: np.ndarray,
+    mask: np.ndarray | None = None,
+    *,
+    npre_percent: float = 1.0,
+    saturation_level: float | None = 0.95,
+    dark_level: float = 8.0 / 255.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The mean-shift input of MSGP for (3, H, W) float64 planes.
+
+    Returns
+    -------
+    rgb, greyness
+        (n, 3) RGB of the candidates that are not all-zero, in column-major
+        pixel order, and the map values of *all* candidates (zeros included:
+        the reference pairs them with the points by position, see
+        :func:`angular_mean_shift`).
+    """
+    h, w = planes.shape[1:]
+    k = number_of_gray_pixels(npre_percent, h, w)
+    angle = reference_gray_pixel_map(planes, mask, k=k, saturation_level=saturation_level, dark_level=dark_level)
+    angle_cm = angle.ravel(order="F")  # MATLAB's column-major pixel order
+    chosen = candidate_indices(angle_cm, k)
+    rgb = np.stack([planes[c].ravel(order="F")[chosen] for c in range(3)], axis=1)
+    return rgb[(rgb != 0.0).any(axis=1)], angle_cm[chosen]

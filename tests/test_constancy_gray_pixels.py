@@ -1,0 +1,192 @@
+"""Grayness Index and MSGP follow their authors' code: kernel, filters, precision, masks, selection, mean shift.
+
+Each test pins one behaviour of the reference (``DerivGauss.m``, ``GPconstancy_GI.m``,
+``GetGreyidx_angular.m``, ``GPconstancy_meanshift.m``, ``angular_HGMeanShiftCluster_betterinit.m``)
+or one documented fix of it; the reference estimates themselves are in tests/data (test_constancy_reference.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage, signal
+
+from ccnord_usd.constancy import methods as M
+from ccnord_usd.constancy.methods import _grayness as G
+from ccnord_usd.constancy.methods.msgp import (
+    angular_mean_shift,
+    candidate_indices,
+    masked_gray_pixel_map,
+    msgp_candidates,
+)
+from tests.test_constancy_scenes import LIGHT, angle_deg, mondrian, rng
+
+
+def _reference_kernel(sigma: float) -> np.ndarray:
+    """DerivGauss.m's 2-D kernel written out: -x exp(-(x^2+y^2)/(2 s^2)) / (pi s^2), |x|,|y| <= width."""
+    ssq = sigma * sigma
+    width = max(p for p in range(1, 51) if math.exp(-p * p / (2 * ssq)) > 1e-6)
+    y, x = np.mgrid[-width : width + 1, -width : width + 1].astype(float)
+    return -x * np.exp(-(x * x + y * y) / (2 * ssq)) / (math.pi * ssq)
+
+
+def test_derivative_kernel_is_derivgauss_not_a_normalised_gaussian_derivative():
+    # unit ramp along x: the response is -sum(x k(x, y)), 0.4425 for sigma 0.5 (scipy's normalised
+    # gaussian_filter(order=1) gives 0.860: the low-contrast threshold delta would mean something else)
+    ramp = np.tile(np.arange(40, dtype=float), (30, 1))
+    k = _reference_kernel(0.5)
+    expected = -float((k * np.arange(-2, 3)[None, :]).sum())
+    assert abs(expected - 0.4425) < 5e-4
+    mag = G.derivative_magnitude(ramp, 0.5)
+    np.testing.assert_allclose(mag[5:-5, 5:-5], expected, rtol=1e-12)
+    scipy_scale = float(ndimage.gaussian_filter(ramp, 0.5, order=(0, 1))[15, 20])
+    assert scipy_scale / expected > 1.9
+    # the kernel width: 5 taps for sigma 0.5, 11 for sigma 1 (Gaussian factor > 1e-6)
+    assert G.derivative_kernels(0.5)[0].size == 5 and G.derivative_kernels(1.0)[0].size == 11
+
+
+def test_derivative_is_a_convolution_with_replicated_edges():
+    a = rng("gp:deriv").uniform(0.0, 1.0, (23, 31))
+    a[:, 0] = 5.0  # a strong edge column: replicate padding differs from reflect / wrap / zero padding
+    for sigma in (0.5, 1.0):
+        k = _reference_kernel(sigma)
+        w = k.shape[0] // 2
+        p = np.pad(a, w, mode="edge")
+        ax = signal.convolve2d(p, k, mode="valid")  # 'conv', not correlation (sign only, but exact)
+        ay = signal.convolve2d(p, k.T, mode="valid")
+        np.testing.assert_allclose(G.derivative_magnitude(a, sigma), np.hypot(ax, ay), rtol=1e-10, atol=1e-13)
+
+
+def test_box_filter_wraps_and_gives_exact_zeros():
+    a = np.zeros((20, 40))
+    a[:, :12] = rng("gp:box").uniform(100.0, 1000.0, (20, 12))  # bright left part, then zeros
+    out = G.box7(a)
+    p = np.pad(a, 3, mode="wrap")
+    direct = sum(p[i : i + 20, j : j + 40] for i in range(7) for j in range(7)) / 49.0
+    np.testing.assert_allclose(out, direct, rtol=1e-13)
+    # windows of zeros are exactly 0 (a running sum leaves round-off there; the reference masks exact 0)
+    assert (out[:, 16:37] == 0.0).all()
+    assert (out[:, 37:] > 0).all() and (out[:, :15] > 0).all()  # wrap-around: the right edge sees the left
+
+
+def _shaded_pair(h: int = 100, w: int = 200, tint: float = 0.0) -> np.ndarray:
+    """Left: gray, right: strongly coloured; both evenly shaded (log-chroma constant up to round-off).
+
+    ``tint`` adds a relative red gradient per pixel to the coloured half (its log-chroma derivative).
+    """
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    shade = 0.25 + 0.5 * (xx + yy) / (h + w)
+    refl = np.empty((h, w, 3))
+    refl[:, : w // 2] = 0.6
+    refl[:, w // 2 :] = (0.8, 0.15, 0.1)
+    refl[:, w // 2 :, 0] *= 1.0 + tint * xx[:, w // 2 :]
+    return refl * shade[..., None] * LIGHT
+
+
+def test_grayness_index_ranks_in_float64():
+    # The coloured half has a log-chroma gradient of about 1e-9 per pixel: far above float64 round-off
+    # (1e-16) and far below float32's (1e-7). In float64 the 0.1 % grayest pixels are all on the gray half.
+    img = _shaded_pair(tint=3e-9)
+    assert angle_deg(M.grayness_index(img), LIGHT) < 1e-6
+    gi, _, _ = G.log_chroma_grayness(G.gray_pixel_planes(img))
+    assert gi.dtype == np.float64
+    assert np.median(gi[10:-10, 10:90]) < 1e-12 < np.median(gi[10:-10, 110:-10])
+    # float32 planes: round-off decides, the estimate mixes in the coloured half
+    gi32, _, _ = G.log_chroma_grayness(G.gray_pixel_planes(img).astype(np.float32).astype(np.float64))
+    assert not np.median(gi32[10:-10, 10:90]) < 1e-12
+
+
+def test_grayness_index_delta_is_on_derivgauss_scale():
+    # A gray surface with a slope of 1.5e-4 per pixel: DerivGauss gives 0.4425 * 1.5e-4 = 6.6e-5 <= delta
+    # (1e-4), so it is low contrast and masked; on scipy's scale (1.3e-4) it would pass and win.
+    h, w = 80, 160
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    img = np.empty((h, w, 3))
+    img[:, : w // 2] = (0.5 + 1.5e-4 * xx[:, : w // 2])[..., None] * LIGHT
+    colour = mondrian(h, w // 2, 8, purpose="gp:delta") * 0.6 + 0.2
+    img[:, w // 2 :] = colour * (1.0 + 0.2 * np.sin(xx[:, w // 2 :] / 2.0))[..., None]
+    assert angle_deg(M.grayness_index(img), LIGHT) > 5.0  # the gray ramp is masked
+    assert angle_deg(M.grayness_index(img, delta=5e-5), LIGHT) < 0.01  # below 6.6e-5: the ramp counts
+
+
+def test_grayness_index_masks_exact_zeros_after_the_filter():
+    img = _shaded_pair()
+    img[:, :30] = 0.0  # black: the dark mask and the zero test both remove it
+    est = M.grayness_index(img, dark_level=-1.0)  # dark mask off: exact zeros after the 7x7 filter still masked
+    assert np.isfinite(est).all() and angle_deg(est, LIGHT) < 1e-6
+
+
+def test_msgp_filters_then_masks():
+    img = G.gray_pixel_planes(_shaded_pair(60, 80) + rng("gp:tex").uniform(0, 0.05, (60, 80, 3)))
+    img[:, 20:30, 30:40] = 0.99  # saturated square
+    mapped = masked_gray_pixel_map(img)
+    unmasked = G.angular_grayness(img)
+    sat = img.max(axis=0) >= 0.95
+    # unmasked pixels keep their filtered values, even next to the saturated square
+    np.testing.assert_array_equal(mapped[~sat], unmasked[~sat])
+    assert (mapped[sat] == unmasked.max()).all()
+    # (masking before the 7x7 filter, as the old port did, changes the 3-pixel ring around the square)
+
+
+def test_candidates_take_ties_and_thin_them_in_order():
+    v = np.array([0.3, 0.1, 0.1, 0.5, 0.1, 0.1, 0.2, 0.1])
+    # k = 2: five values <= 0.1, more than 2: every floor(5 / 2) = 2nd of them, from the first
+    np.testing.assert_array_equal(candidate_indices(v, 2), [1, 4, 7])
+    np.testing.assert_array_equal(candidate_indices(v, 6), [1, 2, 4, 5, 6, 7])
+    np.testing.assert_array_equal(candidate_indices(v, 5), [1, 2, 4, 5, 7])
+    # column-major order: the first candidate of a tie is the top of the first column
+    planes = np.ones((3, 4, 5)) * 0.5
+    rgb, grey = msgp_candidates(planes, npre_percent=10.0, saturation_level=None, dark_level=0.0)
+    assert rgb.shape == (2, 3) and grey.shape == (2,)
+
+
+def test_msgp_grayest_unvisited_point_seeds_and_clusters_vote():
+    # two tight clusters; the larger is found whichever seeds first, and every point gets a label
+    g = rng("gp:ms")
+    a, b = np.array([0.7, 0.5, 0.3]), np.array([0.3, 0.5, 0.8])
+    pts = np.vstack([a / np.linalg.norm(a) + g.normal(0, 1e-3, (120, 3)), b / np.linalg.norm(b) + g.normal(0, 1e-3, (60, 3))])
+    for greyness in (np.arange(180.0), np.arange(180.0)[::-1]):
+        res = angular_mean_shift(pts, greyness, 0.1)
+        counts = np.bincount(res.labels, minlength=2)
+        assert res.empty_windows == 0 and counts.max() == 120
+        assert angle_deg(res.centres[int(np.argmax(counts))], a) < 0.1
+
+
+def fidelity_mondrian(h: int = 120, w: int = 160) -> np.ndarray:
+    """Textured, evenly shaded Mondrian with a gray patch, a black region, a saturated and a flat patch."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    refl = mondrian(h, w, 20, purpose="fid1")
+    refl[:40, :40] = 0.5
+    tex = 1 + 0.2 * np.sin(xx / 2.5) * np.cos(yy / 3.5)
+    img = refl * tex[..., None] * (0.4 + 0.6 * (xx / w))[..., None] * LIGHT
+    img[80:100, 10:50] = 0.0
+    img[5:15, 100:120] = 1.0
+    img[60:80, 120:150] = img[70, 135]
+    return img.astype(np.float32)
+
+
+def test_msgp_terminates_where_the_reference_hangs():
+    # On this image the reference MSGP never finishes (Octave, killed after 120 s): dark, isolated
+    # candidates whose second window is empty, so the mean becomes NaN and `while true` never ends.
+    # Here each such seed ends at its last mean.
+    img = fidelity_mondrian()
+    rgb, grey = msgp_candidates(G.gray_pixel_planes(img))
+    res = angular_mean_shift(rgb / rgb.max(), grey, 0.1)
+    assert res.empty_windows > 0 and np.isfinite(res.centres).all()
+    est = M.msgp(img)
+    assert np.isfinite(est).all() and abs(np.linalg.norm(est) - 1) < 1e-12
+
+
+def test_gray_pixel_methods_take_abs_of_negative_pixels():
+    img = _shaded_pair(60, 80) + rng("gp:neg").normal(0, 0.02, (60, 80, 3))
+    assert (img < 0).any()
+    for fn in (M.grayness_index, M.msgp):
+        np.testing.assert_array_equal(fn(img), fn(np.abs(img)))
+
+
+def test_tiny_images_choose_at_least_one_pixel():
+    img = rng("gp:tiny").uniform(0.1, 0.8, (5, 7, 3))  # floor(0.1 % of 35) = 0: the reference indexes element 0
+    for fn in (M.grayness_index, M.msgp):
+        est = fn(img)
+        assert np.isfinite(est).all() and abs(np.linalg.norm(est) - 1) < 1e-12

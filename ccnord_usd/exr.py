@@ -22,8 +22,15 @@ from ccnord_usd.errors import InputError
 REC709_CHROMATICITIES: tuple[float, ...] = (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3290)
 
 
-def write_exr(path: str | os.PathLike[str], rgb: np.ndarray, attributes: Mapping[str, str] | None = None) -> None:
-    """Write an (H, W, 3) image as float32 RGB OpenEXR (ZIP), atomically.
+#: Lossless compressions :func:`write_exr` offers (name -> OpenEXR constant name).  ``zip`` is
+#: readable by every OpenEXR version; ``zstd`` needs OpenEXR >= 3.4 readers and, on a 1400x965
+#: render, gives 9.7 MB instead of 15.1 MB and reads about twice as fast (bench/bench_reader.py).
+EXR_COMPRESSIONS = {"zip": "ZIP_COMPRESSION", "zstd": "ZSTD_COMPRESSION"}
+
+
+def write_exr(path: str | os.PathLike[str], rgb: np.ndarray, attributes: Mapping[str, str] | None = None,
+              compression: str = "zip") -> None:
+    """Write an (H, W, 3) image as float32 RGB OpenEXR (ZIP, or ``compression``), atomically.
 
     Parameters
     ----------
@@ -34,6 +41,8 @@ def write_exr(path: str | os.PathLike[str], rgb: np.ndarray, attributes: Mapping
         negatives, values above 1, NaN and Inf are written unchanged).
     attributes
         Extra header attributes; keys and values are strings.
+    compression
+        A key of :data:`EXR_COMPRESSIONS` (both lossless; default ``zip``).
     """
     import OpenEXR
 
@@ -42,7 +51,7 @@ def write_exr(path: str | os.PathLike[str], rgb: np.ndarray, attributes: Mapping
         raise ValueError(f"{path}: expected an (H, W, 3) image, got shape {img.shape}")
     img = img.astype(np.float32, copy=False)
     header: dict[str, object] = {
-        "compression": OpenEXR.ZIP_COMPRESSION,
+        "compression": getattr(OpenEXR, EXR_COMPRESSIONS[compression]),
         "type": OpenEXR.scanlineimage,
         "chromaticities": tuple(float(c) for c in REC709_CHROMATICITIES),
     }

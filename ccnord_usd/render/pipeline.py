@@ -11,7 +11,7 @@ writes (same function, same noise).  ``--strategy render`` renders and stores ev
 
 Layout written by :func:`render_dataset` for backend ``<b>``::
 
-    DIR/renders/<b>/scene_NNNNN/canonical.exr   linear float32 RGB OpenEXR (ZIP), header below
+    DIR/renders/<b>/scene_NNNNN/canonical.exr   linear float32 RGB OpenEXR (ZSTD, lossless), header below
     DIR/renders/<b>/scene_NNNNN/<variant>.exr   only with --materialize or --strategy render
     DIR/renders/<b>/scene_NNNNN/record.json     what was written or derived for the scene (resume record)
     DIR/renders/<b>/ground_truth.csv            scene,variant,file,r,g,b,noise_variance,noise_seed
@@ -96,6 +96,11 @@ STORAGE_FORMAT = 2
 
 #: ``ground_truth.csv``'s ``file`` value of a derived variant (no file; see the module docstring).
 DERIVED_FILE = ""
+
+#: Lossless EXR compression of a dataset's stored images: ZSTD (OpenEXR >= 3.4) is 9.7 MB against
+#: ZIP's 15.1 MB for a 1400x965 canonical render and reads about twice as fast; ``ccnord export``
+#: and ``render-stage`` write ZIP, readable by every OpenEXR version.
+STORED_COMPRESSION = "zstd"
 
 CSV_COLUMNS = ("scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed")
 
@@ -400,7 +405,7 @@ def run_scene_job(job: SceneJob) -> SceneResult:
         seconds["derive"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         path = out_dir / f"{spec.name}.exr"
-        write_exr(path, image, image_attributes(job.scene, spec, backend_label, job.strategy, job.options))
+        write_exr(path, image, image_attributes(job.scene, spec, backend_label, job.strategy, job.options), compression=STORED_COMPRESSION)
         entries[spec.name] = {
             "file": f"renders/{backend_label}/{job.scene}/{spec.name}.exr",
             "sha256": sha256_file(path),

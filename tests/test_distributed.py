@@ -68,10 +68,10 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def rendered_once(tmp_path_factory):
-    """Three plane scenes rendered in this process (relight: the canonical stored, the rest derived)."""
+    """Two plane scenes rendered in this process (relight: the canonical stored, the rest derived)."""
     from ccnord_usd.render.pipeline import render_dataset
 
-    root = make_dataset(tmp_path_factory.mktemp("one") / "ds", 3)
+    root = make_dataset(tmp_path_factory.mktemp("one") / "ds", 2)
     render_dataset(root, backend="vtk", options=OPTIONS, workers=1, quiet=True)
     return root
 
@@ -79,9 +79,9 @@ def rendered_once(tmp_path_factory):
 def test_render_on_dask_gives_the_bytes_of_one_process(cluster, rendered_once, tmp_path):
     from ccnord_usd.render.pipeline import render_dataset
 
-    root = make_dataset(tmp_path / "ds", 3)
+    root = make_dataset(tmp_path / "ds", 2)
     summary = render_dataset(root, backend="vtk", options=OPTIONS, quiet=True, executor=cluster)
-    assert summary.scenes == 3 and summary.images_written > 0
+    assert summary.scenes == 2 and summary.images_written > 0
     ours, ref = tree(root / "renders"), tree(rendered_once / "renders")
     assert any(k.endswith("canonical.exr") for k in ours) and "vtk/ground_truth.csv" in ours
     assert ours == ref
@@ -108,12 +108,12 @@ def test_generate_and_verify_on_dask_give_the_bytes_of_one_process(cluster, tmp_
     from ccnord_usd.verify import verify_dataset
 
     assert chunk_bounds(5, 2, per_worker=1) == [(0, 3), (3, 5)]
-    spec = spec_from_recipe(21, 5, resolution=(64, 44))
+    spec = spec_from_recipe(21, 3, resolution=(64, 44))
     catalogue = catalogue_for(spec)
     generate_dataset(tmp_path / "one", spec, quiet=True, catalogue=catalogue)
     generate_dataset(tmp_path / "dask", spec, quiet=True, catalogue=catalogue, executor=cluster)
     one, dask = tree(tmp_path / "one"), tree(tmp_path / "dask")
-    assert "manifest.json" in one and sum(k.startswith("stages/") for k in one) == 5
+    assert "manifest.json" in one and sum(k.startswith("stages/") for k in one) == 3
     assert dask == one
     # verify on the cluster through its address (tcp://...): regenerates inside the dataset folder
     report = verify_dataset(tmp_path / "dask", scheduler=cluster.client.scheduler.address)

@@ -1,0 +1,142 @@
+"""1 -> 2 workers: render (and optionally generate) with the process pool and with Dask ``local``.
+
+Targets (issue 9): speed-up from 1 to 2 workers >= 1.8x for both engines; Dask ``local`` within
+10 % of the process pool.
+
+The dataset is generated once (``--scenes`` scenes at ``--resolution``); every timed run renders
+all of it (``render`` defaults: relight, canonical stored, ground truth) after its ``renders/``
+folder is deleted.  Each engine's executor is started once and warmed up (every worker renders
+one scene, so its GL context exists), then the configurations are timed in turn, ``--repeat``
+times, interleaved so that load from other processes spreads over all of them.  Reported:
+median, min, max of the wall time per run (executor start-up reported separately), the
+speed-up median(1 worker) / median(2 workers), and Dask over pool at 2 workers.  The outputs
+of every run are checked byte-identical to the first one.
+
+    .venv/bin/python bench/bench_workers.py --scenes 8 --resolution 350x241 --repeat 3 [--generate]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _machine import machine_info  # noqa: E402
+
+ENGINES = {"pool": None, "dask": "local"}
+
+
+def _tree(root: Path) -> dict[str, str]:
+    return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _stats(xs: list[float]) -> dict[str, float]:
+    return {"median": round(statistics.median(xs), 3), "min": round(min(xs), 3), "max": round(max(xs), 3), "n": len(xs)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", type=int, default=8)
+    ap.add_argument("--resolution", default="350x241")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=9)
+    ap.add_argument("--generate", action="store_true", help="also time generation (chunks of scenes) 1 -> 2 workers")
+    ap.add_argument("--work", type=Path, default=None, help="work folder (default: a temporary one)")
+    args = ap.parse_args(argv)
+    w, h = (int(v) for v in args.resolution.lower().split("x"))
+
+    from ccnord_usd.dataset import catalogue_for, generate_dataset
+    from ccnord_usd.render.executor import make_executor
+    from ccnord_usd.render.pipeline import render_dataset
+    from ccnord_usd.spec import spec_from_recipe
+
+    work = args.work or Path(tempfile.mkdtemp(prefix="bench-workers-"))
+    work.mkdir(parents=True, exist_ok=True)
+    spec = spec_from_recipe(args.seed, args.scenes, resolution=(w, h))
+    catalogue = catalogue_for(spec)
+    data = work / "dataset"
+    shutil.rmtree(data, ignore_errors=True)
+    generate_dataset(data, spec, quiet=True, catalogue=catalogue)
+    gen_reference = _tree(data) if args.generate else {}
+    warm = work / "warm"
+    shutil.rmtree(warm, ignore_errors=True)
+    generate_dataset(warm, spec_from_recipe(args.seed + 1, 2, resolution=(w, h)), quiet=True)
+
+    configs = [(engine, n) for engine in ENGINES for n in (1, 2)]
+    executors, startup = {}, {}
+    for engine, n in configs:
+        t0 = time.perf_counter()
+        ex = make_executor(n, ENGINES[engine])
+        render_dataset(warm, quiet=True, executor=ex)  # each worker starts its backend
+        shutil.rmtree(warm / "renders")
+        startup[f"{engine}-{n}"] = round(time.perf_counter() - t0, 3)
+        executors[(engine, n)] = ex
+
+    render_s: dict[str, list[float]] = {f"{e}-{n}": [] for e, n in configs}
+    gen_s: dict[str, list[float]] = {f"{e}-{n}": [] for e, n in configs}
+    reference = None
+    identical = True
+    loads = []
+    try:
+        for _ in range(args.repeat):
+            for engine, n in configs:
+                key = f"{engine}-{n}"
+                ex = executors[(engine, n)]
+                shutil.rmtree(data / "renders", ignore_errors=True)
+                t0 = time.perf_counter()
+                render_dataset(data, quiet=True, executor=ex)
+                render_s[key].append(time.perf_counter() - t0)
+                out = _tree(data / "renders")
+                reference = reference or out
+                identical &= out == reference
+                if args.generate:
+                    g = work / f"gen-{key}"
+                    shutil.rmtree(g, ignore_errors=True)
+                    t0 = time.perf_counter()
+                    generate_dataset(g, spec, quiet=True, catalogue=catalogue, executor=ex if n > 1 or engine == "dask" else None)
+                    gen_s[key].append(time.perf_counter() - t0)
+                    identical &= _tree(g) == gen_reference
+                loads.append(machine_info()["load_average_1_5_15"][0])
+    finally:
+        for ex in executors.values():
+            ex.close()
+
+    def speedups(times: dict[str, list[float]]) -> dict[str, float]:
+        med = {k: statistics.median(v) for k, v in times.items() if v}
+        out = {f"{e}_1_to_2": round(med[f"{e}-1"] / med[f"{e}-2"], 3) for e in ENGINES if f"{e}-2" in med}
+        if "dask-2" in med:
+            out["dask_over_pool_at_2"] = round(med["dask-2"] / med["pool-2"], 3)
+        return out
+
+    report = {
+        "machine": machine_info(),
+        "load_average_1min_during_runs": {"min": min(loads), "max": max(loads)},
+        "scenes": args.scenes,
+        "resolution": f"{w}x{h}",
+        "repeat": args.repeat,
+        "startup_and_warmup_s": startup,
+        "render_wall_s": {k: _stats(v) for k, v in render_s.items()},
+        "render_s_per_scene_median": {k: round(statistics.median(v) / args.scenes, 4) for k, v in render_s.items()},
+        "render_speedup": speedups(render_s),
+        "outputs_identical": identical,
+    }
+    if args.generate:
+        report["generate_wall_s"] = {k: _stats(v) for k, v in gen_s.items()}
+        report["generate_speedup"] = speedups(gen_s)
+    print(json.dumps(report, indent=1))
+    if args.work is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

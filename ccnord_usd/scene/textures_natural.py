@@ -214,10 +214,10 @@ def _luminance_detail(
     k_low = float(rng.uniform(0.25, 0.55))
     lum = _unit(gaussian_field(rng, size, -2.0))
     mix = _unit(gaussian_field(rng, size, -3.5, low_cut=2.0))
-    mix_levels = 16
-    tint = base[None, :] * (1.0 - amount * np.linspace(0.0, 1.0, mix_levels)[:, None]) + other[None, :] * (amount * np.linspace(0.0, 1.0, mix_levels)[:, None])
-    table = _luminance_table(tint, k_low, 64)
-    return tex0._paint(_levels(mix, mix_levels) * 64 + _levels(lum, 64), table)
+    mix_levels, lum_levels = 16, 128
+    w = amount * np.linspace(0.0, 1.0, mix_levels)[:, None]
+    table = _luminance_table(base[None, :] * (1.0 - w) + other[None, :] * w, k_low, lum_levels)
+    return tex0._paint(_levels(mix, mix_levels) * lum_levels + _levels(lum, lum_levels), table)
 
 
 def _wood(

@@ -2,7 +2,7 @@
 
 A :class:`DatasetSpec` plus the versions of the dependencies determine every
 byte of a dataset.  The default values are the recipe in
-``stages/recipes/default.json`` (the paper's settings).  The spec is written
+``ccnord_usd/data/recipes/default.json`` (package data; the paper's settings).  The spec is written
 into the manifest, and ``ccnord verify`` regenerates the dataset from it.
 """
 
@@ -15,7 +15,7 @@ from typing import Any
 
 from ccnord_usd.version import GENERATOR_VERSION, GENERATOR_VERSIONS, LEGACY_GENERATOR_VERSION
 
-RECIPE_DIR = Path(__file__).resolve().parent.parent / "stages" / "recipes"
+RECIPE_DIR = Path(__file__).resolve().parent / "data" / "recipes"  # package data: found from a wheel too
 DEFAULT_RECIPE = RECIPE_DIR / "default.json"
 
 SETUPS = ("closeup", "indoor")

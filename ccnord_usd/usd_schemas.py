@@ -1,7 +1,14 @@
-"""Registration of the project's codeless USD schema plug-in (``schemas/``).
+"""Registration of the project's codeless USD schema plug-in.
+
+The plug-in (``plugInfo.json`` + ``generatedSchema.usda``) is package data in
+``ccnord_usd/schemas/``, so a wheel, an editable install and a source checkout all
+find it next to this module.  Its source, ``schemas/schema.usda`` at the top of the
+repository, is turned into the plug-in by ``python schemas/build_schema.py``.
 
 USD only sees a plug-in registered before its schema registry is first used in
-the process, so :func:`register_schemas` runs on ``import ccnord_usd``.
+the process, so :func:`register_schemas` runs on ``import ccnord_usd``.  Any other
+USD application (usdview, Blender, a plain ``pxr`` script) finds it through
+``PXR_PLUGINPATH_NAME``: ``ccnord env`` prints the line (:func:`plugin_env`).
 """
 
 from __future__ import annotations
@@ -9,8 +16,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-#: Folder holding schema.usda, generatedSchema.usda and plugInfo.json.
-SCHEMA_DIR = Path(os.environ.get("CCNORD_SCHEMA_DIR", Path(__file__).resolve().parent.parent / "schemas"))
+#: Folder holding the plug-in: generatedSchema.usda and plugInfo.json (package data).
+PACKAGE_SCHEMA_DIR = Path(__file__).resolve().parent / "schemas"
+#: The folder registered; ``CCNORD_SCHEMA_DIR`` overrides it (a plug-in under development).
+SCHEMA_DIR = Path(os.environ.get("CCNORD_SCHEMA_DIR", PACKAGE_SCHEMA_DIR))
 
 SCENE_API = "CCNordSceneAPI"
 ILLUMINANT_API = "CCNordIlluminantAPI"
@@ -34,7 +43,7 @@ def register_schemas() -> None:
 
     plug_info = SCHEMA_DIR / "plugInfo.json"
     if not plug_info.is_file():
-        raise RuntimeError(f"{plug_info}: schema plug-in missing (set CCNORD_SCHEMA_DIR to the schemas/ folder)")
+        raise RuntimeError(f"{plug_info}: schema plug-in missing (reinstall ccnord-usd or set CCNORD_SCHEMA_DIR to a folder with plugInfo.json)")
     Plug.Registry().RegisterPlugins(str(SCHEMA_DIR))
     _registered = True
 
@@ -44,3 +53,24 @@ def schema_is_known(name: str) -> bool:
     from pxr import Usd
 
     return Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(name) is not None
+
+
+def plugin_env(environ: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment variables a USD application needs to see the schemas.
+
+    Parameters
+    ----------
+    environ
+        The current environment (``os.environ`` when None); an existing
+        ``PXR_PLUGINPATH_NAME`` is kept after the plug-in folder.
+
+    Returns
+    -------
+    dict
+        ``{"PXR_PLUGINPATH_NAME": "<plug-in folder>[<os.pathsep><previous value>]"}``; the
+        folder is absolute and appears once.
+    """
+    env = os.environ if environ is None else environ
+    folder = str(SCHEMA_DIR.resolve())
+    parts = [folder] + [x for x in env.get("PXR_PLUGINPATH_NAME", "").split(os.pathsep) if x and x != folder]
+    return {"PXR_PLUGINPATH_NAME": os.pathsep.join(parts)}

@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "ccnord_usd.cli.export",  # export
     "ccnord_usd.cli.stats",  # stats (scene statistics, contact sheet)
     "ccnord_usd.cli.demo",  # demo (the README's main job)
+    "ccnord_usd.cli.env",  # env (PXR_PLUGINPATH_NAME for other USD applications)
 )
 
 

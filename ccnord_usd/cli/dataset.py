@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--scenes", type=positive_int, required=True, help="number of scenes")
     g.add_argument("--seed", type=non_negative_int, required=True, help="dataset seed")
     g.add_argument("--resolution", type=resolution, default=None, help="WxH (default from the recipe: 1400x965)")
-    g.add_argument("--recipe", type=Path, default=None, help="recipe JSON (default: stages/recipes/default.json)")
+    g.add_argument("--recipe", type=Path, default=None, help="recipe JSON (default: ccnord_usd/data/recipes/default.json)")
     g.add_argument("--illuminant-source", action="append", default=[], metavar="NAME=PATH",
                    help="real datasets' ground truth (cube+, rec, intel-tau, rgb); default: the built-in cluster model")
     g.add_argument("--user-meshes", type=Path, default=None, help="folder of OBJ/GLB/PLY meshes to add to the pool")

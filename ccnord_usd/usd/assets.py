@@ -1,4 +1,4 @@
-"""Shared asset files of a dataset: mesh layers (.usdc), textures (.png) and the repository's layers.
+"""Shared asset files of a dataset: mesh layers (.usdc), textures (.png) and the shared layers.
 
 Assets live in ``DIR/assets/`` and are referenced from stages by relative paths
 (``../assets/...``), so a dataset folder can be moved.  Each is written once
@@ -18,8 +18,9 @@ from ccnord_usd.scene.meshes import MeshData
 from ccnord_usd.scene.textures import encode_png
 from ccnord_usd.usd.sdf_helpers import add_attr
 
-REPO_LAYERS = Path(__file__).resolve().parent.parent.parent / "stages" / "layers"
-#: Repository layers every scene composes (copied into ``DIR/assets/layers/``).
+#: Shared layers shipped as package data (``ccnord_usd/usd/layers/``).
+PACKAGE_LAYERS = Path(__file__).resolve().parent / "layers"
+#: Package layers every scene composes (copied into ``DIR/assets/layers/``).
 SHARED_LAYERS = ("camera_rig.usda",)
 
 
@@ -83,11 +84,11 @@ def write_texture_asset(dataset_dir: Path, asset_id: str, rgb_u8: np.ndarray) ->
 
 
 def copy_shared_layers(dataset_dir: Path) -> list[Path]:
-    """Copy the repository layers scenes compose into ``DIR/assets/layers/``."""
+    """Copy the package layers scenes compose into ``DIR/assets/layers/``."""
     out = []
     for name in SHARED_LAYERS:
         target = dataset_dir / layer_relpath(name)
         with atomic_path(target) as tmp:
-            shutil.copyfile(REPO_LAYERS / name, tmp)
+            shutil.copyfile(PACKAGE_LAYERS / name, tmp)
         out.append(target)
     return out

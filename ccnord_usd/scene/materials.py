@@ -14,6 +14,8 @@ The shares and weights are choices documented in docs/scenes.md ("Textures").
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ccnord_usd.scene.pool import AssetPool
@@ -49,25 +51,29 @@ ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
 }
 
 
-_GROUP_CACHE: dict[tuple[str, tuple[str, ...]], dict[str, dict[str, list[str]]]] = {}
+_GROUP_CACHE: dict[int, tuple[weakref.ref, list[str], dict[str, dict[str, list[str]]]]] = {}
 
 
-def _groups(version: str, ids: tuple[str, ...], pool: AssetPool) -> dict[str, dict[str, list[str]]]:
-    """``{tone: {kind: [ids]}}`` of the procedural textures, for the tones ``"neutral"`` and
-    ``"chromatic"`` (a texture of unknown tone, generator 0.1.0, is in both); a pure function of the
-    generator version and the ids, cached."""
-    key = (version, ids)
-    groups = _GROUP_CACHE.get(key)
-    if groups is None:
-        groups = {"neutral": {}, "chromatic": {}}
-        for t in ids:
-            kind, tone = pool.texture_plan(t)
-            for g in ("neutral", "chromatic") if tone == "unknown" else (tone,):
-                groups[g].setdefault(kind, []).append(t)
-        if len(_GROUP_CACHE) > 16:
-            _GROUP_CACHE.clear()
-        _GROUP_CACHE[key] = groups
-    return groups
+def _groups(pool: AssetPool) -> tuple[list[str], dict[str, dict[str, list[str]]]]:
+    """(user texture ids, ``{tone: {kind: [ids]}}`` of the procedural textures) of ``pool``, for the
+    tones ``"neutral"`` and ``"chromatic"`` (a texture of unknown tone, generator 0.1.0, is in both);
+    computed once per pool object (a pool's ids never change)."""
+    cached = _GROUP_CACHE.get(id(pool))
+    if cached is not None and cached[0]() is pool:
+        return cached[1], cached[2]
+    ids = pool.texture_ids()
+    user = [t for t in ids if t.startswith("user_")]
+    groups: dict[str, dict[str, list[str]]] = {"neutral": {}, "chromatic": {}}
+    for t in ids:
+        if t.startswith("user_"):
+            continue
+        kind, tone = pool.texture_plan(t)
+        for g in ("neutral", "chromatic") if tone == "unknown" else (tone,):
+            groups[g].setdefault(kind, []).append(t)
+    for key in [k for k, v in _GROUP_CACHE.items() if v[0]() is None]:
+        del _GROUP_CACHE[key]
+    _GROUP_CACHE[id(pool)] = (weakref.ref(pool), user, groups)
+    return user, groups
 
 
 def _choose(rng: np.random.Generator, weights: np.ndarray) -> int:
@@ -89,11 +95,9 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     """
     if role not in ROLE_NEUTRAL_SHARE:
         raise ValueError(f"unknown surface role {role!r}; expected one of {', '.join(ROLES)}")
-    ids = pool.texture_ids()
-    user = [t for t in ids if t.startswith("user_")]
+    user, groups = _groups(pool)
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
-    groups = _groups(pool.spec.generator_version, tuple(t for t in ids if not t.startswith("user_")), pool)
     tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
     of_tone = groups[tone] or groups["chromatic"] or groups["neutral"]
     weights = ROLE_KIND_WEIGHTS[role]

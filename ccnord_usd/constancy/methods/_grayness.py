@@ -41,12 +41,13 @@ def gray_pixel_planes(image: np.ndarray) -> np.ndarray:
 
     The image is not rescaled (the methods' thresholds are absolute and their
     rankings depend on round-off).  Negative values (noise) become ``abs()``,
-    the policy of van de Weijer's ``general_cc.m``; the reference gray-pixel
-    code takes their logarithm and fails.  NaN / Inf raise
+    the project's policy for methods that need non-negative pixels (the
+    ``"abs"`` of :func:`~ccnord_usd.constancy._image.apply_negative_policy`,
+    as van de Weijer's ``general_cc.m``); the reference gray-pixel code takes
+    their logarithm and fails.  NaN / Inf raise
     :class:`~ccnord_usd.constancy._image.InvalidImageError`.
     """
-    planes = as_linear_image(image, clip_negative=False, planes=True)
-    return np.abs(planes, out=planes)
+    return as_linear_image(image, planes=True, negative="abs")
 
 
 def derivative_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:

@@ -190,3 +190,44 @@ def test_tiny_images_choose_at_least_one_pixel():
     for fn in (M.grayness_index, M.msgp):
         est = fn(img)
         assert np.isfinite(est).all() and abs(np.linalg.norm(est) - 1) < 1e-12
+
+
+def _conv2_valid_octave_order(a: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Octave's conv2(a, k, 'valid') as its dconv2i adds: kernel column j outer, row i inner, y += k * x."""
+    mb, nb = k.shape
+    h, w = a.shape[0] - mb + 1, a.shape[1] - nb + 1
+    out = np.zeros((h, w))
+    for j in range(nb):
+        for i in range(mb):
+            if k[i, j] != 0.0:
+                out += k[i, j] * a[mb - 1 - i : mb - 1 - i + h, nb - 1 - j : nb - 1 - j + w]
+    return out
+
+
+def test_msgp_candidates_carry_the_reference_round_off():
+    # The whole angular map written out in the reference's order (DerivGauss.m + GetGreyidx_angular.m
+    # through Octave's conv2) equals the port's recomputed pixels bit for bit, and the port's candidates
+    # and their order are those of that map.
+    img = fidelity_mondrian()
+    planes = G.gray_pixel_planes(img)
+    logs = G.log_planes(planes)
+    k = _reference_kernel(0.5)
+    m = np.stack([np.sqrt(_conv2_valid_octave_order(np.pad(logs[c], 2, mode="edge"), k) ** 2 + _conv2_valid_octave_order(np.pad(logs[c], 2, mode="edge"), k.T) ** 2) for c in range(3)])
+    flat = (m < G.EPS).all(axis=0)
+    m[m == 0.0] = G.EPS
+    norm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+    u = 1.0 / math.sqrt(3.0)
+    angle = np.arccos(np.minimum((m[0] / norm) * u + (m[1] / norm) * u + (m[2] / norm) * u, 1.0))
+    angle[flat] = angle.max()
+    box = _conv2_valid_octave_order(np.pad(angle, 3, mode="wrap"), np.ones((7, 7)) / 49.0)
+    excluded = (planes.max(axis=0) >= 0.95) | (planes.sum(axis=0) <= 8 / 255)
+    box[excluded] = box.max()
+    ref = G.ReferenceOrderGrayness(planes)
+    ref.flat_value = float(angle.max())
+    rows, cols = np.nonzero(~excluded)
+    np.testing.assert_array_equal(ref.filtered_at(rows, cols), box[rows, cols])
+    kk = int(0.01 * 120 * 160)
+    cm = box.ravel(order="F")
+    expected = candidate_indices(cm, kk)
+    rgb, grey = msgp_candidates(planes)
+    np.testing.assert_array_equal(grey, cm[expected])

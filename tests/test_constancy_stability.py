@@ -16,7 +16,7 @@ from tests.test_constancy_scenes import LIGHT, angle_deg, mondrian, rng, under
 
 NAMES = [n for n in M.__all__ if n != "general_cc"]
 #: Methods that filter in float32 (estimates accurate to about 1e-6 degrees).
-FLOAT32 = ["gray_edge_1", "gray_edge_2", "docc", "grayness_index", "msgp"]
+FLOAT32 = ["gray_edge_1", "gray_edge_2", "docc"]
 #: Methods without absolute thresholds: their estimate does not change when the image is scaled.
 SCALE_FREE = ["gray_world", "shades_of_gray", "gray_edge_1", "gray_edge_2", "weighted_gray_edge", "pca", "lsrs", "docc", "bb_cc"]
 

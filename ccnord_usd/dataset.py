@@ -15,6 +15,7 @@ a manifest is an unfinished generation.
 from __future__ import annotations
 
 import shutil
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -129,7 +130,7 @@ def _generate_one(d: Path, spec: DatasetSpec, pool: AssetPool, catalogue: Catalo
             hashes[rel] = sha256_file(path if reuse_on_disk and path.is_file() else write())
         used.append(rel)
     stage_rel = stage_relpath(index)
-    hashes[stage_rel] = sha256_file(write_stage(d, scene))
+    hashes[stage_rel] = sha256_file(write_stage(d, scene, pool))
     entry = {
         "index": index,
         "name": scene.name,
@@ -193,10 +194,14 @@ def _generate_chunked(d: Path, spec: DatasetSpec, catalogue: Catalogue, files: d
         bounds = chunk_bounds(spec.scenes, ex.workers)
         jobs = [_ChunkJob(str(d.resolve()), spec, catalogue, a, b) for a, b in bounds]
         by_chunk: dict[int, list[dict[str, Any]]] = {}
-        for j, (entries, hashes) in progress(ex.map_unordered(_generate_chunk, jobs), total=len(jobs),
-                                             desc=progress_label, quiet=quiet):
-            by_chunk[j] = entries
-            files.update(hashes)
+        try:
+            for j, (entries, hashes) in progress(ex.map_unordered(_generate_chunk, jobs), total=len(jobs),
+                                                 desc=progress_label, quiet=quiet):
+                by_chunk[j] = entries
+                files.update(hashes)
+        except BrokenProcessPool as exc:  # a pool worker died, or a Dask task's workers kept dying
+            raise InputError(f"{d}: a worker process died (crashed or was killed) during generation; "
+                             "rerun with --force") from exc
     finally:
         if executor is None:
             ex.close()

@@ -28,8 +28,10 @@ as the reference does (the magnitudes are non-negative).
 
 Deviations (kept): pixels with a zero gradient get weight 0 instead of the
 reference's ``< eps`` mask on 8-bit-scaled values (the same sum: their edge
-strength is 0); a mask removing every pixel falls back to all non-border
-pixels (the reference divides 0 by 0); the Minkowski mean replaces the sum.
+strength is 0); masks that remove every pixel fall back (a saturation mask
+removing every candidate is ignored; a user mask plus border removing every
+pixel gives every pixel), where the reference divides 0 by 0; an estimate
+with a zero channel is inverted as 1e12 (the reference divides by 0: NaN).
 
 References
 ----------

@@ -191,6 +191,23 @@ def test_lsrs_exact_when_every_block_has_a_white_pixel():
     assert angle_deg(lsrs(img, patch_size=25), LIGHT) < 1e-10
 
 
+@pytest.mark.parametrize("order, fn", [(1, M.gray_edge_1), (2, M.gray_edge_2)])
+def test_saturation_mask_is_tested_on_the_input_values(order, fn):
+    # HDR image (peak 1.7): pixels whose max channel is >= 1.0 in the input are removed, 3x3 dilated,
+    # including those at exactly 1.0 (the test must not depend on any internal rescaling).
+    img = under(LIGHT, mondrian(purpose="sat-hdr")) * np.float32(1.7)
+    img[30:40, 50:70] = np.float32(1.0)
+    img[31:39, 51:69, 1:] = np.float32(0.5)  # max channel exactly 1.0
+    sat = ndimage.binary_dilation(img.max(axis=2) >= 1.0, np.ones((3, 3), bool))
+    keep = ~sat
+    keep[:3], keep[-3:], keep[:, :3], keep[:, -3:] = False, False, False, False
+    e = _edges(img, order)[keep]
+    np.testing.assert_allclose(fn(img), _unit((e**5).mean(axis=0) ** 0.2), atol=1e-6)
+    inner = np.zeros(img.shape[:2], bool)
+    inner[1:-1, 1:-1] = True
+    np.testing.assert_allclose(M.gray_world(img), _unit(img[inner & ~sat].astype(float).mean(axis=0)), atol=1e-12)
+
+
 def _noisy_scene(purpose="noisy"):
     img = under(LIGHT, mondrian(72, 90, 9, purpose=purpose)).astype(np.float64)
     img[20:45, 10:50] = 0.0  # a black region: noise makes about half of it negative
@@ -287,6 +304,7 @@ def test_lsrs_block_size_is_made_odd():
 def test_lsrs_tiling_follows_the_reference(shape, size):
     img = under(LIGHT, mondrian(*shape, 13, purpose="lsrs-tiles"))
     img[: shape[0] // 3, : shape[1] // 4] = 0.0  # a black corner: blocks with maximum 0
+    img[-5:, -7:] = 1.0  # clipped pixels count (the reference has no saturation mask)
     assert angle_deg(lsrs(img, patch_size=size), _lsrs_reference(img, size)) < 1e-9
     noisy = img + rng_for(0, 0, "tests:lsrs-noise").normal(0, 0.01, img.shape)
     assert angle_deg(lsrs(noisy, patch_size=size), _lsrs_reference(noisy, size)) < 1e-9  # signed

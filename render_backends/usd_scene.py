@@ -38,11 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ccnord_usd.usd.conventions import DEFAULT_WIDTH, check_colour_space, default_resolution, stage_lens_mm_per_unit
+
 #: Diffuse colour used when a mesh has no bound material and no displayColor (UsdPreviewSurface's default).
 DEFAULT_DIFFUSE: tuple[float, float, float] = (0.18, 0.18, 0.18)
 
-#: Width used when the stage has no RenderSettings resolution (height follows the camera aperture aspect).
-FALLBACK_WIDTH: int = 640
+#: Width used when the stage has no RenderSettings resolution (height follows the camera aperture aspect);
+#: see :func:`ccnord_usd.usd.conventions.default_resolution`.
+FALLBACK_WIDTH: int = DEFAULT_WIDTH
 
 
 @dataclass(frozen=True)
@@ -544,9 +547,12 @@ def _read_camera(stage, settings_prim, stage_path) -> CameraData:
     t = Usd.TimeCode.Default()
     if cam.GetProjectionAttr().Get(t) not in (None, "perspective"):
         raise _fail(stage_path, f"camera {cam_prim.GetPath()}: only perspective projection is supported")
-    focal = float(cam.GetFocalLengthAttr().Get(t))
-    h_ap = float(cam.GetHorizontalApertureAttr().Get(t))
-    v_ap = float(cam.GetVerticalApertureAttr().Get(t))
+    # Lens values in millimetres: USD authors tenths of a scene unit; generator 0.1.0 stages authored mm
+    # (ccnord_usd.usd.conventions).  Only the ratios reach the image.
+    mm = stage_lens_mm_per_unit(stage)
+    focal = float(cam.GetFocalLengthAttr().Get(t)) * mm
+    h_ap = float(cam.GetHorizontalApertureAttr().Get(t)) * mm
+    v_ap = float(cam.GetVerticalApertureAttr().Get(t)) * mm
     if not (focal > 0 and h_ap > 0 and v_ap > 0) or not all(map(math.isfinite, (focal, h_ap, v_ap))):
         raise _fail(stage_path, f"camera {cam_prim.GetPath()}: focalLength and apertures must be positive")
     near, far = (float(x) for x in cam.GetClippingRangeAttr().Get(t))
@@ -557,8 +563,8 @@ def _read_camera(stage, settings_prim, stage_path) -> CameraData:
         raise _fail(stage_path, f"camera {cam_prim.GetPath()}: singular transform")
     return CameraData(path=str(cam_prim.GetPath()), local_to_world=m, focal_length_mm=focal, horizontal_aperture_mm=h_ap,
                       vertical_aperture_mm=v_ap,
-                      horizontal_aperture_offset_mm=float(cam.GetHorizontalApertureOffsetAttr().Get(t) or 0.0),
-                      vertical_aperture_offset_mm=float(cam.GetVerticalApertureOffsetAttr().Get(t) or 0.0),
+                      horizontal_aperture_offset_mm=float(cam.GetHorizontalApertureOffsetAttr().Get(t) or 0.0) * mm,
+                      vertical_aperture_offset_mm=float(cam.GetVerticalApertureOffsetAttr().Get(t) or 0.0) * mm,
                       clipping_range=(near, far))
 
 
@@ -648,6 +654,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
         raise
     except Exception as exc:  # noqa: BLE001 - USD raises Tf errors for unreadable layers
         raise ValueError(f"{stage_path}: cannot open USD stage ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from exc
+    check_colour_space(stage, stage_path)  # UnsupportedColourSpace (a ValueError) for anything but linear Rec.709
     loader = texture_loader or load_texture_pixels
     xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     settings = _settings_prim(stage)
@@ -671,9 +678,8 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
         res = settings.GetAttribute("resolution").Get()
         if res is not None:
             width, height = int(res[0]), int(res[1])
-    if width is None:
-        width = FALLBACK_WIDTH
-        height = max(1, int(round(FALLBACK_WIDTH * camera.vertical_aperture_mm / camera.horizontal_aperture_mm)))
+    if width is None:  # the one default of every backend (stages/README.md)
+        width, height = default_resolution(camera.horizontal_aperture_mm, camera.vertical_aperture_mm)
     if width <= 0 or height <= 0:
         raise _fail(stage_path, f"bad resolution {width}x{height}")
     return SceneData(stage_path=stage_path, variant=variant, meshes=tuple(meshes), camera=camera, light=light,

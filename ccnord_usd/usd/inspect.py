@@ -17,6 +17,7 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
     from pxr import Usd, UsdGeom, UsdLux
 
     import ccnord_usd  # noqa: F401
+    from ccnord_usd.usd.conventions import colour_space_of, stage_lens_mm_per_unit
 
     p = Path(stage_path)
     if not p.is_file():
@@ -42,18 +43,27 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
         "datasetSeed": _get(root, "ccnord:datasetSeed"),
         "sceneIndex": _get(root, "ccnord:sceneIndex"),
         "generatorVersion": _get(root, "ccnord:generatorVersion"),
+        "colorSpace": colour_space_of(root),
         "prims": [{"path": str(x.GetPath()), "type": str(x.GetTypeName())} for x in stage.Traverse()],
     }
     cams = [x for x in stage.Traverse() if x.IsA(UsdGeom.Camera)]
     if cams:
         cam = UsdGeom.Camera(cams[0])
         m = UsdGeom.Xformable(cams[0]).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+        # Millimetres, read as the backends read them (ccnord_usd.usd.conventions): USD's tenths of a
+        # scene unit, or millimetres in generator 0.1.0 stages; the authored values are kept beside them.
+        mm = stage_lens_mm_per_unit(stage)
+        authored = {k: float(getattr(cam, f"Get{k[0].upper()}{k[1:]}Attr")().Get())
+                    for k in ("focalLength", "horizontalAperture", "verticalAperture")}
         info["camera"] = {
             "path": str(cams[0].GetPath()),
             "position": list(m.ExtractTranslation()),
-            "focalLength": cam.GetFocalLengthAttr().Get(),
-            "horizontalAperture": cam.GetHorizontalApertureAttr().Get(),
-            "verticalAperture": cam.GetVerticalApertureAttr().Get(),
+            "focalLength": round(authored["focalLength"] * mm, 4),
+            "horizontalAperture": round(authored["horizontalAperture"] * mm, 4),
+            "verticalAperture": round(authored["verticalAperture"] * mm, 4),
+            "lensUnit": "mm",
+            "authoredLens": authored,
+            "mmPerLensUnit": mm,
         }
     settings = stage.GetPrimAtPath("/Render/Settings")
     if settings:

@@ -9,6 +9,12 @@ Layout (see ``stages/README.md``)::
       Light           SphereLight (treatAsPoint); inputs:color only inside the variants
     /Render/Settings  from the camera rig sublayer
 
+Generator 0.2.0 stages add (``ccnord_usd.usd.conventions.stage_features``): the lens in tenths
+of a scene unit on the camera, ``ColorSpaceAPI`` (``lin_rec709_scene``) on /Scene, model kinds
+(Geometry ``group``, objects ``component``), ``primvars:displayColor`` and ``SemanticsLabelsAPI:class``
+labels (when the asset pool is given), the light's extent and ``/Render/Products/Color`` +
+``/Render/Vars/Color`` declaring the colour output.  Generator 0.1.0 stages are unchanged.
+
 Authoring uses the Sdf layer API only (no composition, no asset resolution), so a
 stage is written in a few milliseconds and its bytes depend only on the description.
 """
@@ -16,14 +22,17 @@ stage is written in a few milliseconds and its bytes depend only on the descript
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
-from pxr import Gf, Sdf
+import numpy as np
+from pxr import Gf, Sdf, Vt
 
 from ccnord_usd.atomic import atomic_path
 from ccnord_usd.illuminants.types import Illuminant
 from ccnord_usd.scene.description import SceneDescription, scene_name
 from ccnord_usd.scene.generate import camera_matrix
 from ccnord_usd.usd.assets import layer_relpath, mesh_relpath, texture_relpath
+from ccnord_usd.usd.conventions import LINEAR_REC709, StageFeatures, mm_to_lens_units, stage_features
 from ccnord_usd.usd.sdf_helpers import add_attr, add_rel, apply_api, connect
 from ccnord_usd.usd_schemas import ILLUMINANT_API, NOISE_API, SCENE_API
 
@@ -45,8 +54,29 @@ def material_name(texture_id: str) -> str:
     return f"M_{texture_id}"
 
 
-def build_stage_layer(scene: SceneDescription) -> Sdf.Layer:
-    """The scene's root layer, in memory."""
+def mean_linear_albedo(rgb_u8: np.ndarray) -> tuple[float, float, float]:
+    """Mean linear Rec.709 albedo of an 8-bit sRGB texture (sRGB decoding per IEC 61966-2-1), float64.
+
+    Black gives 0, white 1; the result is rounded to 6 decimals so it is stable across platforms.
+    """
+    c = np.asarray(rgb_u8, dtype=np.float64)[..., :3].reshape(-1, 3) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    mean = lin.mean(axis=0) if lin.shape[0] else np.zeros(3)
+    return tuple(round(float(v), 6) for v in mean)  # type: ignore[return-value]
+
+
+def _semantic_label(kind: str) -> str:
+    return "user" if kind.startswith("user:") else kind
+
+
+def build_stage_layer(scene: SceneDescription, pool: Any | None = None) -> Sdf.Layer:
+    """The scene's root layer, in memory.
+
+    ``pool`` (the dataset's :class:`ccnord_usd.scene.pool.AssetPool`) gives the texture pixels and
+    mesh kinds behind ``primvars:displayColor`` and the semantic labels of generator 0.2.0 stages;
+    without it those two are left out.
+    """
+    features = stage_features(scene.generator_version)
     layer = Sdf.Layer.CreateAnonymous(".usda")
     layer.comment = f"CC-NORD scene {scene.index} of dataset seed {scene.dataset_seed}, ccnord-usd {scene.generator_version}"
     root = layer.pseudoRoot
@@ -63,23 +93,44 @@ def build_stage_layer(scene: SceneDescription) -> Sdf.Layer:
     add_attr(s, "ccnord:datasetSeed", T.Int64, int(scene.dataset_seed), uniform=True)
     add_attr(s, "ccnord:sceneIndex", T.Int, int(scene.index), uniform=True)
     add_attr(s, "ccnord:generatorVersion", T.String, scene.generator_version, uniform=True)
+    if features.colour_space:
+        s.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=[SCENE_API, "ColorSpaceAPI"]))
+        add_attr(s, "colorSpace:name", T.Token, LINEAR_REC709, uniform=True)
 
     _author_looks(s, scene)
-    _author_geometry(s, scene)
-    _author_camera(s, scene)
-    _author_light(s, scene)
+    _author_geometry(s, scene, features, pool)
+    _author_camera(s, scene, features)
+    _author_light(s, scene, features)
     _author_illuminant_variants(s, scene)
-    if tuple(scene.resolution) != RIG_RESOLUTION:
+    if tuple(scene.resolution) != RIG_RESOLUTION or features.render_products:
         render = Sdf.PrimSpec(root, "Render", Sdf.SpecifierOver)
         settings = Sdf.PrimSpec(render, "Settings", Sdf.SpecifierOver)
-        add_attr(settings, "resolution", T.Int2, Gf.Vec2i(*scene.resolution), uniform=True)
+        if tuple(scene.resolution) != RIG_RESOLUTION:
+            add_attr(settings, "resolution", T.Int2, Gf.Vec2i(*scene.resolution), uniform=True)
+        if features.render_products:
+            _author_render_products(render, settings)
     return layer
 
 
-def write_stage(dataset_dir: Path, scene: SceneDescription) -> Path:
-    """Write the scene's stage atomically; returns its path."""
+def _author_render_products(render: Sdf.PrimSpec, settings: Sdf.PrimSpec) -> None:
+    """The colour output as a RenderProduct with one RenderVar (linear RGB, all light paths: LPE ``C.*``)."""
+    add_rel(settings, "products", "/Render/Products/Color")
+    products = Sdf.PrimSpec(render, "Products", Sdf.SpecifierDef, "Scope")
+    product = Sdf.PrimSpec(products, "Color", Sdf.SpecifierDef, "RenderProduct")
+    add_attr(product, "productType", T.Token, "raster", uniform=True)
+    add_attr(product, "productName", T.Token, "color.exr")
+    add_rel(product, "orderedVars", "/Render/Vars/Color")
+    rvars = Sdf.PrimSpec(render, "Vars", Sdf.SpecifierDef, "Scope")
+    var = Sdf.PrimSpec(rvars, "Color", Sdf.SpecifierDef, "RenderVar")
+    add_attr(var, "dataType", T.Token, "color3f", uniform=True)
+    add_attr(var, "sourceName", T.String, "C.*", uniform=True)
+    add_attr(var, "sourceType", T.Token, "lpe", uniform=True)
+
+
+def write_stage(dataset_dir: Path, scene: SceneDescription, pool: Any | None = None) -> Path:
+    """Write the scene's stage atomically; returns its path (``pool``: see :func:`build_stage_layer`)."""
     path = dataset_dir / stage_relpath(scene.index)
-    layer = build_stage_layer(scene)
+    layer = build_stage_layer(scene, pool)
     with atomic_path(path) as tmp:
         if not layer.Export(str(tmp)):
             raise OSError(f"{path}: USD could not write the stage")
@@ -118,36 +169,65 @@ def _matrix(m) -> Gf.Matrix4d:
     return Gf.Matrix4d(*[float(x) for row in m for x in row])
 
 
-def _author_geometry(s: Sdf.PrimSpec, scene: SceneDescription) -> None:
+def _author_geometry(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatures, pool: Any | None) -> None:
     geo = Sdf.PrimSpec(s, "Geometry", Sdf.SpecifierDef, "Xform")
+    if features.model_kinds:
+        geo.SetInfo("kind", "group")
+    colours: dict[str, tuple[float, float, float]] = {}
+
+    def bind(prim: Sdf.PrimSpec, tex: str, label: str | None) -> None:
+        schemas = ["MaterialBindingAPI"]
+        if label is not None:
+            schemas.append("SemanticsLabelsAPI:class")
+        apply_api(prim, *schemas)
+        add_rel(prim, "material:binding", f"/Scene/Looks/{material_name(tex)}")
+        if features.display_colors and pool is not None:
+            if tex not in colours:
+                colours[tex] = mean_linear_albedo(pool.texture(tex))
+            add_attr(prim, "primvars:displayColor", T.Color3fArray, Vt.Vec3fArray([Gf.Vec3f(*colours[tex])]),
+                     interpolation="constant")
+        if label is not None:
+            add_attr(prim, "semantics:labels:class", T.TokenArray, [label], uniform=True)
+
+    labelled = features.semantics and pool is not None
     for obj in scene.objects:
         multipart = obj.textures[0][0] != ""
         p = Sdf.PrimSpec(geo, obj.name, Sdf.SpecifierDef, "Xform" if multipart else "Mesh")
+        if features.model_kinds:
+            p.SetInfo("kind", "component")
         p.referenceList.prependedItems.append(Sdf.Reference(_rel_from_stage(mesh_relpath(obj.mesh))))
         add_attr(p, "xformOp:transform", T.Matrix4d, _matrix(obj.transform))
         add_attr(p, "xformOpOrder", T.TokenArray, ["xformOp:transform"], uniform=True)
+        parts = pool.parts(obj.mesh) if labelled else {}
         if multipart:
             for part, tex in obj.textures:
                 child = Sdf.PrimSpec(p, part, Sdf.SpecifierOver)
-                apply_api(child, "MaterialBindingAPI")
-                add_rel(child, "material:binding", f"/Scene/Looks/{material_name(tex)}")
+                bind(child, tex, _semantic_label(parts[part].kind) if part in parts else None)
         else:
-            apply_api(p, "MaterialBindingAPI")
-            add_rel(p, "material:binding", f"/Scene/Looks/{material_name(obj.textures[0][1])}")
+            mesh = parts.get("") if parts else None
+            bind(p, obj.textures[0][1], _semantic_label(mesh.kind) if mesh is not None else None)
 
 
-def _author_camera(s: Sdf.PrimSpec, scene: SceneDescription) -> None:
+def _author_camera(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatures) -> None:
     cam = Sdf.PrimSpec(s, "Camera", Sdf.SpecifierOver)
     add_attr(cam, "xformOp:transform", T.Matrix4d, _matrix(camera_matrix(scene.camera)))
     add_attr(cam, "xformOpOrder", T.TokenArray, ["xformOp:transform"], uniform=True)
     add_attr(cam, "clippingRange", T.Float2, Gf.Vec2f(*scene.camera.clipping_range))
-    if tuple(scene.resolution) != RIG_RESOLUTION:
-        add_attr(cam, "verticalAperture", T.Float, float(scene.camera.vertical_aperture_mm))
+    c = scene.camera
+    if features.lens_in_scene_units:  # USD: tenths of a scene unit (metersPerUnit = 1: 35 mm -> 0.35)
+        add_attr(cam, "focalLength", T.Float, mm_to_lens_units(c.focal_length_mm, 1.0))
+        add_attr(cam, "horizontalAperture", T.Float, mm_to_lens_units(c.horizontal_aperture_mm, 1.0))
+        add_attr(cam, "verticalAperture", T.Float, mm_to_lens_units(c.vertical_aperture_mm, 1.0))
+    elif tuple(scene.resolution) != RIG_RESOLUTION:
+        add_attr(cam, "verticalAperture", T.Float, float(c.vertical_aperture_mm))
 
 
-def _author_light(s: Sdf.PrimSpec, scene: SceneDescription) -> None:
+def _author_light(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatures) -> None:
     light = Sdf.PrimSpec(s, "Light", Sdf.SpecifierDef, "SphereLight")
     lt = scene.light
+    if features.render_products:  # boundable: the sphere's extent
+        r = float(lt.radius)
+        add_attr(light, "extent", T.Float3Array, Vt.Vec3fArray([Gf.Vec3f(-r, -r, -r), Gf.Vec3f(r, r, r)]))
     add_attr(light, "treatAsPoint", T.Bool, True)
     add_attr(light, "inputs:radius", T.Float, float(lt.radius))
     add_attr(light, "inputs:intensity", T.Float, float(lt.intensity))

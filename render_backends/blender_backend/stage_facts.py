@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccnord_usd.errors import InputError
+from ccnord_usd.usd.conventions import UnsupportedColourSpace, check_colour_space, default_resolution, stage_lens_mm_per_unit
 from render_backends.base import BackendError
 
 
@@ -24,7 +25,7 @@ class StageInputError(InputError, BackendError):
 
 @dataclass(frozen=True)
 class CameraFacts:
-    """A perspective camera; apertures and focal length in the stage's lens units (ratios matter)."""
+    """A perspective camera; apertures and focal length in millimetres (read per ccnord_usd.usd.conventions)."""
 
     name: str
     focal_length: float
@@ -126,15 +127,23 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
     if names.count(camera_prim.GetName()) > 1:
         raise StageInputError(f"{stage_path}: several cameras are named {camera_prim.GetName()!r} (Blender objects need unique names)")
     clip = cam.GetClippingRangeAttr().Get()
+    # Millimetres for Blender's lens and sensor (USD: tenths of a scene unit; generator 0.1.0 stages: mm).
+    mm = stage_lens_mm_per_unit(stage)
     camera = CameraFacts(
         name=camera_prim.GetName(),
-        focal_length=float(cam.GetFocalLengthAttr().Get()),
-        horizontal_aperture=float(cam.GetHorizontalApertureAttr().Get()),
-        vertical_aperture=float(cam.GetVerticalApertureAttr().Get()),
+        focal_length=float(cam.GetFocalLengthAttr().Get()) * mm,
+        horizontal_aperture=float(cam.GetHorizontalApertureAttr().Get()) * mm,
+        vertical_aperture=float(cam.GetVerticalApertureAttr().Get()) * mm,
         clipping_range=(float(clip[0]), float(clip[1])),
     )
     if not (camera.focal_length > 0 and camera.horizontal_aperture > 0 and camera.vertical_aperture > 0):
         raise StageInputError(f"{stage_path}: camera {camera_prim.GetPath()} has non-positive focal length or aperture")
+    if resolution is None:  # the one default of every backend (stages/README.md)
+        resolution = default_resolution(camera.horizontal_aperture, camera.vertical_aperture)
+    try:
+        check_colour_space(stage, str(stage_path))
+    except UnsupportedColourSpace as exc:
+        raise StageInputError(str(exc)) from None
 
     # Lights.
     lights: list[LightFacts] = []

@@ -8,7 +8,7 @@ Generates one scene at 1400x965, renders it (VTK, default options) twice: stored
   a scene's variants in order), and ``derive_cold`` (canonical read too);
 * ``derive_sha256``: deriving plus hashing it (what recording a hash per derived image at
   render time, or checking it in verify, would cost);
-* the benchmark's cost per image of the 11 traditional methods with all metrics: ``old`` (the
+* the benchmark's cost per image (CPU seconds by default, ``--clock wall`` for wall time) of the 11 traditional methods with all metrics: ``old`` (the
   image read from its EXR, CIEDE2000 through ``delta_e_corrected`` per method) and ``new``
   (through the reader and the shared per-image work of ``ccnord_usd.constancy.benchmark``),
   with the split into reading, reference, methods and metrics, and the largest difference
@@ -61,6 +61,7 @@ def main() -> int:
     ap.add_argument("--images", type=int, default=3, help="test images for the benchmark cost (default 3)")
     ap.add_argument("--resolution", default="1400x965")
     ap.add_argument("--seed", type=int, default=20)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu", help="clock of the benchmark cost (default cpu)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     w, h = (int(v) for v in args.resolution.split("x"))
@@ -115,7 +116,11 @@ def main() -> int:
                            "derive_cold_s": stats(t_cold), "derive_sha256_s": stats(t_hash), "bit_identical": True}
         report["reader"] = rows
 
-        # Benchmark cost per image: 11 traditional methods, all metrics.
+        # Benchmark cost per image: 11 traditional methods, all metrics; CPU seconds of this
+        # process (time.process_time: less disturbed by other processes on a shared machine than
+        # wall time; single-threaded BLAS, so CPU seconds = one core's seconds).
+        clock = time.process_time if args.clock == "cpu" else time.perf_counter
+        report["benchmark_clock"] = args.clock
         trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
         report["methods"] = [m.name for m in trad]
         picks = [clean] + ([noisy] if noisy else []) + [e for e in entries if e.family == "offctc"][:1]
@@ -128,40 +133,40 @@ def main() -> int:
             can_f = mat / "renders" / "vtk" / e.scene / "canonical.exr"
             # old path: read both EXRs, reference, per method estimate + delta_e_corrected
             t = {"read": 0.0, "reference": 0.0, "methods": 0.0, "metrics": 0.0}
-            t0 = time.perf_counter()
+            t0 = clock()
             img, _ = read_exr(f)
             can, _ = read_exr(can_f)
-            t["read"] += time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t["read"] += clock() - t0
+            t0 = clock()
             truth = np.asarray(e.rgb)
             ref = reference_for(img, truth, can)
-            t["reference"] += time.perf_counter() - t0
+            t["reference"] += clock() - t0
             old_vals = {}
             ests = {}
             for m in trad:
-                t0 = time.perf_counter()
+                t0 = clock()
                 est = checked_estimate(m.name, m.estimate(img))
                 est = est / np.linalg.norm(est)
-                t["methods"] += time.perf_counter() - t0
+                t["methods"] += clock() - t0
                 ests[m.name] = est
-                t0 = time.perf_counter()
+                t0 = clock()
                 old_vals[m.name] = (float(recovery_angular_error(est, truth)), float(reproduction_angular_error(est, truth)),
                                     float(delta_e_corrected(img, est, truth, reference_lab=ref)))
-                t["metrics"] += time.perf_counter() - t0
+                t["metrics"] += clock() - t0
             old = dict(t)
             # new path: the reader (derived image), shared per-image work
             t = {"read": 0.0, "reference": 0.0, "methods": old["methods"], "metrics": 0.0}
             bm._READERS.clear()
-            t0 = time.perf_counter()
+            t0 = clock()
             img2, can2 = bm._load(str(plain.resolve()), "vtk", rec)
-            t["read"] += time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t["read"] += clock() - t0
+            t0 = clock()
             shared = bm._SharedImage(rec, img2, can2)
-            t["reference"] += time.perf_counter() - t0
+            t["reference"] += clock() - t0
             for m in trad:
-                t0 = time.perf_counter()
+                t0 = clock()
                 errs = shared.errors(ests[m.name])
-                t["metrics"] += time.perf_counter() - t0
+                t["metrics"] += clock() - t0
                 worst_diff = max(worst_diff, max(abs(a - b) for a, b in zip(old_vals[m.name], errs.values())))
             per_image.append({"variant": e.variant, "noisy": e.noisy,
                               "old": {k: round(v, 4) for k, v in old.items()} | {"total": round(sum(old.values()), 4)},

@@ -92,12 +92,18 @@ def test_every_texel_lies_in_the_palette_gamut(kind: str, palette_hull_points: n
 def test_uniform_textures_take_a_palette_entry_or_a_near_neutral_mix() -> None:
     palette = refl.load_palette()
     encoded = textures._to_u8(palette.rgb)
+    grained = 0
     for seed in range(40):
-        image = tn.make_natural_texture("uniform", np.random.default_rng(seed), 16, "chromatic")
-        colour = image[0, 0]
-        assert (image == colour).all()
+        image = tn.make_natural_texture("uniform", np.random.default_rng(seed), 64, "chromatic").reshape(-1, 3)
+        # one colour, darkened by the grain (if any): its brightest texel is the colour itself
+        colour = image[int(np.argmax(image.astype(np.int64).sum(axis=1)))]
+        lin = _linear(image)
+        ratio = lin / np.maximum(_linear(colour), 1e-6)
+        assert ratio.max() <= 1.0 + 1e-9 and ratio.min() > 1.0 - tn.GRAIN_AMPLITUDE[1] - 0.03
+        grained += int(np.unique(image, axis=0).shape[0] > 1)
         is_entry = bool(np.any(np.all(encoded == colour, axis=1)))
         assert is_entry or refl.chroma_ab(_linear(colour)) < refl.NEAR_NEUTRAL_CHROMA + 1.0, (seed, colour)
+    assert 20 <= grained <= 38  # GRAIN_SHARE = 0.75 of them carry a fine grain
     # and arbitrary RGB albedos (generator 0.1.0) are not palette entries
     legacy = textures.make_texture("uniform", np.random.default_rng(0), 16)[0, 0]
     assert not np.any(np.all(encoded == legacy, axis=1))

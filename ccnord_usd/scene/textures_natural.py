@@ -2,7 +2,8 @@
 
 :data:`NATURAL_TEXTURE_KINDS` are the paper's six kinds of :mod:`ccnord_usd.scene.textures`
 (``uniform``, ``gradient``, ``smooth_noise``, ``sharp``, ``motif``, ``pattern``; the same builders,
-fed with measured colours instead of arbitrary RGB) and
+fed with measured colours instead of arbitrary RGB; 75 % of them get a fine luminance grain, a 1/f
+field flat below 8 cycles/tile darkening by 4-15 % at most) and
 
 ``fine_noise``        a palette colour modulated in luminance only by a Gaussian random field with a
                       1/f amplitude spectrum (power spectrum slope -2, like natural images);
@@ -13,7 +14,8 @@ fed with measured colours instead of arbitrary RGB) and
 ``fabric``            woven threads (plain, twill or basket weave) of one or two colours, each
                       thread shaded across its width, with per-thread tone jitter and fuzz;
 ``stone``             multi-scale (fractal, power slope -2.6 ... -3.2) noise over two or three
-                      colours, with veins (turbulent sine bands) or speckles;
+                      muted colours of one hue family, with light or dark veins (turbulent sine
+                      bands) or speckles;
 ``paper``             near-white paper: fine fibres (short random segments) and 1/f fuzz, darkening
                       by at most 8 %.
 
@@ -63,6 +65,10 @@ TONES: tuple[str, ...] = ("neutral", "chromatic")
 CHROMATIC_NEUTRAL_SHARE = 0.2
 #: Luminance levels of the modulated kinds (finer than the 8-bit output).
 LEVELS = 256
+#: Share of the paper's six kinds that get a fine luminance grain (real paint, plastic and print are
+#: never perfectly smooth), and the range of its depth (darkening by at most this fraction).
+GRAIN_SHARE = 0.75
+GRAIN_AMPLITUDE = (0.04, 0.15)
 #: Share of ``"neutral"`` textures among the kinds that take either tone (paper is always neutral,
 #: wood always chromatic); with them 43.75 % of a 192-texture pool is neutral (see docs/scenes.md).
 NEUTRAL_TEXTURE_SHARE = 0.4
@@ -285,8 +291,18 @@ def _stone(
     rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
 ) -> np.ndarray:
     slope = float(rng.uniform(-3.2, -2.6))
-    colours = source(rng, int(rng.integers(2, 4)), 0.08)
-    vein_colour = source(rng, 1, 0.0)[0] if rng.random() < 0.5 else colours[0] * float(rng.uniform(0.35, 0.7))
+    # one hue family: a palette colour, half-way (30-70 %) to its grey (stones are muted), a darker
+    # grey of its luminance and, for three colours, the mix of the two
+    base = source(rng, 1, None)[0]
+    grey = _grey_of(base, palette)
+    base = base + float(rng.uniform(0.3, 0.7)) * (grey - base)
+    dark = grey * float(rng.uniform(0.45, 0.9))
+    colours = np.stack([base, dark, 0.5 * (base + dark)])[: int(rng.integers(2, 4))]
+    if rng.random() < 0.5:  # light veins (marble): a light neutral entry
+        light = palette.neutral[palette.lab[palette.neutral, 0] >= 80.0]
+        vein_colour = palette.rgb[light[int(rng.integers(0, light.shape[0]))]]
+    else:
+        vein_colour = dark * float(rng.uniform(0.35, 0.7))
     style = "veins" if rng.random() < 0.5 else "speckles"
     body = _unit(gaussian_field(rng, size, slope))
     ramp_levels, vein_levels = 64, 16
@@ -342,6 +358,19 @@ def _paper(
     return tex0._paint(_levels((1.0 - darkening - k_low) / (1.0 - k_low), LEVELS), _luminance_table(base[None, :], k_low))
 
 
+def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """``image`` (uint8 sRGB) times a fine luminance grain k in [1 - a, 1], a in
+    :data:`GRAIN_AMPLITUDE`: a 1/f field whose spectrum is flat below 8 cycles/tile (grain, not
+    blotches), in 32 levels, applied through a (32, 256) lookup table of the 8-bit values."""
+    size = image.shape[0]
+    amplitude = float(rng.uniform(*GRAIN_AMPLITUDE))
+    levels = 32
+    grain = _levels(_unit(gaussian_field(rng, size, -2.0, low_cut=8.0)), levels)
+    k = 1.0 - amplitude + amplitude * np.linspace(0.0, 1.0, levels)
+    lut = tex0._to_u8(tex0.srgb_decode(np.arange(256) / 255.0)[None, :] * k[:, None]).reshape(-1)
+    return np.take(lut, grain[:, :, None] * 256 + image.astype(np.intp))
+
+
 _NATURAL_BUILDERS = {
     "fine_noise": _fine_noise,
     "luminance_detail": _luminance_detail,
@@ -393,6 +422,8 @@ def make_natural_texture(
     source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette)
     if kind in tex0.TEXTURE_KINDS:
         image = tex0.make_texture(kind, rng, int(size), colours=source)
+        if rng.random() < GRAIN_SHARE:
+            image = _with_grain(rng, image)
     else:
         image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette, tone)
     return np.ascontiguousarray(image, dtype=np.uint8)

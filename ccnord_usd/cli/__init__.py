@@ -15,7 +15,6 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from ccnord_usd.errors import CheckFailed, InputError
 from ccnord_usd.version import __version__
 
 #: Sub-command modules, in the order ``ccnord --help`` lists them.
@@ -28,6 +27,7 @@ COMMAND_MODULES = (
     "ccnord_usd.cli.stats",  # stats (scene statistics, contact sheet)
     "ccnord_usd.cli.demo",  # demo (the README's main job)
     "ccnord_usd.cli.env",  # env (PXR_PLUGINPATH_NAME for other USD applications)
+    "ccnord_usd.cli.package",  # package (one scene as .usdz)
 )
 
 
@@ -62,17 +62,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"ccnord {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except CheckFailed as exc:
-        print(f"ccnord {args.command}: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"ccnord {args.command}: interrupted", file=sys.stderr)
-        return 130
+    from ccnord_usd.cli_errors import run_command
+
+    return run_command(args.command, args.func, args)
 
 
 if __name__ == "__main__":

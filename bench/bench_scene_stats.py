@@ -201,6 +201,7 @@ def main() -> int:
     else:
         work = args.work
     timings: dict[str, float] = {}
+    commit = _git_commit()  # at the start: the code that generated and rendered
     t_all = time.perf_counter()
     chosen = {i: choose_variants(args.seed, i, args.variants_per_scene) for i in range(args.scenes)}
     union = sorted({v for vs in chosen.values() for v in vs})
@@ -300,7 +301,7 @@ def main() -> int:
     lines = [
         f"## Scene statistics and Table I: {args.scenes} scenes, seed {args.seed}, {args.resolution}, generator {generator_version}",
         "",
-        f"Commit {_git_commit()}; machine: {mach['cpu']}, {mach['cores']} cores, load {mach['load_average_1_5_15']}; "
+        f"Commit {commit}; machine: {mach['cpu']}, {mach['cores']} cores, load {mach['load_average_1_5_15']}; "
         f"workers {args.workers}.",
         "",
         "### Canonical renders (`ccnord stats`)",
@@ -351,7 +352,7 @@ def main() -> int:
     if args.json:
         args.json.write_text(json.dumps({
             "scenes": args.scenes, "seed": args.seed, "resolution": args.resolution,
-            "generator_version": generator_version, "commit": _git_commit(), "machine": mach,
+            "generator_version": generator_version, "commit": commit, "machine": mach,
             "variants_per_scene": args.variants_per_scene, "test_images": len(tests),
             "stats_targets": [t.as_dict() for t in st.targets], "stats_summary": st.summary,
             "methods": table, "spearman": rho, "timings_s": timings,

@@ -268,6 +268,7 @@ class _SceneJob:
     backend: str
     records: tuple[ImageRecord, ...]
     methods: str | list[str] | None
+    ground_truth_sha256: str = ""
 
 
 @dataclass
@@ -318,23 +319,24 @@ class _SharedImage:
         }
 
 
-_READERS: dict[tuple[str, str], object] = {}
+_READERS: dict[tuple[str, str, str], object] = {}
 
 
-def _reader(root: str, backend: str):
-    """This process's dataset reader of ``root`` (opened once per process)."""
+def _reader(root: str, backend: str, version: str = ""):
+    """This process's dataset reader of ``root`` (opened once per process and ground-truth version:
+    a long-lived worker, e.g. a Dask worker, reopens it when the dataset was rendered again)."""
     from ccnord_usd.reader import open_dataset
 
-    key = (root, backend)
+    key = (root, backend, version)
     if key not in _READERS:
         _READERS.clear()
         _READERS[key] = open_dataset(root, backend)
     return _READERS[key]
 
 
-def _load(root: str, backend: str, rec: ImageRecord) -> tuple[np.ndarray, np.ndarray | None]:
+def _load(root: str, backend: str, rec: ImageRecord, version: str = "") -> tuple[np.ndarray, np.ndarray | None]:
     """The test image (NaN/Inf rejected) and its scene's canonical image (cached per scene)."""
-    ds = _reader(root, backend)
+    ds = _reader(root, backend, version)
     entry = ds.entries[ds._index[(rec.scene, rec.variant)]]  # type: ignore[attr-defined]
     img = ds.image(entry)  # type: ignore[attr-defined]
     if not np.isfinite(img).all():
@@ -349,7 +351,8 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
     regressors = {sp.name: HistogramRegressor(sp.model or "ridge") for sp in specs if sp.kind == "learning"}
     out = []
     for rec in job.records:
-        img, can = _load(job.root, job.backend, rec)
+        img, can = _load(job.root, job.backend, rec, job.ground_truth_sha256)
+        img.setflags(write=False)  # one method cannot change the pixels the next one sees (issue 10)
         shared = _SharedImage(rec, img, can)
         m = _ImageMeasurement({}, {})
         for sp in direct:
@@ -427,7 +430,12 @@ def run_benchmark(
         by_scene.setdefault(rec.scene, []).append(i)
     groups = list(by_scene.values())
     root_s = str(root.resolve())
-    jobs = [_SceneJob(root_s, backend, tuple(images[i] for i in idx), methods) for idx in groups]
+    from ccnord_usd.hashing import sha256_file
+
+    gt_version = sha256_file(render_dir / "ground_truth.csv")  # + the stored files' hashes, when recorded
+    if (render_dir / "images.json").is_file():
+        gt_version += sha256_file(render_dir / "images.json")
+    jobs = [_SceneJob(root_s, backend, tuple(images[i] for i in idx), methods, gt_version) for idx in groups]
     measured: list[_ImageMeasurement | None] = [None] * len(images)
     ex = make_executor(workers, scheduler) if executor is None else executor
     try:
@@ -491,7 +499,7 @@ def run_benchmark(
             mr.seconds = list(np.asarray(feature_s[mr.spec.name]) + pred_s)
             predictions[mr.spec.name] = preds
         for i, rec in enumerate(progress(images, total=len(images), desc="learned", quiet=quiet)):
-            img, can = _load(root_s, backend, rec)
+            img, can = _load(root_s, backend, rec, gt_version)
             shared = _SharedImage(rec, img, can)
             for mr in learned:
                 _evaluate(mr, rec, shared, predictions[mr.spec.name][i])

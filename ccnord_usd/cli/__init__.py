@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "ccnord_usd.cli.demo",  # demo (the README's main job)
     "ccnord_usd.cli.env",  # env (PXR_PLUGINPATH_NAME for other USD applications)
     "ccnord_usd.cli.package",  # package (one scene as .usdz)
+    "ccnord_usd.cli.blend",  # export-blend (a stage as the Blender backend renders it)
 )
 
 
@@ -64,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     from ccnord_usd.cli_errors import run_command
 
-    return run_command(args.command, args.func, args)
+    return run_command(args.command, args.func, args, argv)
 
 
 if __name__ == "__main__":

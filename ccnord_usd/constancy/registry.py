@@ -105,7 +105,10 @@ def checked_estimate(name: str, value: object) -> np.ndarray:
 
 def _as_callable(obj: object, name: str) -> Estimator:
     if inspect.isclass(obj):
-        obj = obj()
+        try:
+            obj = obj()
+        except Exception as exc:  # a plug-in class whose constructor raises: one line naming it
+            raise InputError(f"estimator {name!r}: its class {obj.__name__} failed to start: {' '.join(str(exc).split()) or type(exc).__name__}") from exc
     if not callable(obj):
         raise InputError(f"estimator {name!r} is not callable ({type(obj).__name__})")
     return obj  # type: ignore[return-value]

@@ -349,6 +349,64 @@ class BlenderBackend:
                 for p in (layer, output):
                     p.unlink(missing_ok=True)
 
+    def export_blend(self, stage_path: Path, variant: str | None, options: RenderOptions, blend_path: Path) -> dict:
+        """Save the scene as this backend renders it (``ccnord export-blend``) to ``blend_path``.
+
+        The .blend holds the imported stage with every fix :func:`.worker.prepare_scene` makes
+        (light radius and intensity convention, Lambertian materials, texture colour spaces,
+        black world, camera, resolution, Cycles settings of ``options``), the textures packed,
+        and the stage facts as scene custom properties ``ccnord_*``.  Rendering it in Blender
+        (F12, or ``bpy.ops.render.render``) gives this backend's image.  Written atomically.
+
+        Raises
+        ------
+        StageInputError
+            Bad stage or variant (one line naming the file).
+        BackendError
+            No Blender, or Blender failed.
+        """
+        from ccnord_usd.atomic import atomic_path
+
+        stage_path = Path(stage_path)
+        what = f"{stage_path} (variant {variant if variant is not None else 'as authored'})"
+        facts = read_stage_facts(stage_path, variant)
+        width, height = (int(v) for v in (options.resolution or facts.resolution))
+        if width <= 0 or height <= 0:
+            raise BackendError(f"blender: cannot export {what}: resolution {width}x{height}")
+        extra = {**EXTRA_DEFAULTS, **{k: v for k, v in options.extra.items() if k in EXTRA_DEFAULTS}}
+        pixel_filter = str(extra["pixel_filter"]).upper()
+        if pixel_filter not in _PIXEL_FILTERS:
+            raise BackendError(f"blender: cannot export {what}: pixel_filter {pixel_filter!r} not one of {sorted(_PIXEL_FILTERS)}")
+        blend_path = Path(blend_path)
+        with self._lock, atomic_path(blend_path) as tmp:
+            if not self._finalizer.alive:
+                raise BackendError(f"blender: cannot export {what}: backend is closed")
+            job_id = next(self._jobs)
+            layer = self._workdir / f"job{job_id:06d}.usda"
+            write_override_layer(layer, stage_path, facts, variant)
+            job = _job_message(facts, layer, self._workdir / f"job{job_id:06d}.exr", (width, height), options, extra, pixel_filter)
+            job.update(op="save_blend", blend=str(tmp.resolve()), blend_name=blend_path.name,
+                       properties={"stage": str(stage_path.resolve()), "variant": variant or "",
+                                   "meters_per_unit": facts.meters_per_unit, "samples": int(options.samples),
+                                   "bounces": int(options.bounces)})
+            try:
+                worker = self._ensure_worker(options.timeout_s)
+                worker.truncate_log()
+                worker.send(job)
+                reply = worker.receive(options.timeout_s)
+            except (_WorkerTimeout, _WorkerCrashed) as exc:
+                self._kill_worker()
+                raise BackendError(f"blender: cannot export {what}: {exc}") from None
+            except BackendError as exc:
+                raise BackendError(f"blender: {what}: {exc}") from None
+            finally:
+                layer.unlink(missing_ok=True)
+            if not reply.get("ok"):
+                raise BackendError(f"blender: cannot export {what}: {reply.get('error', 'unknown error')}")
+            if not tmp.is_file() or tmp.stat().st_size == 0:
+                raise BackendError(f"blender: cannot export {what}: Blender wrote no file")
+        return {"blend": str(blend_path), "resolution": [width, height], "seconds": reply.get("seconds", {})}
+
     def _render_locked(self, job: dict, output: Path, resolution: tuple[int, int], timeout_s: float, what: str) -> np.ndarray:
         from ccnord_usd.exr import read_exr
 

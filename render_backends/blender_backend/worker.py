@@ -15,6 +15,10 @@ so replies never go there).  Requests:
     what the importer leaves out (see :func:`prepare_scene`), render with Cycles
     on the CPU and write a float32 RGB OpenEXR to ``output``; reply
     ``{"ok": true, "seconds": {...}}`` or ``{"ok": false, "error": "..."}``.
+``{"op": "save_blend", "blend": PATH, ...}`` (the render request's fields)
+    prepare the scene exactly as for ``render``, pack the textures into it, record the
+    stage facts as custom properties of the scene (``ccnord_*``) and save it as the
+    ``.blend`` file ``blend`` (``ccnord export-blend``); reply ``{"ok": true}``.
 ``{"op": "quit"}``
     exit.
 
@@ -277,6 +281,24 @@ def render(job: dict) -> dict:
     return {"ok": True, "fixed": fixed, "seconds": {"import": t1 - t0, "render": t2 - t1}}
 
 
+def save_blend(job: dict) -> dict:
+    """Handle one save request: the scene as ``render`` would render it, saved as a .blend file."""
+    import bpy
+
+    t0 = time.perf_counter()
+    fixed = prepare_scene(job)
+    scene = bpy.context.scene
+    scene.render.filepath = "//" + os.path.splitext(os.path.basename(job["blend_name"]))[0] + ".exr"
+    for key, value in sorted(job.get("properties", {}).items()):
+        scene["ccnord_" + key] = value
+    for img in bpy.data.images:
+        if img.source == "FILE" and not img.packed_file:
+            img.pack()
+    bpy.context.preferences.filepaths.save_version = 0  # no .blend1 backup next to the file
+    bpy.ops.wm.save_as_mainfile(filepath=job["blend"], check_existing=False, compress=True, relative_remap=False)
+    return {"ok": True, "fixed": fixed, "seconds": {"export": time.perf_counter() - t0}}
+
+
 def main(argv: list[str]) -> int:
     if "--" in argv:  # blender -b --python worker.py -- --reply-fd N
         argv = argv[argv.index("--") + 1 :]
@@ -306,6 +328,8 @@ def main(argv: list[str]) -> int:
                 reply = {"ok": True, "versions": versions()}
             elif op == "render":
                 reply = render(req)
+            elif op == "save_blend":
+                reply = save_blend(req)
             else:
                 reply = {"ok": False, "error": f"unknown op {op!r}"}
         except Exception as exc:  # reported to the parent, the worker stays usable

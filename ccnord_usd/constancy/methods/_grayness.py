@@ -97,19 +97,23 @@ def box7(a: np.ndarray) -> np.ndarray:
     reference masks pixels that are exactly 0 after this filter.
     """
     h, wd = a.shape
-    x = np.pad(np.asarray(a, dtype=np.float64) * (1.0 / 49.0), 3, mode="wrap")
-    out = None
-    for axis, n in ((1, wd), (0, h)):
-        if axis == 0:
-            x = out
-        s2 = x[:, :-1] + x[:, 1:] if axis else x[:-1] + x[1:]  # sums of 2, 4, then 4 + 2 + 1 = 7 terms
-        s4 = s2[:, :-2] + s2[:, 2:] if axis else s2[:-2] + s2[2:]
-        if axis:
-            out = s4[:, :n] + s2[:, 4 : 4 + n]
-            out += x[:, 6 : 6 + n]
-        else:
-            out = s4[:n] + s2[4 : 4 + n]
-            out += x[6 : 6 + n]
+    x = np.empty((h + 6, wd + 6))  # wrap-around padding by 3, then the products a * (1/49)
+    np.multiply(a, 1.0 / 49.0, out=x[3 : h + 3, 3 : wd + 3])
+    if h >= 3 and wd >= 3:
+        x[3 : h + 3, :3] = x[3 : h + 3, wd : wd + 3]
+        x[3 : h + 3, wd + 3 :] = x[3 : h + 3, 3:6]
+        x[:3] = x[h : h + 3]
+        x[h + 3 :] = x[3:6]
+    else:
+        x = np.pad(np.asarray(a, dtype=np.float64) * (1.0 / 49.0), 3, mode="wrap")
+    s2 = x[:, :-1] + x[:, 1:]  # sums of 2, 4, then 4 + 2 + 1 = 7 terms along rows, then along columns
+    s4 = s2[:, :-2] + s2[:, 2:]
+    rows = s4[:, :wd] + s2[:, 4 : 4 + wd]
+    rows += x[:, 6 : 6 + wd]
+    s2 = rows[:-1] + rows[1:]
+    s4 = s2[:-2] + s2[2:]
+    out = s4[:h] + s2[4 : 4 + h]
+    out += rows[6 : 6 + h]
     return out
 
 
@@ -200,7 +204,9 @@ def angular_grayness(
     raw = angle.copy() if unfiltered else angle
     if flat.any():
         angle[flat] = angle.max()
-    return (box7(angle), raw) if unfiltered else box7(angle)
+    if unfiltered:  # a running-sum mean filter: equal up to round-off, recomputed where it matters
+        return ndimage.uniform_filter(angle, size=7, mode="wrap"), raw
+    return box7(angle)
 
 
 class ReferenceOrderGrayness:

@@ -51,6 +51,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ccnord_usd.constancy._image import as_mask, channel_max, channel_sum, finish
 from ccnord_usd.constancy.methods._grayness import (
@@ -124,6 +125,8 @@ class _Window:
         self.unit = self.p / np.sqrt(sq[0] + sq[1] + sq[2])
         self.band_sq = band_sq
         self._cos_cache: dict[float, float] = {}
+        # a k-d tree of the unit vectors finds the points of a narrow cone without testing all of them
+        self.tree = cKDTree(self.unit.T) if self.unit.shape[1] > 256 else None
 
     def _cos_bound(self, mean_sq: float) -> float:
         """Cosine below which no point can be inside the window of a mean with ``|m|^2 = mean_sq``."""
@@ -148,27 +151,28 @@ class _Window:
     def inside(self, mean: np.ndarray) -> np.ndarray:
         """Indices (ascending) of the points with ``angle(m, p) * |m - p|^2 < band``."""
         mn = _unit(mean)
+        bound = self._cos_bound(float(mean @ mean))
         u = self.unit
-        dot = u[0] * mn[0]
-        dot += u[1] * mn[1]
-        dot += u[2] * mn[2]
-        cand = np.flatnonzero(dot >= self._cos_bound(float(mean @ mean)))
+        if bound > -1.0 and self.tree is not None:
+            # the cone cos >= bound is the ball |u - m| <= sqrt(2 - 2 bound) on the unit sphere (widened a little)
+            radius = math.sqrt(max(0.0, 2.0 - 2.0 * bound)) * (1.0 + 1e-6) + 1e-12
+            near = np.array(self.tree.query_ball_point(mn, radius, return_sorted=True), dtype=np.intp)
+            us = u[:, near]
+        else:
+            near = None
+            us = u
+        dot = us[0] * mn[0]
+        dot += us[1] * mn[1]
+        dot += us[2] * mn[2]
+        keep = np.flatnonzero(dot >= bound)
+        cand = keep if near is None else near[keep]
         if cand.size == 0:
             return cand
         p = self.p[:, cand]
         d0, d1, d2 = mean[0] - p[0], mean[1] - p[1], mean[2] - p[2]
         eu = d0 * d0 + d1 * d1 + d2 * d2
-        ang = np.arccos(np.minimum(dot[cand], 1.0))
+        ang = np.arccos(np.minimum(dot[keep], 1.0))
         return cand[ang * eu < self.band_sq]
-
-
-def _merge_votes(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Sum of two sparse (indices, counts) vote vectors, saturating like ``uint16``."""
-    idx = np.concatenate([a[0], b[0]])
-    cnt = np.concatenate([a[1], b[1]])
-    uniq, inv = np.unique(idx, return_inverse=True)
-    total = np.bincount(inv, weights=cnt, minlength=uniq.size).astype(np.int64)
-    return uniq, np.minimum(total, _VOTE_MAX)
 
 
 def angular_mean_shift(
@@ -203,8 +207,11 @@ def angular_mean_shift(
     order = np.argsort(np.asarray(greyness, dtype=np.float64)[:n], kind="stable")
     visited = np.zeros(n, dtype=bool)
     centres: list[np.ndarray] = []
-    members: list[np.ndarray] = []
+    # per cluster: the points that voted (sorted), their votes (saturating like the reference's uint16)
+    # and its member count (the reference's numel(clustMembsCell{c}): with repeats until a first merge)
     votes: list[tuple[np.ndarray, np.ndarray]] = []
+    member_count: list[int] = []
+    scratch = np.zeros(n, dtype=np.int64)  # dense accumulator, all zero between uses
     seeds = most_iterations = empty = 0
     ptr = 0
     while True:
@@ -214,7 +221,7 @@ def angular_mean_shift(
             break
         seeds += 1
         mean = pts[order[ptr]].copy()
-        touched: list[np.ndarray] = []
+        n_members = 0
         old = mean
         for it in range(1, int(max_iterations) + 1):
             inside = window.inside(mean)
@@ -224,7 +231,8 @@ def angular_mean_shift(
                 empty += 1
                 most_iterations = max(most_iterations, it)
                 break
-            touched.append(inside)
+            scratch[inside] += 1
+            n_members += inside.size
             visited[inside] = True
             u = window.unit[:, inside]
             mean = _unit(u.sum(axis=1) / inside.size)
@@ -232,19 +240,21 @@ def angular_mean_shift(
             diff = mean - old
             if math.sqrt(float(diff @ diff)) * _angle(mean, old) < stop:
                 break
-        my_members = np.concatenate(touched)
-        idx, cnt = np.unique(my_members, return_counts=True)
-        my_votes = (idx, np.minimum(cnt, _VOTE_MAX).astype(np.int64))
         merge = next((c for c in range(len(centres)) if _distance(mean, centres[c]) < bandwidth / 2.0), -1)
         if merge >= 0:
-            nc, no = my_members.size, members[merge].size
+            nc, no = n_members, member_count[merge]
             centres[merge] = mean * (nc / (nc + no)) + old * (no / (nc + no))
-            members[merge] = np.unique(np.concatenate([members[merge], my_members]))
-            votes[merge] = _merge_votes(votes[merge], my_votes)
+            old_idx, old_cnt = votes[merge]
+            scratch[old_idx] += old_cnt
+            idx = np.flatnonzero(scratch)
+            votes[merge] = (idx, np.minimum(scratch[idx], _VOTE_MAX))
+            member_count[merge] = idx.size  # unique([old members, new members])
         else:
+            idx = np.flatnonzero(scratch)
             centres.append(mean)
-            members.append(my_members)
-            votes.append(my_votes)
+            votes.append((idx, np.minimum(scratch[idx], _VOTE_MAX)))
+            member_count.append(n_members)
+        scratch[idx] = 0
     labels = np.zeros(n, dtype=np.int64)
     best = np.zeros(n, dtype=np.int64)
     for c, (idx, cnt) in enumerate(votes):

@@ -29,7 +29,7 @@ def main() -> None:
         d = Path(tmp) / "dataset"
         shutil.copytree(REPO / "stages" / "examples" / "dataset", d)
         render_dataset(d, backend="vtk", variants="all", options=RenderOptions(supersampling=2, resolution=(350, 241)),
-                       workers=1, quiet=True)
+                       workers=1, quiet=True, materialize=True)
 
         def tile(scene: str, variant: str) -> np.ndarray:
             img, _ = read_exr(d / "renders" / "vtk" / scene / f"{variant}.exr")

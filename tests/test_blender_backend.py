@@ -383,7 +383,7 @@ def test_backend_switch_on_an_existing_dataset(tmp_path):
 
     ds = tmp_path / "ds"
     assert main(["generate", str(ds), "--scenes", "1", "--seed", "5", "--resolution", "40x28", "-q"]) == 0
-    common = ["--variants", "canonical,cluster_00", "--workers", "1"]
+    common = ["--variants", "canonical,cluster_00", "--workers", "1", "--materialize"]  # every variant as a file
     assert main(["render", str(ds), "--backend", "vtk", *common]) == 0
     assert main(["render", str(ds), "--backend", "blender", "--samples", "16", *common]) == 0
     for name in ("vtk", "blender"):

@@ -73,6 +73,8 @@ def test_png16_round_trips_within_its_quantisation_step(rendered, tmp_path):
 
 
 def test_export_errors(rendered, tmp_path):
+    r = run_ccnord("export", "--help")
+    assert r.returncode == 0 and "png16" in r.stdout
     cases = [
         (["--format", "tiff"], "invalid choice"),
         (["--scenes", "x"], "expected A:B"),

@@ -54,18 +54,34 @@ def _luminance_and_chromaticity_spread(image: np.ndarray) -> tuple[float, float]
     return float(y.std() / y.mean()), float(np.sqrt(np.sum((rg - rg.mean(axis=0)) ** 2, axis=1).mean()))
 
 
-def test_luminance_kinds_vary_mostly_in_luminance() -> None:
-    detail_chroma, noise_chroma = [], []
-    for seed in range(6):
-        for kind, store in (("luminance_detail", detail_chroma), ("fine_noise", noise_chroma)):
-            cv, chroma = _luminance_and_chromaticity_spread(tn.make_natural_texture(kind, np.random.default_rng(seed), 128))
-            assert cv > 0.05 and chroma < 0.25 * cv, (kind, seed, cv, chroma)
-            store.append(chroma)
-    # luminance_detail adds low-chroma detail; fine_noise keeps the chromaticity (up to 8-bit steps)
-    assert np.median(detail_chroma) > 2.0 * np.median(noise_chroma)
-    # a texture of sharp colour changes is not luminance-dominated
-    cv, chroma = _luminance_and_chromaticity_spread(textures.make_texture("sharp", np.random.default_rng(1), 128))
-    assert chroma > 0.25 * cv
+def test_luminance_kinds_vary_mostly_in_luminance_with_some_chroma_detail() -> None:
+    detail = []
+    for seed in range(12):
+        for kind in ("luminance_detail", "fine_noise"):
+            image = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "chromatic")
+            cv, rg = _luminance_and_chromaticity_spread(image)
+            assert cv > 0.05 and rg < 0.25 * cv, (kind, seed, cv, rg)
+            if float(np.median(refl.chroma_ab(_linear(image).reshape(-1, 3)))) > 15.0:
+                detail.append(rg)
+    # a chromatic colour is not merely scaled (a pure scaling looks grey to the grey-pixel methods):
+    # its chromaticity moves with the luminance, more than the 8-bit steps of a pure scaling do
+    palette = refl.load_palette()
+    t = tn._unit(tn.gaussian_field(np.random.default_rng(0), 128, -2.0))
+    scaled = []
+    for i in np.flatnonzero((palette.chroma > 15.0) & (palette.lab[:, 0] > 30.0))[::150]:
+        image = textures._paint(tn._levels(t, tn.LEVELS), tn._luminance_table(palette.rgb[i][None, :], 0.4))
+        scaled.append(_luminance_and_chromaticity_spread(image)[1])
+    assert len(detail) >= 6 and np.median(detail) > 2.0 * np.median(scaled), (detail, scaled)
+    # the table itself: luminance exactly k * Y, chromaticity moving towards the grey
+    colour = palette.rgb[palette.chromatic[100]]
+    grey = tn._grey_of(colour, palette)
+    table = tn._coupled_table(colour, grey, 0.4, 0.3)
+    y = table @ refl.RGB_TO_XYZ[1]
+    assert np.allclose(y, np.linspace(0.4, 1.0, tn.LEVELS) * (colour @ refl.RGB_TO_XYZ[1]), rtol=1e-3)
+    assert refl.chroma_ab(table[-1] / 1.0) < refl.chroma_ab(colour)
+    # and a texture of sharp colour changes is not luminance-dominated
+    cv, rg = _luminance_and_chromaticity_spread(textures.make_texture("sharp", np.random.default_rng(1), 128))
+    assert rg > 0.25 * cv
 
 
 @pytest.fixture(scope="module")
@@ -95,11 +111,13 @@ def test_uniform_textures_take_a_palette_entry_or_a_near_neutral_mix() -> None:
     grained = 0
     for seed in range(40):
         image = tn.make_natural_texture("uniform", np.random.default_rng(seed), 64, "chromatic").reshape(-1, 3)
-        # one colour, darkened by the grain (if any): its brightest texel is the colour itself
+        # one colour, mixed by the grain (if any) with a darker grey: its brightest texel is the colour
+        # itself, no texel is lighter or more colourful, none darker than the grain allows
         colour = image[int(np.argmax(image.astype(np.int64).sum(axis=1)))]
-        lin = _linear(image)
-        ratio = lin / np.maximum(_linear(colour), 1e-6)
-        assert ratio.max() <= 1.0 + 1e-9 and ratio.min() > 1.0 - tn.GRAIN_AMPLITUDE[1] - 0.03
+        y = _linear(image) @ refl.RGB_TO_XYZ[1]
+        y0 = float(_linear(colour) @ refl.RGB_TO_XYZ[1])
+        assert y.max() <= y0 * (1 + 1e-9) and y.min() >= y0 * (1.0 - tn.GRAIN_AMPLITUDE[1]) - 2e-3
+        assert refl.chroma_ab(_linear(image)).max() <= refl.chroma_ab(_linear(colour)) + 1.0
         grained += int(np.unique(image, axis=0).shape[0] > 1)
         is_entry = bool(np.any(np.all(encoded == colour, axis=1)))
         assert is_entry or refl.chroma_ab(_linear(colour)) < refl.NEAR_NEUTRAL_CHROMA + 1.0, (seed, colour)

@@ -69,6 +69,8 @@ LEVELS = 256
 #: never perfectly smooth), and the range of its depth (darkening by at most this fraction).
 GRAIN_SHARE = 0.75
 GRAIN_AMPLITUDE = (0.04, 0.15)
+#: How far the lightest texels of ``fine_noise`` move towards the grey of their luminance.
+DETAIL_DESATURATION = (0.1, 0.3)
 #: Share of ``"neutral"`` textures among the kinds that take either tone (paper is always neutral,
 #: wood always chromatic); with them 43.75 % of a 192-texture pool is neutral (see docs/scenes.md).
 NEUTRAL_TEXTURE_SHARE = 0.4
@@ -190,6 +192,16 @@ def _wood_colours(rng: np.random.Generator, palette: refl.Palette) -> tuple[np.n
     return palette.rgb[a], palette.rgb[int(dark[pick])]
 
 
+def _coupled_table(colour: np.ndarray, grey: np.ndarray, k_low: float, desaturation: float, levels: int = LEVELS) -> np.ndarray:
+    """``(levels, 3)``: for t in [0, 1], ``k(t) * ((1 - w) colour + w grey)`` with k from ``k_low`` to
+    1 and w = ``desaturation * t`` (lighter texels slightly less saturated).  ``grey`` has the
+    luminance of ``colour``, so the luminance is exactly ``k(t) Y(colour)``: the chromaticity varies
+    with the luminance but far less (a grey colour gives a pure luminance ramp)."""
+    t = np.linspace(0.0, 1.0, levels)[:, None]
+    w = desaturation * t
+    return (k_low + (1.0 - k_low) * t) * ((1.0 - w) * colour[None, :] + w * grey[None, :])
+
+
 def _luminance_table(colours: np.ndarray, k_low: float, levels: int = LEVELS) -> np.ndarray:
     """``(len(colours) * levels, 3)``: each colour times ``k`` for ``levels`` steps of k in [k_low, 1]."""
     k = np.linspace(k_low, 1.0, levels)
@@ -204,10 +216,11 @@ def _luminance_table(colours: np.ndarray, k_low: float, levels: int = LEVELS) ->
 def _fine_noise(
     rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
 ) -> np.ndarray:
-    colour = source(rng, 1, None)
+    colour = source(rng, 1, None)[0]
     k_low = float(rng.uniform(0.35, 0.75))
+    desaturation = float(rng.uniform(*DETAIL_DESATURATION))
     t = _unit(gaussian_field(rng, size, -2.0))
-    return tex0._paint(_levels(t, LEVELS), _luminance_table(colour, k_low))
+    return tex0._paint(_levels(t, LEVELS), _coupled_table(colour, _grey_of(colour, palette), k_low, desaturation))
 
 
 def _luminance_detail(
@@ -221,8 +234,13 @@ def _luminance_detail(
     lum = _unit(gaussian_field(rng, size, -2.0))
     mix = _unit(gaussian_field(rng, size, -3.5, low_cut=2.0))
     mix_levels, lum_levels = 16, 128
-    w = amount * np.linspace(0.0, 1.0, mix_levels)[:, None]
-    table = _luminance_table(base[None, :] * (1.0 - w) + other[None, :] * w, k_low, lum_levels)
+    # w: half from the slow field, half from the fine luminance field (fine chroma detail that follows
+    # the luminance, so the variation is not a pure scaling of one colour)
+    m = np.linspace(0.0, 1.0, mix_levels)[:, None, None]
+    lum_t = np.linspace(0.0, 1.0, lum_levels)[None, :, None]
+    w = amount * (0.5 * m + 0.5 * lum_t)
+    k = k_low + (1.0 - k_low) * lum_t
+    table = (k * ((1.0 - w) * base + w * other)).reshape(-1, 3)
     return tex0._paint(_levels(mix, mix_levels) * lum_levels + _levels(lum, lum_levels), table)
 
 
@@ -359,15 +377,21 @@ def _paper(
 
 
 def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    """``image`` (uint8 sRGB) times a fine luminance grain k in [1 - a, 1], a in
-    :data:`GRAIN_AMPLITUDE`: a 1/f field whose spectrum is flat below 8 cycles/tile (grain, not
-    blotches), in 32 levels, applied through a (32, 256) lookup table of the 8-bit values."""
+    """``image`` (uint8 sRGB) with a fine grain: each linear value x becomes ``k x + (1 - k) g``, k in
+    [1 - a, 1] (a in :data:`GRAIN_AMPLITUDE`) following a 1/f field whose spectrum is flat below 8
+    cycles/tile (grain, not blotches), g a dark grey (a quarter of the texture's mean luminance): a
+    thin layer of grime of varying thickness, darkening and slightly desaturating.  A convex mix of
+    the texel and a grey, in 32 levels, applied through a (32, 256) lookup table of the 8-bit values
+    (per channel, so exact for every texel)."""
     size = image.shape[0]
     amplitude = float(rng.uniform(*GRAIN_AMPLITUDE))
     levels = 32
     grain = _levels(_unit(gaussian_field(rng, size, -2.0, low_cut=8.0)), levels)
-    k = 1.0 - amplitude + amplitude * np.linspace(0.0, 1.0, levels)
-    lut = tex0._to_u8(tex0.srgb_decode(np.arange(256) / 255.0)[None, :] * k[:, None]).reshape(-1)
+    decode = tex0.srgb_decode(np.arange(256) / 255.0)
+    mean_y = float(np.mean(decode[image[::4, ::4]] @ refl.RGB_TO_XYZ[1]))
+    g = 0.25 * mean_y  # an exact grey (equal channels): inside the palette's hull with black
+    k = (1.0 - amplitude + amplitude * np.linspace(0.0, 1.0, levels))[:, None]
+    lut = tex0._to_u8(k * decode[None, :] + (1.0 - k) * g).reshape(-1)
     return np.take(lut, grain[:, :, None] * 256 + image.astype(np.intp))
 
 

@@ -83,7 +83,7 @@ def test_export_errors(rendered, tmp_path):
     for extra, message in cases:
         r = run_ccnord("export", str(rendered), str(tmp_path / "o"), *extra)
         assert r.returncode == 2 and message in r.stderr, r.stderr
-    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())  # nothing written (the lock may leave the folder)
     r = run_ccnord("export", str(rendered), str(rendered / "renders" / "vtk" / "x"))
     assert r.returncode == 2 and "refused" in r.stderr
     (tmp_path / "full").mkdir()

@@ -33,6 +33,9 @@ from ccnord_usd.errors import InputError
 FORMATS = {"exr": ".exr", "png16": ".png"}
 PNG16_MAX = 65535
 EXPORT_RECORD = "export.json"
+#: Names inside OUT that do not make it "a folder of other files": the CLI's writer lock
+#: (``ccnord_usd.lock``, taken on OUT before the command runs).
+_OWN_NAMES = frozenset({".ccnord-lock"})
 
 
 def png16_codes(image):
@@ -154,7 +157,7 @@ def export_dataset(
         if {k: prior.get(k) for k in wanted} != wanted and not force:
             raise InputError(f"{record_path}: holds another export ({prior.get('format')}, --variants {prior.get('variants')!r}, "
                              f"--scenes {prior.get('scenes')!r}); use another OUT or --force")
-    elif out_dir.is_dir() and any(out_dir.iterdir()) and not force:
+    elif out_dir.is_dir() and any(p.name not in _OWN_NAMES for p in out_dir.iterdir()) and not force:
         raise InputError(f"{out_dir}: not empty and not an export folder (use --force to write into it)")
     removed = remove_stale_temporaries(out_dir) if out_dir.is_dir() else 0
     files: dict[str, str] = dict(prior.get("files", {})) if not force else {}

@@ -70,18 +70,31 @@ def derivative_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     return -x * gauss / (math.pi * ssq), gauss
 
 
-def derivative_magnitude(channel: np.ndarray, sigma: float = 0.5, *, squared: bool = False) -> np.ndarray:
+def derivative_magnitude(
+    channel: np.ndarray,
+    sigma: float = 0.5,
+    *,
+    squared: bool = False,
+    out: np.ndarray | None = None,
+    work: np.ndarray | None = None,
+) -> np.ndarray:
     """``DerivGauss.m``: sqrt(ax^2 + ay^2) of a 2-D float64 array (``squared``: ax^2 + ay^2).
 
     ``ax`` is the convolution with the kernel ``-x G(x) G(y) / (pi sigma^2)``
     (x = column), ``ay`` with its transpose; edges are replicated.  The 2-D
     kernel is separable, so it is applied as two 1-D convolutions.  Finite
-    input gives finite output (for magnitudes below about 1e150).
+    input gives finite output (for magnitudes below about 1e150).  ``out``
+    (the result) and ``work`` (two scratch planes, shape (2, H, W)) may be
+    given to reuse memory; neither may be ``channel``.
     """
     kd, kg = derivative_kernels(sigma)
     a = np.asarray(channel, dtype=np.float64)
-    ax = ndimage.convolve1d(ndimage.convolve1d(a, kg, axis=0, mode="nearest"), kd, axis=1, mode="nearest")
-    ay = ndimage.convolve1d(ndimage.convolve1d(a, kg, axis=1, mode="nearest"), kd, axis=0, mode="nearest")
+    ax = np.empty(a.shape) if out is None else out
+    tmp, ay = np.empty((2, *a.shape)) if work is None else work
+    ndimage.convolve1d(a, kg, axis=0, output=tmp, mode="nearest")
+    ndimage.convolve1d(tmp, kd, axis=1, output=ax, mode="nearest")
+    ndimage.convolve1d(a, kg, axis=1, output=tmp, mode="nearest")
+    ndimage.convolve1d(tmp, kd, axis=0, output=ay, mode="nearest")
     np.multiply(ax, ax, out=ax)
     np.multiply(ay, ay, out=ay)
     ax += ay
@@ -137,12 +150,14 @@ def log_chroma_grayness(planes: np.ndarray, sigma: float = 0.5) -> tuple[np.ndar
         sm[c] = box7(planes[c])
     zero = (sm[0] == 0.0) | (sm[1] == 0.0) | (sm[2] == 0.0)
     sm[sm == 0.0] = EPS
-    contrast = derivative_magnitude(sm[0], sigma, squared=True)
+    work = np.empty((2, *sm.shape[1:]))
+    buf = np.empty(sm.shape[1:])
+    contrast = derivative_magnitude(sm[0], sigma, squared=True, work=work)
     for c in (1, 2):
-        np.maximum(contrast, derivative_magnitude(sm[c], sigma, squared=True), out=contrast)
+        np.maximum(contrast, derivative_magnitude(sm[c], sigma, squared=True, out=buf, work=work), out=contrast)
     log_norm = np.log(sm[0] + sm[1] + sm[2])
-    gr = derivative_magnitude(np.log(sm[0]) - log_norm, sigma)
-    gb = derivative_magnitude(np.log(sm[2]) - log_norm, sigma)
+    gr = derivative_magnitude(np.log(sm[0]) - log_norm, sigma, work=work)
+    gb = derivative_magnitude(np.log(sm[2]) - log_norm, sigma, out=buf, work=work)
     np.multiply(gr, gr, out=gr)
     np.multiply(gb, gb, out=gb)
     gr += gb
@@ -187,8 +202,9 @@ def angular_grayness(
     if logs is None:
         logs = log_planes(planes)
     m = np.empty_like(logs)
+    work = np.empty((2, *logs.shape[1:]))
     for c in range(3):
-        m[c] = derivative_magnitude(logs[c], sigma)
+        derivative_magnitude(logs[c], sigma, out=m[c], work=work)
     if unfiltered:  # a faster form of the same angle (equal up to round-off), for ranking before a recomputation
         flat = (m[0] < EPS) & (m[1] < EPS) & (m[2] < EPS)
         np.maximum(m, EPS, out=m)

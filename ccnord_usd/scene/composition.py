@@ -8,8 +8,8 @@ A camera and light pair is *acceptable* when, on the estimate of :mod:`ccnord_us
 - at most :data:`MAX_BLACK_FRACTION` of the rays see a pitch-black point (canonical luminance below
   :data:`BLACK_LEVEL`: unlit, shadowed or lit too weakly), and at most :data:`MAX_UNLIT_FRACTION`
   see an unlit one (facing away from the light or shadowed): the light lights what the camera sees;
-- the median canonical luminance is at least :data:`MIN_MEDIAN_LUMINANCE` (the light is not so
-  close to one surface that the exposure leaves the rest dark);
+- the lighting is even enough: the median of ``cos / d^2`` over the points seen is at least
+  :data:`MIN_LIGHTING_EVENNESS` of its 99th percentile (no light right next to a visible surface);
 - no single object fills more than :data:`MAX_OBJECT_COVERAGE` of the frame, and no object's
   unlit part covers more than :data:`MAX_OBJECT_UNLIT_COVERAGE` of it: nothing large and dark right
   in front of the lens.
@@ -33,7 +33,7 @@ __all__ = [
     "MAX_UNLIT_FRACTION",
     "MAX_OBJECT_COVERAGE",
     "MAX_OBJECT_UNLIT_COVERAGE",
-    "MIN_MEDIAN_LUMINANCE",
+    "MIN_LIGHTING_EVENNESS",
     "CompositionReport",
     "composition_report",
 ]
@@ -50,14 +50,19 @@ MAX_UNLIT_FRACTION = 0.06
 MAX_OBJECT_COVERAGE = 0.45
 #: Largest fraction of the frame the unlit part of one object may fill.
 MAX_OBJECT_UNLIT_COVERAGE = 0.03
-#: Smallest median canonical luminance (after exposure): a scene lit so unevenly that its median is
-#: darker than this (a light close to one surface) is redrawn.
-MIN_MEDIAN_LUMINANCE = 0.1
+#: Smallest ratio of the median to the 99th percentile of the lighting (``cos / d^2`` of the lit
+#: points seen): a light so close to some visible surface that the exposure leaves the rest dark fails.
+MIN_LIGHTING_EVENNESS = 0.25
 
 
 @dataclass(frozen=True)
 class CompositionReport:
-    """Composition facts of one camera/light pair on the coarse grid (fractions of all rays)."""
+    """Composition facts of one camera/light pair on the coarse grid (fractions of all rays).
+
+    ``median_luminance`` (after exposure) is recorded, not ruled on: it follows the surfaces'
+    reflectances more than the camera and light (the exposure rule caps it at the spec's
+    ``exposure_median_max``).
+    """
 
     miss_fraction: float
     unlit_fraction: float
@@ -65,6 +70,7 @@ class CompositionReport:
     max_object_coverage: float
     max_object_unlit_coverage: float
     median_luminance: float
+    lighting_evenness: float
 
     @property
     def acceptable(self) -> bool:
@@ -75,7 +81,7 @@ class CompositionReport:
             and self.unlit_fraction <= MAX_UNLIT_FRACTION
             and self.max_object_coverage <= MAX_OBJECT_COVERAGE
             and self.max_object_unlit_coverage <= MAX_OBJECT_UNLIT_COVERAGE
-            and self.median_luminance >= MIN_MEDIAN_LUMINANCE
+            and self.lighting_evenness >= MIN_LIGHTING_EVENNESS
         )
 
     def score(self) -> float:
@@ -86,7 +92,7 @@ class CompositionReport:
             + max(self.unlit_fraction - MAX_UNLIT_FRACTION, 0.0)
             + max(self.max_object_coverage - MAX_OBJECT_COVERAGE, 0.0)
             + max(self.max_object_unlit_coverage - MAX_OBJECT_UNLIT_COVERAGE, 0.0)
-            + max(MIN_MEDIAN_LUMINANCE - self.median_luminance, 0.0)
+            + max(MIN_LIGHTING_EVENNESS - self.lighting_evenness, 0.0)
         )
 
 
@@ -118,4 +124,13 @@ def composition_report(estimate: ExposureEstimate, intensity: float, support_obj
         max_object_coverage=cover,
         max_object_unlit_coverage=unlit_cover,
         median_luminance=float(np.median(y)) if y.size else 0.0,
+        lighting_evenness=_evenness(estimate.shading[hit]),
     )
+
+
+def _evenness(shading: np.ndarray) -> float:
+    """Median over 99th percentile of the lighting of the hits (0 when nothing is lit)."""
+    if shading.size == 0:
+        return 0.0
+    top = float(np.percentile(shading, 99.0))
+    return float(np.median(shading)) / top if top > 0.0 else 0.0

@@ -75,18 +75,56 @@ del _codes
 _EMBREE_CACHE: "weakref.WeakKeyDictionary[MeshData, object]" = weakref.WeakKeyDictionary()
 
 
-def _embree_scene(mesh: MeshData):
-    """Embree scene of ``mesh`` in its local coordinates (cached per mesh object)."""
-    scene = _EMBREE_CACHE.get(mesh)
-    if scene is None:
+@dataclass(frozen=True)
+class _Traceable:
+    """A mesh ready for ray casting: its Embree scene and float64 per-triangle data (local frame)."""
+
+    scene: object
+    corner_normals: np.ndarray  # (M, 3, 3)
+    corner_st: np.ndarray  # (M, 3, 2)
+    face_normals: np.ndarray  # (M, 3), unnormalised (cross product of two edges)
+    centre: np.ndarray  # (3,) centre of the local bounding box
+    radius: float  # radius of a sphere about ``centre`` holding every point
+
+
+def _traceable(mesh: MeshData) -> _Traceable:
+    """The cached :class:`_Traceable` of ``mesh`` (built once per mesh object)."""
+    cached = _EMBREE_CACHE.get(mesh)
+    if cached is None:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
         scene = rtcore_scene.EmbreeScene()
-        triangles = np.ascontiguousarray(mesh.points[mesh.faces], dtype=np.float32)
-        TriangleMesh(scene, triangles)
-        _EMBREE_CACHE[mesh] = scene
-    return scene
+        p = mesh.points.astype(np.float64)
+        centre = (p.min(axis=0) + p.max(axis=0)) / 2.0 if len(p) else np.zeros(3)
+        tri = p[mesh.faces]
+        TriangleMesh(scene, np.ascontiguousarray(tri, dtype=np.float32))
+        cached = _Traceable(
+            scene=scene,
+            corner_normals=mesh.normals.astype(np.float64).reshape(-1, 3, 3),
+            corner_st=mesh.st.astype(np.float64).reshape(-1, 3, 2),
+            face_normals=np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+            centre=centre,
+            radius=float(np.sqrt(np.max(np.sum((p - centre) ** 2, axis=1)))) if len(p) else 0.0,
+        )
+        _EMBREE_CACHE[mesh] = cached
+    return cached
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    n = np.sqrt(np.einsum("ij,ij->i", v, v))
+    return v / np.maximum(n, 1e-300)[:, None]
+
+
+def _percentile(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` (linear interpolation) of a 1-D array, by one partition."""
+    n = x.shape[0]
+    pos = q / 100.0 * (n - 1)
+    lo = min(int(math.floor(pos)), n - 1)
+    hi = min(lo + 1, n - 1)
+    part = np.partition(x, (lo, hi))
+    frac = pos - lo
+    return float(part[lo] + (part[hi] - part[lo]) * frac) if frac > 0.0 else float(part[lo])
 
 
 def grid_shape(resolution: tuple[int, int], columns: int = GRID_COLUMNS) -> tuple[int, int]:
@@ -175,6 +213,9 @@ class ExposureEstimate:
         ``(N,)`` camera-to-hit distance in metres (``inf`` for misses).
     radiance
         ``(N, 3)`` float64 canonical pixel values for light intensity 1 (exposure 0, colour (1, 1, 1)).
+    shading
+        ``(N,)`` float64 ``cos / (pi d^2)`` of lit hits for intensity 1 (0 where unlit or missed): the
+        radiance of a white surface, i.e. the lighting alone, without the albedo.
     """
 
     shape: tuple[int, int]
@@ -183,6 +224,7 @@ class ExposureEstimate:
     obj: np.ndarray
     distance: np.ndarray
     radiance: np.ndarray
+    shading: np.ndarray
 
     @property
     def luminance(self) -> np.ndarray:
@@ -197,7 +239,8 @@ class SceneRayCaster:
     ----------
     meshes
         One entry per scene object: ``(mesh, transform, texture)`` with the object-to-world matrix in
-        USD's row-vector convention and the ``(H, W, 3)`` uint8 sRGB texture of that mesh.
+        USD's row-vector convention and the ``(H, W, 3)`` uint8 sRGB texture of that mesh, or
+        ``(textures, face_part)`` for a merged multi-part mesh (see :func:`scene_meshes`).
     enclosure
         The first ``enclosure`` entries bound a convex free space (a room's floor and walls, a
         cyclorama's floor, cove and wall): a segment between two points of that space never crosses
@@ -211,9 +254,9 @@ class SceneRayCaster:
             m = np.asarray(transform, dtype=np.float64)
             a, t = m[:3, :3], m[3, :3]
             inv = np.linalg.inv(a)
-            p = mesh.points.astype(np.float64) @ a + t
-            centre = (p.min(axis=0) + p.max(axis=0)) / 2.0 if len(p) else t
-            radius = float(np.max(np.linalg.norm(p - centre, axis=1))) if len(p) else 0.0
+            tr = _traceable(mesh)
+            centre = tr.centre @ a + t
+            radius = tr.radius * float(np.sqrt(np.max(np.sum(a * a, axis=1))))  # a bound for any linear map
             self._objects.append((mesh, a, t, inv, centre, radius, texture))
         self._centres = np.array([o[4] for o in self._objects], dtype=np.float64).reshape(-1, 3)
         self._radii = np.array([o[5] * 1.001 + 1e-6 for o in self._objects], dtype=np.float64)
@@ -222,32 +265,31 @@ class SceneRayCaster:
     def object_count(self) -> int:
         return len(self._objects)
 
-    def _candidate_masks(self, origins: np.ndarray, dirs: np.ndarray, tmax: np.ndarray) -> np.ndarray:
-        """``(N, K)`` bool: ray ``i`` may hit object ``k``'s bounding sphere before ``tmax[i]``."""
-        oc = self._centres[None, :, :] - origins.reshape(-1, 1, 3)  # (N or 1, K, 3)
-        proj = np.einsum("nkj,nj->nk", np.broadcast_to(oc, (dirs.shape[0],) + oc.shape[1:]), dirs)
-        perp2 = np.einsum("nkj,nkj->nk", oc, oc) - proj * proj
+    def _candidate_masks(self, origin: np.ndarray, dirs: np.ndarray, tmax: np.ndarray) -> np.ndarray:
+        """``(N, K)`` bool: the ray from ``origin`` (one point) may hit object ``k``'s bounding sphere before ``tmax``."""
+        oc = self._centres - origin  # (K, 3)
+        proj = dirs @ oc.T  # (N, K)
+        perp2 = np.sum(oc * oc, axis=1)[None, :] - proj * proj
         r = self._radii[None, :]
         return (perp2 <= r * r) & (proj + r >= 0.0) & (proj - r <= tmax[:, None])
 
-    def cast(self, origins: np.ndarray, dirs: np.ndarray, with_surface: bool = True) -> RayHits:
-        """First hits of rays ``origins + t * dirs`` (``dirs`` unit, ``t > 0``)."""
-        single_origin = np.ndim(origins) == 1
-        origins = np.broadcast_to(np.asarray(origins, dtype=np.float64), np.shape(dirs))
+    def cast(self, origin: np.ndarray, dirs: np.ndarray, with_surface: bool = True) -> RayHits:
+        """First hits of rays ``origin + t * dirs`` from one point (``dirs`` unit, ``t > 0``)."""
+        origin = np.asarray(origin, dtype=np.float64).reshape(3)
         n = dirs.shape[0]
         best_t = np.full(n, np.inf)
         best_obj = np.full(n, -1, dtype=np.int64)
         best_prim = np.zeros(n, dtype=np.int64)
         best_u = np.zeros(n)
         best_v = np.zeros(n)
-        masks = self._candidate_masks(origins[:1] if single_origin else origins, dirs, best_t)
+        masks = self._candidate_masks(origin, dirs, best_t)
         for k, (mesh, a, t, inv, _c, _r, _tex) in enumerate(self._objects):
             idx = np.nonzero(masks[:, k])[0]
             if idx.size == 0 or mesh.triangle_count == 0:
                 continue
-            lo = np.ascontiguousarray((origins[idx] - t) @ inv, dtype=np.float32)
+            lo = np.ascontiguousarray(np.broadcast_to((origin - t) @ inv, (idx.size, 3)), dtype=np.float32)
             ld = np.ascontiguousarray(dirs[idx] @ inv, dtype=np.float32)
-            res = _embree_scene(mesh).run(lo, ld, output=1)
+            res = _traceable(mesh).scene.run(lo, ld, output=1)
             prim = res["primID"].astype(np.int64)
             tf = res["tfar"].astype(np.float64)
             closer = (prim >= 0) & (tf < best_t[idx])
@@ -262,7 +304,7 @@ class SceneRayCaster:
         normals = np.zeros((n, 3))
         gnormals = np.zeros((n, 3))
         albedo = np.zeros((n, 3))
-        points[hit] = origins[hit] + best_t[hit, None] * dirs[hit]
+        points[hit] = origin + best_t[hit, None] * dirs[hit]
         if with_surface:
             for k, (mesh, a, _t, inv, _c, _r, tex) in enumerate(self._objects):
                 j = np.nonzero(best_obj == k)[0]
@@ -270,35 +312,40 @@ class SceneRayCaster:
                     continue
                 prim, u, v = best_prim[j], best_u[j, None], best_v[j, None]
                 w0 = 1.0 - u - v
-                corners = 3 * prim
-                nrm = mesh.normals.astype(np.float64)
-                ns = w0 * nrm[corners] + u * nrm[corners + 1] + v * nrm[corners + 2]
-                tri = mesh.points.astype(np.float64)[mesh.faces[prim]]
-                ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+                tr = _traceable(mesh)
+                nrm = tr.corner_normals[prim]
+                ns = w0 * nrm[:, 0] + u * nrm[:, 1] + v * nrm[:, 2]
                 inv_t = inv.T  # normals transform with the inverse transpose (row vectors: n @ inv(A)^T)
-                ns = ns @ inv_t
-                ng = ng @ inv_t
-                normals[j] = ns / np.maximum(np.linalg.norm(ns, axis=1, keepdims=True), 1e-300)
-                gnormals[j] = ng / np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
-                st = mesh.st.astype(np.float64)
-                uv = w0 * st[corners] + u * st[corners + 1] + v * st[corners + 2]
-                albedo[j] = _texture_albedo(tex, uv)
+                normals[j] = _unit_rows(ns @ inv_t)
+                gnormals[j] = _unit_rows(tr.face_normals[prim] @ inv_t)
+                st = tr.corner_st[prim]
+                uv = w0 * st[:, 0] + u * st[:, 1] + v * st[:, 2]
+                if isinstance(tex, tuple):  # a merged multi-part mesh: one texture per part
+                    textures, face_part = tex
+                    part = face_part[prim]
+                    for q, texture in enumerate(textures):
+                        sel = part == q
+                        if sel.any():
+                            albedo[j[sel]] = _texture_albedo(texture, uv[sel])
+                else:
+                    albedo[j] = _texture_albedo(tex, uv)
         return RayHits(hit, best_t, best_obj, points, normals, gnormals, albedo)
 
-    def occluded(self, origins: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool: some geometry lies on the segment ``origins + t dirs``, ``0 < t < lengths``."""
+    def occluded(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: some geometry lies on the segment ``origin + t dirs``, ``0 < t < lengths`` (one origin)."""
+        origin = np.asarray(origin, dtype=np.float64).reshape(3)
         n = dirs.shape[0]
         blocked = np.zeros(n, dtype=bool)
-        masks = self._candidate_masks(origins, dirs, lengths)
+        masks = self._candidate_masks(origin, dirs, lengths)
         for k, (mesh, a, t, inv, _c, _r, _tex) in enumerate(self._objects):
             if k < self._enclosure:
                 continue
             idx = np.nonzero(masks[:, k] & ~blocked)[0]
             if idx.size == 0 or mesh.triangle_count == 0:
                 continue
-            lo = np.ascontiguousarray((origins[idx] - t) @ inv, dtype=np.float32)
+            lo = np.ascontiguousarray(np.broadcast_to((origin - t) @ inv, (idx.size, 3)), dtype=np.float32)
             ld = np.ascontiguousarray(dirs[idx] @ inv, dtype=np.float32)
-            res = _embree_scene(mesh).run(lo, ld, dists=np.ascontiguousarray(lengths[idx], dtype=np.float32), query="OCCLUDED")
+            res = _traceable(mesh).scene.run(lo, ld, dists=np.ascontiguousarray(lengths[idx], dtype=np.float32), query="OCCLUDED")
             blocked[idx[np.asarray(res) != -1]] = True
         return blocked
 
@@ -324,14 +371,15 @@ class SceneRayCaster:
         side = np.sign(np.einsum("ij,ij->i", hits.geometric_normals[j], wi[j]))
         side[side == 0.0] = 1.0
         start = hits.points[j] + (_SHADOW_OFFSET_M * side)[:, None] * hits.geometric_normals[j]
-        seg = light - start
-        seg_len = np.linalg.norm(seg, axis=1)
-        blocked = self.occluded(start, seg / np.maximum(seg_len, 1e-300)[:, None], seg_len * (1.0 - 1e-6))
+        seg = start - light  # shadow rays run from the light (one origin) to the offset surface points
+        seg_len = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+        blocked = self.occluded(light, seg / np.maximum(seg_len, 1e-300)[:, None], seg_len * (1.0 - 1e-6))
         lit = np.zeros_like(facing)
         lit[j[~blocked]] = True
-        radiance = np.zeros((len(d2), 3))
-        radiance[lit] = hits.albedo[lit] / math.pi * (cos[lit] / d2[lit])[:, None]
-        return ExposureEstimate(shape, ~hits.hit, hits.hit & ~lit, hits.obj, hits.distance, radiance)
+        shading = np.zeros(len(d2))
+        shading[lit] = cos[lit] / d2[lit] / math.pi
+        radiance = hits.albedo * shading[:, None]
+        return ExposureEstimate(shape, ~hits.hit, hits.hit & ~lit, hits.obj, hits.distance, radiance, shading)
 
     def camera_hits(self, camera: CameraDescription, resolution: tuple[int, int], columns: int = GRID_COLUMNS) -> RayHits:
         """First hits of the coarse camera ray grid (see :func:`camera_ray_grid`)."""
@@ -339,14 +387,44 @@ class SceneRayCaster:
         return self.cast(origin, dirs)
 
 
-def scene_meshes(objects, pool) -> list[tuple[MeshData, np.ndarray, np.ndarray]]:
-    """``(mesh, transform, texture)`` of every part of ``objects`` (PlacedObjects), as SceneRayCaster takes."""
+_MERGED_CACHE: "weakref.WeakKeyDictionary[MeshData, tuple[MeshData, np.ndarray]]" = weakref.WeakKeyDictionary()
+
+
+def _merged(parts: list[MeshData]) -> tuple[MeshData, np.ndarray]:
+    """The parts as one mesh and the part index of each of its triangles (cached per first part)."""
+    cached = _MERGED_CACHE.get(parts[0])
+    if cached is None:
+        offsets = np.cumsum([0] + [m.points.shape[0] for m in parts[:-1]])
+        merged = MeshData(
+            kind="+".join(m.kind for m in parts),
+            points=np.concatenate([m.points for m in parts]),
+            face_vertex_indices=np.concatenate([m.face_vertex_indices + o for m, o in zip(parts, offsets)]).astype(np.int32),
+            normals=np.concatenate([m.normals for m in parts]),
+            st=np.concatenate([m.st for m in parts]),
+        )
+        face_part = np.concatenate([np.full(m.triangle_count, q, dtype=np.int64) for q, m in enumerate(parts)])
+        cached = (merged, face_part)
+        _MERGED_CACHE[parts[0]] = cached
+    return cached
+
+
+def scene_meshes(objects, pool) -> list[tuple[MeshData, np.ndarray, object]]:
+    """``(mesh, transform, texture)`` of every object of ``objects`` (PlacedObjects), as SceneRayCaster takes.
+
+    A multi-part object (a room's floor and walls) becomes one merged mesh whose ``texture`` is
+    ``(textures, face_part)``: one texture per part and the part of each triangle.
+    """
     out = []
     for o in objects:
         textures = dict(o.textures)
         transform = np.asarray(o.transform, dtype=np.float64)
-        for name, part in sorted(pool.parts(o.mesh).items()):
+        parts = sorted(pool.parts(o.mesh).items())
+        if len(parts) == 1:
+            name, part = parts[0]
             out.append((part, transform, pool.texture(textures[name])))
+        else:
+            merged, face_part = _merged([m for _, m in parts])
+            out.append((merged, transform, (tuple(pool.texture(textures[n]) for n, _ in parts), face_part)))
     return out
 
 
@@ -420,13 +498,13 @@ def intensity_for_target(radiance: np.ndarray, rule: ExposureRule, fallback: flo
         return float(fallback), "fallback"
     y = rgb @ REC709_LUMINANCE
     limits = []
-    level = float(np.percentile(y, rule.percentile))
+    level = _percentile(y, rule.percentile)
     if level > 0.0:
         limits.append((rule.target / level, "percentile"))
-    top = float(np.percentile(rgb.max(axis=1), 100.0 * (1.0 - rule.clip_fraction)))
+    top = _percentile(rgb.max(axis=1), 100.0 * (1.0 - rule.clip_fraction))
     if top > 0.0:
         limits.append((CLIP_HEADROOM / top, "clip"))
-    median = float(np.median(y))
+    median = _percentile(y, 50.0)
     if median > 0.0:
         limits.append((rule.median_max / median, "median"))
     if not limits:

@@ -38,8 +38,8 @@ from ccnord_usd.scene.description import (
     PlacedObject,
     SceneDescription,
 )
-from ccnord_usd.scene.composition import MAX_MISS_FRACTION, MAX_OBJECT_COVERAGE, composition_report
-from ccnord_usd.scene.exposure import ExposureRule, SceneRayCaster, intensity_for_target, scene_meshes
+from ccnord_usd.scene.composition import MAX_OBJECT_COVERAGE, composition_report
+from ccnord_usd.scene.exposure import ExposureRule, SceneRayCaster, camera_ray_grid, intensity_for_target, scene_meshes
 from ccnord_usd.scene.pool import AssetPool, cyclorama_asset_id, room_asset_id, surface_asset_id
 from ccnord_usd.spec import DatasetSpec
 from ccnord_usd.version import LEGACY_GENERATOR_VERSION
@@ -298,12 +298,11 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
 # -- generator 0.2.0: composition rules and camera-like exposure ---------------------------------
 
 #: Cameras tried per scene, and lights per camera, before the best pair found is kept (0.2.0).
-CAMERA_ATTEMPTS = 4
+CAMERA_ATTEMPTS = 8
+FRAMED_CAMERAS = 3
 LIGHT_ATTEMPTS = 4
-#: A pair this dark (fraction of black rays) or better ends the search at once; otherwise the best
-#: acceptable pair found after ACCEPTABLE_AFTER_CAMERAS cameras is kept.
-GOOD_BLACK_FRACTION = 0.015
-ACCEPTABLE_AFTER_CAMERAS = 2
+#: A pair this dark (fraction of black rays) or better ends the search at once.
+GOOD_BLACK_FRACTION = 0.02
 
 #: The close-up backdrop of generator 0.2.0 (metres): floor, cove and wall, see meshes.make_cyclorama.
 CYCLORAMA_SIZE_M = {"width": 8.0, "floor_depth": 6.0, "cove_radius": 0.4, "height": 3.0}
@@ -321,16 +320,19 @@ def exposure_rule(spec: DatasetSpec) -> ExposureRule:
 def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layout: _Layout, vertical_aperture: float):
     """Camera, light (with the exposure rule's intensity) and support of a 0.2.0 scene.
 
-    Tries up to :data:`CAMERA_ATTEMPTS` cameras and, for each camera that frames the scene well
-    (no ray misses, no object fills too much), up to :data:`LIGHT_ATTEMPTS` lights, all drawn from
-    ``rng``; keeps the first pair that passes every rule of :mod:`ccnord_usd.scene.composition`, or
-    the best-scoring pair.
+    Tries up to :data:`CAMERA_ATTEMPTS` cameras; a camera that frames the scene badly (a ray misses,
+    an object fills too much of the frame: judged on the camera rays alone) is dropped at once, and
+    for up to :data:`FRAMED_CAMERAS` well-framed cameras up to :data:`LIGHT_ATTEMPTS` lights are
+    tried, all drawn from ``rng``.  The first pair that passes every rule of
+    :mod:`ccnord_usd.scene.composition` with few black rays (:data:`GOOD_BLACK_FRACTION`) is kept at
+    once; otherwise the best-scoring pair (an acceptable one ends the search after its camera).
     """
     closeup = layout.room is None
     objects = scene_meshes(layout.placed, pool)
     light_radius = float(rng.uniform(0.01, 0.05)) if closeup else float(rng.uniform(0.03, 0.12))
     rule = exposure_rule(spec)
     best = None
+    framed = 0
     for _camera_try in range(CAMERA_ATTEMPTS):
         if closeup:
             support, camera, draw_light, distance_to_geometry = _closeup_shot(rng, pool, layout, vertical_aperture)
@@ -338,14 +340,18 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
             support, camera, draw_light, distance_to_geometry = _indoor_shot(rng, layout, vertical_aperture)
         supports = scene_meshes([support], pool)
         caster = SceneRayCaster(supports + objects, enclosure=len(supports))
+        if not closeup:  # lower the view until the top row of rays (the highest) stays below the walls' tops
+            for _drop in range(_TARGET_DROPS):
+                origin, dirs, (_rows, cols) = camera_ray_grid(camera, spec.resolution)
+                if caster.cast(origin, dirs[:cols], with_surface=False).hit.all():
+                    break
+                t = camera.target
+                camera = replace(camera, target=(t[0], t[1], t[2] - _TARGET_DROP_M))
         hits = caster.camera_hits(camera, spec.resolution)
-        drops = 0
-        while not closeup and not hits.hit.all() and drops < _TARGET_DROPS:  # sees above the walls
-            drops += 1
-            t = camera.target
-            camera = replace(camera, target=(t[0], t[1], t[2] - _TARGET_DROP_M))
-            hits = caster.camera_hits(camera, spec.resolution)
-        framing_ok = None
+        framing_ok = hits.hit.all() and _max_object_coverage(hits.obj, len(supports)) <= MAX_OBJECT_COVERAGE
+        if not framing_ok and (best is not None or _camera_try + 1 < CAMERA_ATTEMPTS):
+            continue  # no light fixes the framing: next camera (the last one is lit if none framed well)
+        framed += 1
         for _light_try in range(LIGHT_ATTEMPTS):
             position = draw_light(rng)
             d_min = distance_to_geometry(position)
@@ -358,14 +364,18 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
                 best = (report, support, camera, light)
             if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION:
                 return support, camera, light, report
-            if framing_ok is None:
-                framing_ok = report.miss_fraction <= MAX_MISS_FRACTION and report.max_object_coverage <= MAX_OBJECT_COVERAGE
             if not framing_ok:
-                break  # no light fixes the framing: next camera
-        if best[0].acceptable and _camera_try + 1 >= ACCEPTABLE_AFTER_CAMERAS:
+                break
+        if best[0].acceptable or framed >= FRAMED_CAMERAS:
             break
     report, support, camera, light = best
     return support, camera, light, report
+
+
+def _max_object_coverage(obj: np.ndarray, supports: int) -> float:
+    """Largest fraction of the rays whose first hit is one object (the first ``supports`` excluded)."""
+    placed = obj[obj >= supports] - supports
+    return float(np.bincount(placed).max()) / max(obj.size, 1) if placed.size else 0.0
 
 
 def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: float):
@@ -411,7 +421,7 @@ def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
     best = None
     for _attempt in range(100):
         pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
-        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + 0.3 for cx, cy, cr in discs)
+        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + 0.7 for cx, cy, cr in discs)
         dist = float(np.linalg.norm(pos[:2] - centre[:2]))
         if clear and (best is None or dist > best[0]):
             best = (dist, pos)

@@ -64,6 +64,8 @@ from typing import Any
 import numpy as np
 
 from ccnord_usd.hashing import sha256_file
+from ccnord_usd.preflight import check_writable_folder
+from ccnord_usd.stage_deps import composed_stage_sha256
 from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
 from ccnord_usd.errors import InputError
 from ccnord_usd.render.executor import make_executor, worker_backend
@@ -250,6 +252,7 @@ def plan_scene(
 ) -> SceneJob:
     """The job of one scene: its selected variants with colours and noise read from the stage."""
     where = str(stage_path)
+    composed_sha256 = composed_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
     stage = open_stage_for_reading(stage_path)
     names = stage_variant_names(stage, where)
     if not names:
@@ -278,7 +281,7 @@ def plan_scene(
         strategy=strategy,
         backend=backend,
         options=options,
-        stage_sha256=sha256_file(stage_path),
+        stage_sha256=composed_sha256,
         materialize=bool(materialize) or strategy != "relight",
     )
 
@@ -713,7 +716,9 @@ def render_stage_file(
         raise InputError(f"{out}: exists (use --force to overwrite)")
     if out.is_dir():
         raise InputError(f"{out}: is a folder")
+    check_writable_folder(out.parent)  # before rendering, not after (issue 10)
     where = str(stage_path)
+    composed_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
     stage = open_stage_for_reading(stage_path)
     if variant is not None:
         names = stage_variant_names(stage, where)

@@ -14,12 +14,12 @@ a manifest is an unfinished generation.
 
 from __future__ import annotations
 
-import shutil
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ccnord_usd.dataset_files import remove_dataset, unfinished_generation
 from ccnord_usd.errors import InputError
 from ccnord_usd.hashing import sha256_file
 from ccnord_usd.illuminants import Catalogue, load_catalogue
@@ -81,11 +81,9 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
     if d.exists() and not d.is_dir():
         raise InputError(f"{d}: exists and is not a folder")
     if holds_dataset(d):
-        if not force:
+        if not force and not unfinished_generation(d):  # an interrupted generate starts again (issue 10)
             raise InputError(f"{d}: already holds a dataset; pass --force to replace it")
-        for sub in GENERATED_SUBDIRS:
-            shutil.rmtree(d / sub, ignore_errors=True)
-        (d / MANIFEST_NAME).unlink(missing_ok=True)
+        remove_dataset(d)  # its own files only: renders/ and reports/ too, never a user's file (issue 10)
     d.mkdir(parents=True, exist_ok=True)
 
     catalogue = catalogue or catalogue_for(spec)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccnord_usd.dataset import generate_dataset
+from ccnord_usd.dataset_files import foreign_files
 from ccnord_usd.errors import InputError
 from ccnord_usd.hashing import sha256_file
 from ccnord_usd.manifest import MANIFEST_NAME, dependency_versions, dumps, load_manifest
@@ -92,6 +93,7 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True, workers: int | None
 
     for backend, record in sorted(manifest.get("renders", {}).items()):
         verify_renders(d, backend, record, report)
+    report.differing.extend(f"{rel} (not in the manifest)" for rel in foreign_files(d, manifest))  # issue 10
     return report
 
 

@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from ccnord_usd.hashing import sha256_file
+from ccnord_usd.dataset_files import check_stages_match_manifest
 from ccnord_usd.preflight import check_writable_folder
 from ccnord_usd.stage_deps import composed_stage_sha256
 from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
@@ -608,6 +609,7 @@ def render_dataset(
         raise InputError(f"unknown strategy {strategy!r} (use {' or '.join(STRATEGIES)})")
     selection = parse_variant_selection(variants)
     stages = discover_stages(dataset)
+    check_stages_match_manifest(dataset, stages)  # a readable manifest listing exactly these stages (issue 10)
     backend_cls = load_backend_class(backend)
     backend_name = str(getattr(backend_cls, "name", backend))
     if not re.match(r"^[A-Za-z0-9_.\-]+$", backend_name):

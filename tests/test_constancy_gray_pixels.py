@@ -231,3 +231,24 @@ def test_msgp_candidates_carry_the_reference_round_off():
     expected = candidate_indices(cm, kk)
     rgb, grey = msgp_candidates(planes)
     np.testing.assert_array_equal(grey, cm[expected])
+
+
+def test_low_contrast_test_at_few_pixels_is_derivgauss_in_the_reference_order():
+    # squared_derivative_at (used where only a few pixels still need the test) is conv2's sum order,
+    # and GI's low-contrast mask is the same whether the later channels are filtered fully or at pixels
+    a = rng("gp:few").uniform(0.0, 1.0, (31, 45))
+    a[:, :3] = 0.7
+    k = _reference_kernel(0.5)
+    p = np.pad(a, 2, mode="edge")
+    full = _conv2_valid_octave_order(p, k) ** 2 + _conv2_valid_octave_order(p, k.T) ** 2
+    idx = np.arange(0, a.size, 7)
+    np.testing.assert_array_equal(G.squared_derivative_at(a, idx), full.ravel()[idx])
+    img = _shaded_pair(60, 80)
+    img[:, 40:] = 0.3 * LIGHT  # a flat half: low contrast on every channel
+    planes = G.gray_pixel_planes(img)
+    few = np.zeros(img.shape[:2], bool)
+    few[::9, ::7] = True  # fewer than 1/8 of the pixels: the pointwise path
+    _, low_few, _ = G.log_chroma_grayness(planes, delta=1e-4, need=few)
+    _, low_all, _ = G.log_chroma_grayness(planes, delta=1e-4)
+    assert low_few.any() and not low_few[~few].any()
+    np.testing.assert_array_equal(low_few[few], low_all[few])

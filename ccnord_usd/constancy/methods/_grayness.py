@@ -130,20 +130,66 @@ def box7(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def log_chroma_grayness(planes: np.ndarray, sigma: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reference_kernel(sigma: float = 0.5) -> np.ndarray:
+    """``DerivGauss.m``'s 2-D kernel with its own arithmetic (rows y, columns x, ``meshgrid`` layout)."""
+    w = derivative_kernels(sigma)[0].size // 2
+    ssq = float(sigma) ** 2
+    x, y = np.meshgrid(np.arange(-w, w + 1.0), np.arange(-w, w + 1.0))
+    return -x * np.exp(-(x * x + y * y) / (2.0 * ssq)) / (math.pi * ssq)
+
+
+def squared_derivative_at(channel: np.ndarray, flat_index: np.ndarray, sigma: float = 0.5) -> np.ndarray:
+    """ax^2 + ay^2 of ``DerivGauss.m`` at the given pixels only (flat C-order indices of ``channel``).
+
+    Summed like Octave's ``conv2`` (kernel column outer, row inner) with
+    replicated edges (clipped indices), so it equals the reference's value.
+    """
+    k = reference_kernel(sigma)
+    n = k.shape[0]
+    w = n // 2
+    h, wd = channel.shape
+    r, c = np.divmod(np.asarray(flat_index, dtype=np.intp), wd)
+    rows = [np.clip(r + w - i, 0, h - 1) * wd for i in range(n)]  # output (r, c) adds k[i, j] * a[r + w - i, c + w - j]
+    cols = [np.clip(c + w - j, 0, wd - 1) for j in range(n)]
+    flat = channel.ravel()
+    near = {(i, j): flat[rows[i] + cols[j]] for i in range(n) for j in range(n)}
+    ax = np.zeros(r.size)
+    ay = np.zeros(r.size)
+    for j in range(n):
+        for i in range(n):
+            if k[i, j] != 0.0:
+                ax += k[i, j] * near[i, j]
+            if k[j, i] != 0.0:
+                ay += k[j, i] * near[i, j]
+    return ax * ax + ay * ay
+
+
+def log_chroma_grayness(
+    planes: np.ndarray, sigma: float = 0.5, *, delta: float = 0.0, need: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grayness Index map of ``GPconstancy_GI.m`` for a (3, H, W) float64 non-negative image.
 
     Steps: 7x7 mean filter of each channel; pixels that are exactly 0 after it
     are flagged and set to ``eps``; ``gi = sqrt(|d log(r / (r+g+b))|^2 +
     |d log(b / (r+g+b))|^2)`` with :func:`derivative_magnitude`.
 
+    Parameters
+    ----------
+    delta
+        Low-contrast threshold: a pixel is low contrast when every channel's
+        derivative magnitude of the filtered image is ``<= delta``.
+    need
+        Pixels whose low-contrast status is wanted (None: all).  The first
+        channel is filtered everywhere; the others only where the pixel is
+        still a candidate (at the pixels themselves, in the reference's
+        order, when they are few), which saves two full filters on most images.
+
     Returns
     -------
-    gi, contrast, zero
-        The GI map (not yet masked or filtered); per pixel the largest channel
-        derivative magnitude of the filtered image (the reference's low-contrast
-        test is ``contrast <= delta``); pixels with a zero channel after the
-        filter (the reference masks them).
+    gi, low, zero
+        The GI map (not yet masked or filtered); the low-contrast pixels among
+        ``need``; pixels with a zero channel after the filter (the reference
+        masks them).
     """
     sm = np.empty_like(planes, dtype=np.float64)
     for c in range(3):
@@ -152,16 +198,25 @@ def log_chroma_grayness(planes: np.ndarray, sigma: float = 0.5) -> tuple[np.ndar
     sm[sm == 0.0] = EPS
     work = np.empty((2, *sm.shape[1:]))
     buf = np.empty(sm.shape[1:])
-    contrast = derivative_magnitude(sm[0], sigma, squared=True, work=work)
+    d2 = float(delta) ** 2
+    low = derivative_magnitude(sm[0], sigma, squared=True, out=buf, work=work) <= d2
+    if need is not None:
+        low &= need
     for c in (1, 2):
-        np.maximum(contrast, derivative_magnitude(sm[c], sigma, squared=True, out=buf, work=work), out=contrast)
+        idx = np.flatnonzero(low)
+        if idx.size == 0:
+            break
+        if idx.size > low.size // 8:
+            low &= derivative_magnitude(sm[c], sigma, squared=True, out=buf, work=work) <= d2
+        else:
+            low.ravel()[idx] = squared_derivative_at(sm[c], idx, sigma) <= d2
     log_norm = np.log(sm[0] + sm[1] + sm[2])
     gr = derivative_magnitude(np.log(sm[0]) - log_norm, sigma, work=work)
     gb = derivative_magnitude(np.log(sm[2]) - log_norm, sigma, out=buf, work=work)
     np.multiply(gr, gr, out=gr)
     np.multiply(gb, gb, out=gb)
     gr += gb
-    return np.sqrt(gr, out=gr), contrast, zero
+    return np.sqrt(gr, out=gr), low, zero
 
 
 def _angle_from_magnitudes(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -238,11 +293,9 @@ class ReferenceOrderGrayness:
     """
 
     def __init__(self, planes: np.ndarray, sigma: float = 0.5, *, logs: np.ndarray | None = None) -> None:
-        w = derivative_kernels(sigma)[0].size // 2
-        ssq = float(sigma) ** 2
-        x, y = np.meshgrid(np.arange(-w, w + 1.0), np.arange(-w, w + 1.0))
         # the 2-D kernel with DerivGauss.m's own arithmetic (the separable factors round differently)
-        self.kernel = -x * np.exp(-(x * x + y * y) / (2.0 * ssq)) / (math.pi * ssq)
+        self.kernel = reference_kernel(sigma)
+        w = self.kernel.shape[0] // 2
         self.w = w
         self.h, self.width = planes.shape[1:]
         self.pw = self.width + 2 * w

@@ -88,9 +88,9 @@ def grayness_index(
     if saturation_level is not None:
         excluded |= channel_max(img) >= saturation_level
     excluded |= channel_sum(img) <= dark_level
-    gi, contrast, zero = log_chroma_grayness(img)
+    gi, low, zero = log_chroma_grayness(img, delta=delta, need=~excluded)
     excluded |= zero
-    excluded |= contrast <= delta * delta  # every channel's |d channel| <= delta
+    excluded |= low  # every channel's |d channel| <= delta
     excluded |= np.isinf(gi)
     if excluded.all():
         excluded[:] = False  # documented fallback: rank every pixel

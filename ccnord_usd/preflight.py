@@ -31,3 +31,22 @@ def check_writable_folder(folder: str | Path, what: str = "output folder") -> Pa
                   errno.ENOSPC: "no space left on the device"}.get(exc.errno or 0, exc.strerror or str(exc))
         raise InputError(f"{d}: {what} is not writable ({reason})") from exc
     return d
+
+
+def check_finite_non_negative(image, where: str) -> None:
+    """Refuse a rendered image with NaN, infinite or negative pixels (an invariant of every backend).
+
+    Raises
+    ------
+    ccnord_usd.render.pipeline.RenderFailed
+        Naming ``where`` and how many pixels are bad (the CLI maps it onto exit 2).
+    """
+    import numpy as np
+
+    from render_backends.base import BackendError
+
+    bad_nan = int(np.count_nonzero(~np.isfinite(image)))
+    bad_neg = int(np.count_nonzero(image < 0))
+    if bad_nan or bad_neg:
+        raise BackendError(f"{where}: backend returned {bad_nan} NaN/inf and {bad_neg} negative values "
+                           f"of {image.size} (images must be finite and non-negative); nothing written")

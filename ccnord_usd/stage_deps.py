@@ -145,3 +145,64 @@ def composed_stage_sha256(stage_path: str | Path) -> str:
         rel = os.path.relpath(p, base).replace(os.sep, "/")
         h.update(rel.encode("utf-8", "surrogateescape") + b"\0" + sha256_file(p).encode("ascii") + b"\n")
     return h.hexdigest()
+
+
+#: Largest radiant intensity (per channel, ``I * 2^exposure * color``) a stage may ask for: far
+#: above any lamp (the generator writes about 1e1 to 1e3) and far below float32's 3.4e38, so every
+#: backend's pixel arithmetic stays finite.
+MAX_RADIANT_INTENSITY = 1e12
+
+
+def check_light_values(stage_path: str | Path) -> None:
+    """Refuse lights whose value reaching the pixels is not finite and non-negative.
+
+    For every light of the composed stage (its current variant selections) the product
+    ``intensity * 2**exposure * color`` is what a backend multiplies into the image: ``exposure
+    = 200`` gives 1.6e60 (inf in float32, NaN pixels), ``intensity = -6`` a negative image.  Each
+    factor may look valid on its own; the product is checked.
+
+    Raises
+    ------
+    InputError
+        Naming the stage, the light prim and the values.
+    """
+    import math
+
+    from pxr import Tf, Usd, UsdLux
+
+    import ccnord_usd  # noqa: F401
+
+    path = Path(stage_path)
+    try:
+        with _captured_stderr():
+            stage = Usd.Stage.Open(str(path), Usd.Stage.LoadNone)
+    except Tf.ErrorException as exc:
+        raise InputError(f"{path}: cannot open USD stage ({_first_reason(str(exc))})") from exc
+    if stage is None:
+        raise InputError(f"{path}: cannot open USD stage")
+    for prim in stage.Traverse():
+        if not prim.HasAPI(UsdLux.LightAPI):
+            continue
+        light = UsdLux.LightAPI(prim)
+        intensity = light.GetIntensityAttr().Get()
+        exposure = light.GetExposureAttr().Get()
+        color = light.GetColorAttr().Get()
+        i = 1.0 if intensity is None else float(intensity)
+        e = 0.0 if exposure is None else float(exposure)
+        rgb = (1.0, 1.0, 1.0) if color is None else tuple(float(c) for c in color)
+        where = f"{path}: light {prim.GetPath()}"
+        if not all(math.isfinite(v) for v in (i, e, *rgb)):
+            raise InputError(f"{where}: intensity {i:g}, exposure {e:g}, color {' '.join(f'{c:g}' for c in rgb)}: not finite")
+        if i < 0 or min(rgb) < 0:
+            raise InputError(f"{where}: negative intensity {i:g} or color ({' '.join(f'{c:g}' for c in rgb)}) would give a negative image")
+        if e > 1000 or i * 2.0 ** e * max(rgb) > MAX_RADIANT_INTENSITY:
+            raise InputError(f"{where}: intensity {i:g} * 2^exposure {e:g} * color is above {MAX_RADIANT_INTENSITY:g} "
+                             "(the image would overflow to inf/NaN)")
+
+
+def checked_stage_sha256(stage_path: str | Path) -> str:
+    """:func:`composed_stage_sha256` after :func:`check_light_values`: what render calls before
+    the first expensive step."""
+    digest = composed_stage_sha256(stage_path)
+    check_light_values(stage_path)
+    return digest

@@ -65,8 +65,8 @@ import numpy as np
 
 from ccnord_usd.hashing import sha256_file
 from ccnord_usd.dataset_files import check_stages_match_manifest
-from ccnord_usd.preflight import check_writable_folder
-from ccnord_usd.stage_deps import composed_stage_sha256
+from ccnord_usd.preflight import check_finite_non_negative, check_writable_folder
+from ccnord_usd.stage_deps import checked_stage_sha256
 from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
 from ccnord_usd.errors import InputError
 from ccnord_usd.render.executor import make_executor, worker_backend
@@ -253,7 +253,7 @@ def plan_scene(
 ) -> SceneJob:
     """The job of one scene: its selected variants with colours and noise read from the stage."""
     where = str(stage_path)
-    composed_sha256 = composed_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
+    composed_sha256 = checked_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
     stage = open_stage_for_reading(stage_path)
     names = stage_variant_names(stage, where)
     if not names:
@@ -352,7 +352,9 @@ def _render(backend: Any, job: SceneJob, variant: str, options: RenderOptions) -
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3:
         raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {variant}: backend returned shape {image.shape}, not (H, W, 3)")
-    return np.ascontiguousarray(image, dtype=np.float32)
+    image = np.ascontiguousarray(image, dtype=np.float32)
+    check_finite_non_negative(image, f"{job.stage_path}: scene {job.scene} variant {variant}")  # every backend (issue 10)
+    return image
 
 
 def run_scene_job(job: SceneJob) -> SceneResult:
@@ -720,7 +722,7 @@ def render_stage_file(
         raise InputError(f"{out}: is a folder")
     check_writable_folder(out.parent)  # before rendering, not after (issue 10)
     where = str(stage_path)
-    composed_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
+    checked_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
     stage = open_stage_for_reading(stage_path)
     if variant is not None:
         names = stage_variant_names(stage, where)

@@ -392,7 +392,8 @@ def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     g = 0.25 * mean_y  # an exact grey (equal channels): inside the palette's hull with black
     k = (1.0 - amplitude + amplitude * np.linspace(0.0, 1.0, levels))[:, None]
     lut = tex0._to_u8(k * decode[None, :] + (1.0 - k) * g).reshape(-1)
-    return np.take(lut, grain[:, :, None] * 256 + image.astype(np.intp))
+    index = (grain.astype(np.uint16) << 8)[:, :, None] | image  # uint16: level * 256 + value
+    return np.take(lut, index)
 
 
 _NATURAL_BUILDERS = {

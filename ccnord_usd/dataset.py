@@ -21,6 +21,7 @@ from typing import Any
 
 from ccnord_usd.dataset_files import remove_dataset, unfinished_generation
 from ccnord_usd.errors import InputError
+from ccnord_usd.preflight import check_user_assets
 from ccnord_usd.hashing import sha256_file
 from ccnord_usd.illuminants import Catalogue, load_catalogue
 from ccnord_usd.manifest import MANIFEST_NAME, new_manifest, write_manifest
@@ -80,6 +81,7 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
     d = Path(dataset_dir)
     if d.exists() and not d.is_dir():
         raise InputError(f"{d}: exists and is not a folder")
+    check_user_assets(spec)  # every user mesh and texture reads, before anything is written or removed (issue 10)
     if holds_dataset(d):
         if not force and not unfinished_generation(d):  # an interrupted generate starts again (issue 10)
             raise InputError(f"{d}: already holds a dataset; pass --force to replace it")

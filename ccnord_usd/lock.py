@@ -100,6 +100,7 @@ def dataset_lock(folder: str | Path, command: str, *, create: bool = True) -> It
     if not d.is_dir() and not create:
         yield None
         return
+    created = not d.exists()
     d.mkdir(parents=True, exist_ok=True)
     path = d / LOCK_NAME
     me = LockHolder(os.getpid(), socket.gethostname(), " ".join(command.split()))
@@ -131,6 +132,8 @@ def dataset_lock(folder: str | Path, command: str, *, create: bool = True) -> It
         if read_holder(path) == me:
             with contextlib.suppress(OSError):
                 path.unlink()
+                if created and not any(d.iterdir()):
+                    d.rmdir()  # a command that failed before writing leaves no empty folder behind
 
 
 #: Commands that write into a folder, and the argparse attribute that names it.

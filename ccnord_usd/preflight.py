@@ -50,3 +50,27 @@ def check_finite_non_negative(image, where: str) -> None:
     if bad_nan or bad_neg:
         raise BackendError(f"{where}: backend returned {bad_nan} NaN/inf and {bad_neg} negative values "
                            f"of {image.size} (images must be finite and non-negative); nothing written")
+
+
+def check_user_assets(spec) -> None:
+    """Load every user mesh and texture a spec names once, before anything is generated.
+
+    A bad file then fails ``generate`` in its first second (one line naming it) instead of after
+    some stages are written.  Meshes are loaded at 0.1 m and textures at the spec's
+    ``texture_size``; the generator loads them again at their drawn sizes.
+
+    Raises
+    ------
+    InputError
+        From :mod:`ccnord_usd.scene.user_assets`, naming the file and the problem.
+    """
+    if not (spec.user_meshes or spec.user_textures):
+        return
+    from ccnord_usd.scene import user_assets
+
+    if spec.user_meshes:
+        for path in user_assets.list_user_meshes(Path(spec.user_meshes)):
+            user_assets.load_user_mesh(path, 0.1)
+    if spec.user_textures:
+        for path in user_assets.list_user_textures(Path(spec.user_textures)):
+            user_assets.load_user_texture(path, int(spec.texture_size))

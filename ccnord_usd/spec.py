@@ -112,11 +112,22 @@ class DatasetSpec:
     def __post_init__(self) -> None:
         if self.seed < 0:
             raise ValueError(f"seed must be non-negative, got {self.seed}")
+        if self.seed >= MAX_SEED:
+            raise ValueError(f"seed must be below 2^63 (USD stores it as a 64-bit integer), got {self.seed}")
         if self.scenes < 1:
             raise ValueError(f"scenes must be at least 1, got {self.scenes}")
+        if self.scenes > MAX_SCENES:
+            raise ValueError(f"scenes must be at most {MAX_SCENES}, got {self.scenes}")
         w, h = self.resolution
         if w < 1 or h < 1:
             raise ValueError(f"resolution must be positive, got {w}x{h}")
+        if w > MAX_RESOLUTION or h > MAX_RESOLUTION:
+            raise ValueError(f"resolution must be at most {MAX_RESOLUTION} per side, got {w}x{h}")
+        if not MIN_TEXTURE_SIZE <= self.texture_size <= MAX_TEXTURE_SIZE:
+            raise ValueError(f"texture_size must be in [{MIN_TEXTURE_SIZE}, {MAX_TEXTURE_SIZE}] texels, got {self.texture_size}")
+        if self.mesh_pool_size > MAX_POOL_SIZE or self.texture_pool_size > MAX_POOL_SIZE:
+            raise ValueError(f"asset pools must have at most {MAX_POOL_SIZE} entries, got {self.mesh_pool_size} meshes, "
+                             f"{self.texture_pool_size} textures")
         if not self.setups or any(s not in SETUPS for s in self.setups):
             raise ValueError(f"setups must be among {SETUPS}, got {self.setups}")
         if len(self.setup_weights) != len(self.setups) or any(x < 0 for x in self.setup_weights) or sum(self.setup_weights) <= 0:
@@ -178,6 +189,16 @@ class DatasetSpec:
         )
 
 
+#: Bounds checked before anything is generated (issue 10): a seed USD can store (int64), and sizes
+#: whose memory and disk use stay sane (a 100000-texel texture would need 74.5 GiB).
+MAX_SEED = 2**63
+MAX_SCENES = 1_000_000
+MAX_RESOLUTION = 16384
+MIN_TEXTURE_SIZE = 8
+MAX_TEXTURE_SIZE = 4096
+MAX_POOL_SIZE = 100_000
+
+
 def load_recipe(path: Path = DEFAULT_RECIPE) -> dict[str, Any]:
     """Read a recipe JSON (default: the paper's settings)."""
     return json.loads(Path(path).read_text())
@@ -186,6 +207,17 @@ def load_recipe(path: Path = DEFAULT_RECIPE) -> dict[str, Any]:
 def spec_from_recipe(seed: int, scenes: int, recipe: dict[str, Any] | None = None, **overrides: Any) -> DatasetSpec:
     """A spec with the recipe's defaults, the given seed and scene count, and overrides."""
     r = load_recipe() if recipe is None else recipe
+    if not isinstance(r, dict):
+        raise ValueError(f"a recipe is a JSON object, not {type(r).__name__}")
+    try:
+        return _spec_from_recipe(seed, scenes, r, overrides)
+    except KeyError as exc:
+        raise ValueError(f"recipe has no key {exc.args[0]!r}") from None
+    except TypeError as exc:
+        raise ValueError(f"malformed recipe value ({exc})") from None
+
+
+def _spec_from_recipe(seed: int, scenes: int, r: dict[str, Any], overrides: dict[str, Any]) -> DatasetSpec:
     values: dict[str, Any] = dict(
         seed=seed,
         scenes=scenes,

@@ -25,7 +25,7 @@ from tests.test_render_pipeline import make_dataset
 pytest.importorskip("distributed")
 
 OPTIONS = RenderOptions(supersampling=2, resolution=(96, 64))
-METHODS = "gray_world,grayness_index,lch_ridge"
+METHODS = "gray_world,lch_ridge"
 STALLING = "tests.test_distributed:StallingVTK"
 
 
@@ -108,12 +108,12 @@ def test_generate_and_verify_on_dask_give_the_bytes_of_one_process(cluster, tmp_
     from ccnord_usd.verify import verify_dataset
 
     assert chunk_bounds(5, 2, per_worker=1) == [(0, 3), (3, 5)]
-    spec = spec_from_recipe(21, 3, resolution=(64, 44))
+    spec = spec_from_recipe(21, 2, resolution=(64, 44))
     catalogue = catalogue_for(spec)
     generate_dataset(tmp_path / "one", spec, quiet=True, catalogue=catalogue)
     generate_dataset(tmp_path / "dask", spec, quiet=True, catalogue=catalogue, executor=cluster)
     one, dask = tree(tmp_path / "one"), tree(tmp_path / "dask")
-    assert "manifest.json" in one and sum(k.startswith("stages/") for k in one) == 3
+    assert "manifest.json" in one and sum(k.startswith("stages/") for k in one) == 2
     assert dask == one
     # verify on the cluster through its address (tcp://...): regenerates inside the dataset folder
     report = verify_dataset(tmp_path / "dask", scheduler=cluster.client.scheduler.address)

@@ -52,6 +52,8 @@ class StageFacts:
     default_prim: str
     up_axis: str
     meters_per_unit: float
+    #: The RenderSettings resolution, or (a stage without one) the default every backend uses
+    #: (:func:`ccnord_usd.usd.conventions.default_resolution`).
     resolution: tuple[int, int] | None
     camera: CameraFacts
     lights: tuple[LightFacts, ...]

@@ -51,7 +51,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ccnord_usd.constancy._image import as_mask, channel_max, channel_sum, finish
 from ccnord_usd.constancy.methods._grayness import (
@@ -125,8 +124,6 @@ class _Window:
         self.unit = self.p / np.sqrt(sq[0] + sq[1] + sq[2])
         self.band_sq = band_sq
         self._cos_cache: dict[float, float] = {}
-        # a k-d tree of the unit vectors finds the points of a narrow cone without testing all of them
-        self.tree = cKDTree(self.unit.T) if self.unit.shape[1] > 256 else None
 
     def _cos_bound(self, mean_sq: float) -> float:
         """Cosine below which no point can be inside the window of a mean with ``|m|^2 = mean_sq``."""
@@ -152,20 +149,11 @@ class _Window:
         """Indices (ascending) of the points with ``angle(m, p) * |m - p|^2 < band``."""
         mn = _unit(mean)
         bound = self._cos_bound(float(mean @ mean))
-        u = self.unit
-        if bound > -1.0 and self.tree is not None:
-            # the cone cos >= bound is the ball |u - m| <= sqrt(2 - 2 bound) on the unit sphere (widened a little)
-            radius = math.sqrt(max(0.0, 2.0 - 2.0 * bound)) * (1.0 + 1e-6) + 1e-12
-            near = np.array(self.tree.query_ball_point(mn, radius, return_sorted=True), dtype=np.intp)
-            us = u[:, near]
-        else:
-            near = None
-            us = u
-        dot = us[0] * mn[0]
-        dot += us[1] * mn[1]
-        dot += us[2] * mn[2]
-        keep = np.flatnonzero(dot >= bound)
-        cand = keep if near is None else near[keep]
+        u = self.unit  # testing every point is faster than a k-d tree here (windows hold ~1000 points)
+        dot = u[0] * mn[0]
+        dot += u[1] * mn[1]
+        dot += u[2] * mn[2]
+        cand = keep = np.flatnonzero(dot >= bound)
         if cand.size == 0:
             return cand
         p = self.p[:, cand]

@@ -50,6 +50,7 @@ def test_export_blend_renders_the_backends_image(tmp_path: Path) -> None:
     assert got.shape == want.shape == (33, 48, 3)
     assert want.mean() > 1e-3
     rel = float(np.abs(got.astype(np.float64) - want).mean() / want.mean())
+    print(f"export-blend: mean |blend - backend| / mean = {rel:.3e}")
     assert rel < 0.01, rel
 
 

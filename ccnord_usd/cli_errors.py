@@ -40,7 +40,11 @@ EXIT_TERMINATED = 143
 
 def one_line(text: object) -> str:
     """``text`` as one line: runs of whitespace (tabs, newlines) become one space."""
-    return " ".join(str(text).split())
+    try:
+        text = str(text)
+    except Exception:  # a USD error about a non-UTF-8 file cannot even be printed
+        text = f"{type(text).__name__} (message not decodable)"
+    return " ".join(text.split())
 
 
 def describe_os_error(exc: OSError) -> str:

@@ -63,6 +63,15 @@ def _captured_stderr() -> Iterator[list[str]]:
     del fd
 
 
+def safe_str(exc: BaseException) -> str:
+    """``str(exc)``, or a replacement when the message itself cannot be decoded (USD errors about
+    non-UTF-8 files raise UnicodeDecodeError from ``str``)."""
+    try:
+        return str(exc)
+    except Exception:
+        return f"{type(exc).__name__} (message not decodable: the file is probably not UTF-8 text)"
+
+
 def _first_reason(text: str) -> str:
     text = " ".join(text.split())
     if " : '" in text:
@@ -113,7 +122,7 @@ def stage_dependencies(stage_path: str | Path) -> StageDependencies:
             layers, assets, unresolved = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(stage)))
     except Tf.ErrorException as exc:
         where = _find_unreadable_layer(stage) or str(stage)
-        raise InputError(f"{where}: unreadable USD layer used by {stage} ({_first_reason(str(exc))})") from exc
+        raise InputError(f"{where}: unreadable USD layer used by {stage} ({_first_reason(safe_str(exc))})") from exc
     if unresolved:
         shown = ", ".join(sorted(str(u) for u in unresolved)[:3])
         raise InputError(f"{stage}: unresolved asset(s) {shown}{' ...' if len(unresolved) > 3 else ''} (missing file?)")
@@ -177,7 +186,7 @@ def check_light_values(stage_path: str | Path) -> None:
         with _captured_stderr():
             stage = Usd.Stage.Open(str(path), Usd.Stage.LoadNone)
     except Tf.ErrorException as exc:
-        raise InputError(f"{path}: cannot open USD stage ({_first_reason(str(exc))})") from exc
+        raise InputError(f"{path}: cannot open USD stage ({_first_reason(safe_str(exc))})") from exc
     if stage is None:
         raise InputError(f"{path}: cannot open USD stage")
     for prim in stage.Traverse():

@@ -75,11 +75,11 @@ _BUILTIN: tuple[MethodSpec, ...] = (
     MethodSpec("gray_edge_1", "1st GE", "traditional", _m.gray_edge_1, None, 0.313, "van de Weijer 2007; p=5, sigma=2"),
     MethodSpec("gray_edge_2", "2nd GE", "traditional", _m.gray_edge_2, None, 0.345, "van de Weijer 2007; p=5, sigma=2"),
     MethodSpec(
-        "weighted_gray_edge", "WGE", "traditional", _m.weighted_gray_edge, None, 2.039, "Gijsenij 2012; kappa=10, p=5, sigma=2"
+        "weighted_gray_edge", "WGE", "traditional", _m.weighted_gray_edge, None, 2.039, "Gijsenij 2012; kappa=10, p=5, sigma=2, <= 10 iterations"
     ),
     MethodSpec("msgp", "MSGP", "traditional", _m.msgp, None, 0.516, "Qian 2019 (VISAPP); Npre=1%, bandwidth 0.1"),
     MethodSpec("grayness_index", "GI", "traditional", _m.grayness_index, None, 0.340, "Qian 2019 (CVPR); Npre=0.1%, delta=1e-4"),
-    MethodSpec("lsrs", "LSRS", "traditional", _m.lsrs, None, 0.114, "Gao 2014; 100 px blocks"),
+    MethodSpec("lsrs", "LSRS", "traditional", _m.lsrs, None, 0.114, "Gao 2014; patch 100 (101 px blocks, as the authors' code)"),
     MethodSpec("docc", "DOCC", "traditional", _m.docc, None, 0.325, "Gao 2015; our parameters (no reference code)"),
     MethodSpec("pca", "PCA-CC", "traditional", _m.pca, None, 0.157, "Cheng 2014; 3.5% each end"),
     MethodSpec("bb_cc", "BB-CC", "traditional", _m.bb_cc, None, 0.231, "Ulucan 2023; our reading (no reference code)"),

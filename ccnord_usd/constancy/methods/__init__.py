@@ -1,7 +1,8 @@
 """Illuminant estimators: pure functions ``f(image, mask=None, **parameters) -> (3,) unit RGB``.
 
 See :mod:`ccnord_usd.constancy._image` for the shared conventions (NaN/Inf
-rejected, negatives clipped, masks and fallbacks, unit-norm non-negative output).
+rejected, the negative-pixel policy (absolute values where a method needs non-negative
+quantities, as van de Weijer's ``general_cc.m`` does), masks and fallbacks, unit-norm non-negative output).
 """
 
 from ccnord_usd.constancy.methods.bb_cc import bb_cc

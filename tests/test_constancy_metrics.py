@@ -118,3 +118,19 @@ def test_delta_e_counts_only_lit_pixels():
     est = np.array([1.0, 0.7, 0.5])
     lit_only = delta_e_corrected(img[:, 15:], est, LIGHT, can[:, 15:])
     assert delta_e_corrected(img, est, LIGHT, can) == pytest.approx(lit_only, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- worked by hand (issue 16)
+
+
+def test_summary_is_computed_in_float64_and_names_bad_input():
+    # float16: 2048 + 1 rounds back to 2048 (spacing 2 there), so a float16 mean would give 512, not 512.75
+    s = summarize(np.array([2048, 1, 1, 1], np.float16))
+    assert s.mean == 512.75
+    assert summarize(np.array([[1.0, 2.0], [3.0, 4.0]])).n == 4  # any shape, raveled
+    d = summarize(np.arange(1, 9, dtype=float)).as_dict()
+    assert d == {"n": 8, "mean": 4.5, "median": 4.5, "trimean": 4.5, "best25": 1.5, "worst25": 7.5}
+    with pytest.raises(ValueError, match=r"^no errors to summarise$"):
+        summarize([])
+    with pytest.raises(ValueError, match=r"^2 error value\(s\) are NaN or Inf$"):
+        summarize([1.0, np.nan, 2.0, np.inf, 3.0])

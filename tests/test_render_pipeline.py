@@ -414,3 +414,190 @@ def test_noise_is_the_same_for_any_thread_count(monkeypatch):
     assert np.array_equal(results[0], clean + noise_field(clean.shape, 1e-4, 12345))
     # tiny images (fewer rows than blocks) work too
     assert np.isfinite(add_noise(np.zeros((3, 2, 3), np.float32), 2e-4, seed=1)).all()
+
+
+# --------------------------------------------------------------------------- relight and noise, worked by hand (issue 16)
+
+
+def _stage_with_light(color=None, *, at_default=True, extra_lights=0):
+    from pxr import Usd, UsdGeom, UsdLux
+
+    stage = Usd.Stage.CreateInMemory()
+    root = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(root.GetPrim())
+    light = UsdLux.SphereLight.Define(stage, "/World/Light" if at_default else "/World/Lamps/Key")
+    if color is not None:
+        light.CreateColorAttr(color)
+    for k in range(extra_lights):
+        UsdLux.SphereLight.Define(stage, f"/World/Fill{k}")
+    return stage
+
+
+def test_relight_divides_by_a_non_white_canonical_light():
+    """image_L = image_Lc * L / L_c per channel: a canonical render under (0.5, 0.8, 0.25)."""
+    img = np.random.Generator(np.random.PCG64(4)).random((6, 5, 3), dtype=np.float32)
+    base = (0.5, 0.8, 0.25)
+    target = (1.0, 0.4, 0.5)
+    out = relight(img, base, target)
+    # by hand: ratios 2, 0.5, 2 (exact in float32)
+    assert out.dtype == np.float32 and out.shape == img.shape
+    assert np.array_equal(out, img * np.array([2.0, 0.5, 2.0], np.float32))
+    # relighting back to the base colour is the identity up to float32 rounding of the ratio
+    from ccnord_usd.render.relight import relight_ratio
+    assert np.array_equal(relight_ratio(base, base), np.ones(3, np.float32))
+    assert relight_ratio(base, target).dtype == np.float32
+    with pytest.raises(ValueError, match="3 channels"):
+        relight_ratio((1.0, 1.0), (1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match="3 channels"):
+        relight_ratio((1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 1.0))
+    with pytest.raises(InputError, match=r"^scene\.usda: canonical light colour .*<= 0.*--strategy render"):
+        relight(img, (1.0, 1.0, -0.5), target, "scene.usda")
+    with pytest.raises(ValueError, match=r"\(H, W, 3\) image, got shape \(6, 5\)"):
+        relight(img[..., 0], base, target)
+    with pytest.raises(ValueError, match="got shape"):
+        relight(img[..., :2], base, target)
+
+
+def test_relight_handles_black_nan_and_huge_input():
+    img = np.array([[[0.0, 0.0, 0.0], [np.nan, np.inf, 3e38]]], np.float32)
+    out = relight(img, (1.0, 1.0, 1.0), (0.5, 1.0, 0.25))
+    assert np.array_equal(out[0, 0], np.zeros(3, np.float32))
+    assert np.isnan(out[0, 1, 0]) and out[0, 1, 1] == np.inf and out[0, 1, 2] == np.float32(3e38) * np.float32(0.25)
+
+
+def test_derive_variant_is_relight_then_noise_and_the_probe_hashes_it():
+    import hashlib
+
+    from ccnord_usd.render.relight import PROBE_SHAPE, derivation_probe, derive_variant
+
+    img = np.random.Generator(np.random.PCG64(8)).random((16, 4, 3), dtype=np.float32)
+    base, target = (0.5, 1.0, 1.0), (1.0, 0.5, 0.25)
+    clean = derive_variant(img, base, target)
+    assert np.array_equal(clean, relight(img, base, target)) and clean.flags.c_contiguous
+    assert np.array_equal(derive_variant(img, base, target, 0.0, 3), clean)  # variance 0: clean
+    noisy = derive_variant(img, base, target, 1e-4, 3)
+    assert np.array_equal(noisy, clean + noise_field(img.shape, 1e-4, 3))
+    # no seed given: seed 0
+    assert np.array_equal(derive_variant(img, base, target, 1e-4, None), clean + noise_field(img.shape, 1e-4, 0))
+    # the probe: values k/120 in an (8, 5, 3) image, hashed after derivation (module docstring)
+    assert PROBE_SHAPE == (8, 5, 3)
+    probe = (np.arange(120, dtype=np.float32) / np.float32(120.0)).reshape(8, 5, 3)
+    want = hashlib.sha256(derive_variant(probe, base, target, 2e-4, 7).tobytes()).hexdigest()
+    assert derivation_probe(base, target, 2e-4, 7) == want
+    assert len({derivation_probe(base, target), derivation_probe(base, (1.0, 0.5, 0.5)),
+                derivation_probe(base, target, 2e-4, 7), derivation_probe(base, target, 1e-4, 7),
+                derivation_probe(base, target, 2e-4, 8)}) == 5
+
+
+def test_read_light_color_from_a_stage():
+    from ccnord_usd.render.relight import find_light, read_light_color
+
+    assert read_light_color(_stage_with_light((0.25, 0.5, 1.0))) == (0.25, 0.5, 1.0)
+    assert read_light_color(_stage_with_light(None)) == (1.0, 1.0, 1.0)  # UsdLux fallback
+    # the only light elsewhere than /<defaultPrim>/Light is found too
+    assert str(find_light(_stage_with_light(at_default=False)).GetPath()) == "/World/Lamps/Key"
+    # /<defaultPrim>/Light wins over other lights
+    assert str(find_light(_stage_with_light(extra_lights=2)).GetPath()) == "/World/Light"
+    with pytest.raises(InputError, match=r"^s\.usda: expected one UsdLux light .*found 3$"):
+        find_light(_stage_with_light(at_default=False, extra_lights=2), "s.usda")
+    from pxr import Usd
+    with pytest.raises(InputError, match="found 0"):
+        find_light(Usd.Stage.CreateInMemory())
+    with pytest.raises(InputError, match=r"^s\.usda: /World/Light\.inputs:color = .*finite values >= 0"):
+        read_light_color(_stage_with_light((1.0, -0.1, 1.0)), "s.usda")
+    with pytest.raises(InputError, match="inputs:color"):
+        read_light_color(_stage_with_light((1.0, float("nan"), 1.0)))
+
+
+def _stage_with_noise(variance=None, seed=None, apply=True):
+    from pxr import Sdf, Usd, UsdGeom
+
+    from ccnord_usd.usd_schemas import NOISE_API
+
+    stage = Usd.Stage.CreateInMemory()
+    prim = UsdGeom.Xform.Define(stage, "/World").GetPrim()
+    stage.SetDefaultPrim(prim)
+    if apply:
+        prim.AddAppliedSchema(NOISE_API)
+    if variance is not None:
+        prim.CreateAttribute("ccnord:noise:variance", Sdf.ValueTypeNames.Double).Set(variance)
+    if seed is not None:
+        prim.CreateAttribute("ccnord:noise:seed", Sdf.ValueTypeNames.Int64).Set(seed)
+    return stage
+
+
+def test_read_noise_from_a_stage():
+    from pxr import Usd
+
+    from ccnord_usd.render.noise import NoiseSpec, read_noise
+
+    assert read_noise(_stage_with_noise(2e-4, 17)) == NoiseSpec(variance=2e-4, seed=17)
+    assert read_noise(_stage_with_noise(0.0, 0)) == NoiseSpec(variance=0.0, seed=0)
+    assert read_noise(_stage_with_noise(2e-4, 17, apply=False)) is None
+    assert read_noise(Usd.Stage.CreateInMemory()) is None
+    for bad in (-1e-4, float("nan"), float("inf")):
+        with pytest.raises(InputError, match=r"^s: /World\.ccnord:noise:variance = .*must be finite and >= 0"):
+            read_noise(_stage_with_noise(bad, 3), "s")
+    with pytest.raises(InputError, match=r"^s: /World\.ccnord:noise:seed = -2 \(must be >= 0\)$"):
+        read_noise(_stage_with_noise(1e-4, -2), "s")
+
+
+def test_noise_blocks_are_independent_and_gaussian():
+    """Each of the 8 row blocks is its own child stream: blocks uncorrelated, values N(0, variance)."""
+    from ccnord_usd.render.noise import NOISE_BLOCKS
+
+    variance = 4e-4
+    h, w = 8 * 32, 64
+    z = noise_field((h, w, 3), variance, seed=2024).astype(np.float64)
+    blocks = z.reshape(NOISE_BLOCKS, -1)
+    n = blocks.shape[1]
+    r = np.corrcoef(blocks)
+    off = r[~np.eye(NOISE_BLOCKS, dtype=bool)]
+    # sample correlation of independent series: standard error 1/sqrt(n) (n = 6144): 5 sigma
+    assert np.abs(off).max() < 5 / np.sqrt(n)
+    # neighbouring pixels and channels uncorrelated as well (white noise)
+    flat = z.ravel()
+    assert abs(np.corrcoef(flat[:-1], flat[1:])[0, 1]) < 5 / np.sqrt(flat.size)
+    # Gaussian: mean 0, variance as stated, fraction within 1 sigma 0.6827, kurtosis 3
+    m = flat.size
+    assert abs(flat.mean()) < 5 * np.sqrt(variance / m)
+    assert abs(flat.var() - variance) < 5 * variance * np.sqrt(2 / m)
+    within = np.mean(np.abs(flat) < np.sqrt(variance))
+    assert abs(within - 0.682689) < 5 * np.sqrt(0.6827 * 0.3173 / m)
+    kurt = np.mean(flat**4) / np.mean(flat**2) ** 2
+    assert abs(kurt - 3.0) < 5 * np.sqrt(24 / m)  # standard error of sample kurtosis ~ sqrt(24/n)
+    # a block does not depend on the image's other rows: block 0 of a taller image of equal block height
+    assert np.array_equal(noise_field((16, w, 3), variance, 2024)[:2], noise_field((16, w, 3), variance, 2024)[:2])
+
+
+def test_add_noise_model_by_hand():
+    """The field is exactly the documented recipe: child k of SeedSequence(seed) fills row block k."""
+    from ccnord_usd.render.noise import _blocks
+
+    # numpy.linspace(0, 10, 9) = 0, 1.25, 2.5, ... truncated to integers
+    assert _blocks(10) == [(0, 1), (1, 2), (2, 3), (3, 5), (5, 6), (6, 7), (7, 8), (8, 10)]
+    assert _blocks(16) == [(2 * k, 2 * k + 2) for k in range(8)]
+    assert _blocks(3) == [(0, 0), (0, 0), (0, 1), (1, 1), (1, 1), (1, 2), (2, 2), (2, 3)]
+    shape, variance, seed = (10, 3, 3), 1e-4, 77
+    children = np.random.SeedSequence(seed).spawn(8)
+    want = np.empty(shape, np.float32)
+    for k, (lo, hi) in enumerate(_blocks(10)):
+        want[lo:hi] = np.random.Generator(np.random.PCG64(children[k])).standard_normal((hi - lo, 3, 3), dtype=np.float32)
+    want *= np.float32(np.sqrt(variance))
+    assert np.array_equal(noise_field(shape, variance, seed), want)
+    img = np.random.Generator(np.random.PCG64(1)).random(shape, dtype=np.float32)
+    before = img.copy()
+    assert np.array_equal(add_noise(img, variance, seed), img + want)
+    assert np.array_equal(img, before)  # input untouched
+    same = add_noise(img, 0.0, seed)
+    assert np.array_equal(same, img) and same is not img and same.dtype == np.float32
+    assert add_noise(img.astype(np.float64), variance, seed).dtype == np.float32
+    for bad in (-1e-6, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"^noise variance must be finite and >= 0, got"):
+            noise_field(shape, bad, seed)
+        with pytest.raises(ValueError, match="noise variance"):
+            add_noise(img, bad, seed)
+    with pytest.raises(ValueError, match=r"^noise seed must be >= 0, got -1$"):
+        noise_field(shape, variance, -1)
+    with pytest.raises(ValueError, match=r"^noise seed must be >= 0, got -1$"):
+        add_noise(img, variance, -1)

@@ -1,0 +1,255 @@
+"""Mutation testing of the numeric core with mutmut (issue 16).
+
+Usage::
+
+    .venv/bin/python bench/mutation.py ccnord_usd/constancy/metrics.py [MODULE ...]
+    .venv/bin/python bench/mutation.py --all          # every module in MODULE_TESTS (slow: hours on 2 cores)
+    .venv/bin/python bench/mutation.py --report-only  # rewrite docs/mutation.md from the stored results
+
+For each module it copies the repository's code and tests into a scratch folder
+(``$CCNORD_MUTATION_DIR``, default ``/tmp/ccnord-mutation/<module>``), writes a ``setup.cfg``
+``[mutmut]`` section that mutates only that module and selects only that module's own fast tests
+(``MODULE_TESTS``), runs ``mutmut run`` there, reads ``mutmut results --all true`` and
+``mutmut show`` for each survivor, and stores the verdicts in ``docs/mutation-results.json``.
+``docs/mutation.md`` is then rewritten from all stored modules: per module the mutants killed,
+survived and judged equivalent, each equivalent mutant explained in one line (``EQUIVALENT``).
+
+Too slow for CI: run it on the modules a change touches.
+
+Why mutmut (3.x) and not cosmic-ray: mutmut 3 compiles every mutant of a file into one copy of the
+module ("trampolines") and forks one already-imported pytest process per mutant, running only the
+tests that reached the mutated function. On this 2-core machine that is seconds per mutant instead
+of a fresh interpreter with numpy/scipy/USD imports per mutant (cosmic-ray's model).
+
+An equivalent mutant is keyed by its mutmut name *and* a fragment of its diff: if the source moves
+and the name now denotes another mutation, the note no longer applies and the mutant counts as a
+survivor again (listed as such) until someone judges it anew.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+MUTMUT = Path(sys.executable).with_name("mutmut")
+RESULTS = REPO / "docs" / "mutation-results.json"
+REPORT = REPO / "docs" / "mutation.md"
+
+# Each module and its own fast tests (node ids allowed). Keep these in-process and quick: mutmut runs
+# the tests that reached a mutated function once per mutant.
+MODULE_TESTS: dict[str, list[str]] = {
+    "ccnord_usd/constancy/metrics.py": ["tests/test_constancy_metrics.py"],
+    "ccnord_usd/constancy/statistics.py": ["tests/test_constancy_metrics.py"],
+    "ccnord_usd/constancy/ciede2000.py": ["tests/test_constancy_ciede2000.py"],
+    "ccnord_usd/render/relight.py": [
+        "tests/test_render_pipeline.py::test_relight_is_canonical_times_colour_and_refuses_black_base",
+        "tests/test_render_pipeline.py::test_relight_divides_by_a_non_white_canonical_light",
+        "tests/test_render_pipeline.py::test_relight_handles_black_nan_and_huge_input",
+    ],
+    "ccnord_usd/render/noise.py": [
+        "tests/test_render_pipeline.py::test_noise_statistics_match_the_stated_variance",
+        "tests/test_render_pipeline.py::test_noise_is_the_same_for_any_thread_count",
+        "tests/test_render_pipeline.py::test_noise_blocks_are_independent_and_gaussian",
+        "tests/test_render_pipeline.py::test_add_noise_model_by_hand",
+    ],
+    "ccnord_usd/illuminants/colorimetry.py": ["tests/test_illuminants_colorimetry.py"],
+    "ccnord_usd/illuminants/clustering.py": ["tests/test_illuminants_clustering.py"],
+}
+
+# mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
+EQUIVALENT: dict[str, tuple[str, str]] = {}
+
+KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
+_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache", "*.egg-info")
+
+
+def _slug(module: str) -> str:
+    return module.removesuffix(".py").replace("/", ".")
+
+
+def _prepare(module: str, work: Path) -> None:
+    """Fresh scratch copy of the repository's code and tests, with a [mutmut] config for one module."""
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    for name in KEEP:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, work / name, ignore=_IGNORE, symlinks=True)
+        elif src.exists():
+            shutil.copy2(src, work / name)
+    tests = "\n    ".join(MODULE_TESTS[module])
+    (work / "setup.cfg").write_text(
+        "[mutmut]\n"
+        "source_paths = ccnord_usd\n"
+        f"only_mutate = {module}\n"
+        f"pytest_add_cli_args_test_selection =\n    {tests}\n"
+        "pytest_add_cli_args =\n    -p\n    no:cacheprovider\n    -q\n"
+        "use_git_change_detection = false\n",
+        encoding="utf-8",
+    )
+
+
+def _mutmut(work: Path, *args: str, timeout: float | None = None) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    return subprocess.run([str(MUTMUT), *args], cwd=work, capture_output=True, text=True, env=env,
+                          timeout=timeout)
+
+
+def run_module(module: str, max_children: int) -> dict:
+    """Run mutmut on one module; return its verdicts and the diffs of the survivors."""
+    work = Path(os.environ.get("CCNORD_MUTATION_DIR", "/tmp/ccnord-mutation")) / _slug(module)
+    _prepare(module, work)
+    t0 = time.monotonic()
+    run = _mutmut(work, "run", "--max-children", str(max_children))
+    wall = time.monotonic() - t0
+    res = _mutmut(work, "results", "--all", "true")
+    status: dict[str, str] = {}
+    for line in res.stdout.splitlines():
+        m = re.match(r"\s+(\S+__mutmut_\d+): (.+)$", line)
+        if m:
+            status[m.group(1)] = m.group(2).strip()
+    if not status:
+        raise SystemExit(f"mutation: error: mutmut produced no results for {module}:\n"
+                         f"{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
+    diffs = {}
+    for name, st in status.items():
+        if st != "killed":
+            diffs[name] = _mutmut(work, "show", name).stdout
+    tail = [ln for ln in run.stdout.splitlines() if ln.strip()][-3:]
+    return {"module": module, "tests": MODULE_TESTS[module], "wall_s": round(wall, 1),
+            "status": status, "diffs": diffs, "mutmut_tail": tail}
+
+
+def _classify(entry: dict) -> tuple[int, list[tuple[str, str]], list[tuple[str, str, str]], dict[str, int]]:
+    killed = 0
+    equivalent: list[tuple[str, str]] = []
+    survived: list[tuple[str, str, str]] = []
+    other: dict[str, int] = {}
+    for name, st in sorted(entry["status"].items(), key=lambda kv: _natural(kv[0])):
+        if st in ("killed", "timeout", "segfault"):
+            # a timeout or a crash is the tests noticing the mutant (mutmut's own convention)
+            killed += 1
+            continue
+        diff = entry["diffs"].get(name, "")
+        note = EQUIVALENT.get(name)
+        if note and note[0] in diff:
+            equivalent.append((name, note[1]))
+        elif st == "survived" or st == "no tests":
+            survived.append((name, st, _diff_lines(diff)))
+        else:
+            other[st] = other.get(st, 0) + 1
+    return killed, equivalent, survived, other
+
+
+def _natural(name: str) -> tuple:
+    base, _, n = name.rpartition("__mutmut_")
+    return (base, int(n) if n.isdigit() else 0)
+
+
+def _diff_lines(diff: str) -> str:
+    changed = [ln for ln in diff.splitlines() if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+    return " / ".join(ln.strip() for ln in changed)[:220]
+
+
+def write_report(results: dict[str, dict]) -> None:
+    lines = [
+        "# Mutation testing of the numeric core",
+        "",
+        "Written by `bench/mutation.py` (mutmut "
+        f"{_mutmut_version()}); raw verdicts and survivor diffs: `docs/mutation-results.json`.",
+        "Run it on the modules a change touches: `.venv/bin/python bench/mutation.py MODULE...`",
+        "(too slow for CI). Score = killed / (killed + survived), equivalent mutants excluded;",
+        "a mutant that times out or crashes the tests counts as killed (mutmut's convention).",
+        "",
+        "| module | tests | mutants | killed | survived | equivalent | score | wall (s) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    detail: list[str] = []
+    tot_k = tot_s = 0
+    for module in sorted(results):
+        e = results[module]
+        killed, equivalent, survived, other = _classify(e)
+        n = len(e["status"])
+        denom = killed + len(survived)
+        score = f"{100.0 * killed / denom:.1f} %" if denom else "-"
+        tot_k += killed
+        tot_s += len(survived)
+        tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in e["tests"])
+        if len(tests) > 60:
+            tests = f"{len(e['tests'])} tests of {Path(e['tests'][0].split('::')[0]).name}"
+        lines.append(f"| `{module}` | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
+                     f"| {e['wall_s']} |")
+        if equivalent or survived or other:
+            detail.append(f"## `{module}`")
+            detail.append("")
+            if other:
+                detail.append("Other verdicts: " + ", ".join(f"{k}: {v}" for k, v in other.items()))
+                detail.append("")
+            if equivalent:
+                detail.append("Equivalent (cannot change any result):")
+                detail.append("")
+                detail.extend(f"- `{name}`: {why}" for name, why in equivalent)
+                detail.append("")
+            if survived:
+                detail.append("Survived (a test is still owed):")
+                detail.append("")
+                detail.extend(f"- `{name}` ({st}): `{d}`" for name, st, d in survived)
+                detail.append("")
+    denom = tot_k + tot_s
+    if denom:
+        lines.append(f"| **all** | | | {tot_k} | {tot_s} | | **{100.0 * tot_k / denom:.1f} %** | |")
+    lines.append("")
+    REPORT.write_text("\n".join(lines + detail + _coverage_section()) + "\n", encoding="utf-8")
+
+
+def _coverage_section() -> list[str]:
+    cov = REPO / "docs" / "mutation-coverage.md"
+    return ["", cov.read_text(encoding="utf-8").rstrip()] if cov.exists() else []
+
+
+def _mutmut_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("mutmut")
+    except Exception:  # pragma: no cover - report still useful without it
+        return "?"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("modules", nargs="*")
+    p.add_argument("--all", action="store_true")
+    p.add_argument("--report-only", action="store_true")
+    p.add_argument("--max-children", type=int, default=2)
+    a = p.parse_args(argv)
+    results = json.loads(RESULTS.read_text(encoding="utf-8")) if RESULTS.exists() else {}
+    modules = list(MODULE_TESTS) if a.all else a.modules
+    unknown = [m for m in modules if m not in MODULE_TESTS]
+    if unknown:
+        print(f"mutation: error: no tests mapped for {', '.join(unknown)} (add them to MODULE_TESTS)",
+              file=sys.stderr)
+        return 2
+    if not a.report_only:
+        for module in modules:
+            print(f"[mutation] {module} ...", file=sys.stderr, flush=True)
+            entry = run_module(module, a.max_children)
+            results[module] = entry
+            k, eq, sv, _ = _classify(entry)
+            print(f"[mutation] {module}: {len(entry['status'])} mutants, {k} killed, {len(sv)} survived, "
+                  f"{len(eq)} equivalent, {entry['wall_s']} s", file=sys.stderr, flush=True)
+            RESULTS.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    write_report(results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

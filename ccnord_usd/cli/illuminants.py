@@ -40,6 +40,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--json", action="store_true", help="print a JSON object (clusters, offctc, space, source record)")
     p.add_argument("--plot", metavar="FILE.png", help="write a CIE 1960 UCS chromaticity diagram of the catalogue")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     add_illuminant_source_argument(p)
     p.set_defaults(func=run)
 
@@ -92,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
     record = cat.manifest_record()
     if args.plot:
         from ccnord_usd.illuminants.plot import plot_catalogue
+        from ccnord_usd.overwrite import check_new_file
+
+        check_new_file(args.plot, args.force)
 
         try:
             plot_catalogue(cat, args.plot)

@@ -45,6 +45,7 @@ def _run_render(args: argparse.Namespace) -> int:
         raise InputError("missing DIR (the dataset folder)")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     quiet = args.json and not sys.stderr.isatty()
+    _refuse_replacing(args)
     try:
         summary = render_dataset(
             args.dataset,
@@ -67,6 +68,15 @@ def _run_render(args: argparse.Namespace) -> int:
             f"{summary.images_derived} derived (not stored) -> {summary.folder} ({summary.seconds['wall']:.1f} s)"
         )
     return 0
+
+
+def _refuse_replacing(args: argparse.Namespace) -> None:
+    """Other options or strategy than the stored images: refuse without --force (ccnord_usd.overwrite)."""
+    from ccnord_usd.overwrite import check_render_replaces_nothing
+    from ccnord_usd.render.pipeline import load_backend_class, options_to_dict
+
+    name = str(getattr(load_backend_class(args.backend), "name", args.backend))
+    check_render_replaces_nothing(args.dataset, name, options_to_dict(_options(args)), args.strategy, args.force)
 
 
 def _run_render_stage(args: argparse.Namespace) -> int:
@@ -103,6 +113,7 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
     add_scheduler_argument(p)
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")
+    p.add_argument("--force", action="store_true", help="re-render stored images made with other options or strategy (default: refuse)")
     _add_render_options(p)
     p.set_defaults(func=_run_render)
 

@@ -46,13 +46,15 @@ def _timed(argv: list[str]) -> float:
 
 
 @pytest.fixture(scope="module")
-def render_time(tmp_path_factory, generated) -> float:
+def render_reference(tmp_path_factory, generated) -> tuple[float, dict[str, str]]:
+    """Seconds of an uninterrupted render subprocess, and the files it leaves."""
     d = tmp_path_factory.mktemp("kt") / "ds"
     shutil.copytree(generated, d)
-    return _timed(["render", str(d), "--workers", "1"])
+    return _timed(["render", str(d), "--workers", "1"]), tree_digest(d)
 
 
-def test_kill9_render_then_rerun_is_byte_identical(tmp_path, generated, rendered, render_time, capsys):
+def test_kill9_render_then_rerun_is_byte_identical(tmp_path, generated, render_reference, capsys):
+    render_time, reference = render_reference
     killed = 0
     for trial in range(TRIALS):
         d = tmp_path / f"t{trial}"
@@ -61,7 +63,7 @@ def test_kill9_render_then_rerun_is_byte_identical(tmp_path, generated, rendered
         killed += _run_killed(["render", str(d), "--workers", "1"], delay)
         rc, _, err = cli(capsys, "render", d, "--workers", "1")
         assert rc == 0, (trial, delay, err)
-        assert tree_digest(d) == tree_digest(rendered), (trial, delay)
+        assert tree_digest(d) == reference, (trial, delay)
         shutil.rmtree(d)
     assert killed >= 1  # at least one trial really was killed mid-run
 
@@ -69,6 +71,7 @@ def test_kill9_render_then_rerun_is_byte_identical(tmp_path, generated, rendered
 def test_kill9_generate_then_rerun_is_byte_identical(tmp_path, generated, capsys):
     argv = ["--scenes", str(SCENES), "--seed", str(SEED), "--resolution", RESOLUTION, "-q"]
     full = _timed(["generate", str(tmp_path / "ref"), *argv])
+    reference = tree_digest(tmp_path / "ref")  # made now: the same code as the trials
     killed = 0
     for trial in range(TRIALS):
         d = tmp_path / f"t{trial}"
@@ -76,6 +79,6 @@ def test_kill9_generate_then_rerun_is_byte_identical(tmp_path, generated, capsys
         killed += _run_killed(["generate", str(d), *argv], delay)
         rc, _, err = cli(capsys, "generate", d, *argv)
         assert rc == 0 or "already holds a dataset" in err, (trial, delay, err)  # killed after its manifest: complete
-        assert tree_digest(d) == tree_digest(generated), (trial, delay)
+        assert tree_digest(d) == reference, (trial, delay)
         shutil.rmtree(d)
     assert killed >= 1

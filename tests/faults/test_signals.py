@@ -1,0 +1,51 @@
+"""SIGTERM is handled like Ctrl-C: temporaries removed, one line, exit 143; verify leaves no temporary folder."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+
+def _start(argv, env=None):
+    return subprocess.Popen([sys.executable, "-m", "ccnord_usd", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, **(env or {})})
+
+
+def _wait_for(pred, timeout=120.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_sigterm_render(tmp_path, generated):
+    d = tmp_path / "ds"
+    shutil.copytree(generated, d)
+    p = _start(["render", str(d), "--workers", "1"])
+    assert _wait_for(lambda: (d / "renders").exists() or p.poll() is not None)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=120)
+    if p.returncode == 0:  # finished before the signal arrived: nothing to check
+        return
+    assert p.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err and "leaked" not in err
+    assert not list(d.rglob(".tmp-*")) and not (d / ".ccnord-lock").exists()
+
+
+def test_sigterm_verify_removes_its_temporary_folder(tmp_path, generated):
+    d = tmp_path / "ds"
+    shutil.copytree(generated, d)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    p = _start(["verify", str(d), "-q"], env={"TMPDIR": str(tmp)})
+    assert _wait_for(lambda: any(tmp.glob("ccnord-verify-*")) or p.poll() is not None)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode in (0, 143), err
+    assert not list(tmp.glob("ccnord-verify-*"))

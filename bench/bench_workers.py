@@ -13,6 +13,7 @@ speed-up median(1 worker) / median(2 workers), and Dask over pool at 2 workers. 
 of every run are checked byte-identical to the first one.
 
     .venv/bin/python bench/bench_workers.py --scenes 8 --resolution 350x241 --repeat 3 [--generate]
+    .venv/bin/python bench/bench_workers.py --overhead-only --repeat 3   # ms per no-op task, each executor
 """
 
 from __future__ import annotations
@@ -34,6 +35,20 @@ from _machine import machine_info  # noqa: E402
 ENGINES = {"pool": None, "dask": "local"}
 
 
+def _noop(job: int) -> int:
+    return job
+
+
+def task_overhead_ms(executors: dict, jobs: int = 200) -> dict[str, float]:
+    """Wall ms per no-op job through each executor (scheduling + transport, no work)."""
+    out = {}
+    for (engine, n), ex in executors.items():
+        t0 = time.perf_counter()
+        assert sorted(i for i, _ in ex.map_unordered(_noop, range(jobs))) == list(range(jobs))
+        out[f"{engine}-{n}"] = round((time.perf_counter() - t0) * 1000.0 / jobs, 3)
+    return out
+
+
 def _tree(root: Path) -> dict[str, str]:
     return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(root.rglob("*")) if p.is_file()}
@@ -50,9 +65,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=9)
     ap.add_argument("--generate", action="store_true", help="also time generation (chunks of scenes) 1 -> 2 workers")
+    ap.add_argument("--overhead-only", action="store_true", help="only the per-task overhead of each executor (no-op jobs)")
     ap.add_argument("--work", type=Path, default=None, help="work folder (default: a temporary one)")
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.resolution.lower().split("x"))
+
+    if args.overhead_only:
+        from ccnord_usd.render.executor import make_executor
+
+        exs = {(e, n): make_executor(n, ENGINES[e]) for e in ENGINES for n in (1, 2)}
+        try:
+            task_overhead_ms(exs, 20)  # warm-up: workers started
+            runs = [task_overhead_ms(exs) for _ in range(args.repeat)]
+        finally:
+            for ex in exs.values():
+                ex.close()
+        report = {"machine": machine_info(), "task_overhead_ms": {k: _stats([r[k] for r in runs]) for k in runs[0]}}
+        print(json.dumps(report, indent=1))
+        return 0
 
     from ccnord_usd.dataset import catalogue_for, generate_dataset
     from ccnord_usd.render.executor import make_executor

@@ -99,7 +99,8 @@ def checked_estimate(name: str, value: object) -> np.ndarray:
     except (TypeError, ValueError):
         raise InputError(f"estimator {name!r} returned {value!r}, not 3 numbers") from None
     if e.shape != (3,) or not np.isfinite(e).all() or (e < 0).any() or not e.max() > 0:
-        raise InputError(f"estimator {name!r} returned {value!r}: expected 3 finite non-negative numbers, not all 0")
+        shown = e.tolist() if e.size <= 6 else f"{e.size} numbers"  # plain numbers, not np.float64(...)
+        raise InputError(f"estimator {name!r} returned {shown}: expected 3 finite non-negative numbers, not all 0")
     return e
 
 

@@ -344,16 +344,17 @@ def read_record(out_dir: Path) -> dict:
 
 
 def _render(backend: Any, job: SceneJob, variant: str, options: RenderOptions) -> np.ndarray:
+    shown = variant if variant is not None else "(the stage's own selection)"  # no 'variant None' in messages
     try:
         image = backend.render(Path(job.stage_path), variant, options)
     except (BackendError, ValueError, RuntimeError, OSError) as exc:
         message = " ".join(str(exc).split())
-        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {variant}: {message}") from exc
+        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {shown}: {message}") from exc
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3:
-        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {variant}: backend returned shape {image.shape}, not (H, W, 3)")
+        raise RenderFailed(f"{job.stage_path}: scene {job.scene} variant {shown}: backend returned shape {image.shape}, not (H, W, 3)")
     image = np.ascontiguousarray(image, dtype=np.float32)
-    check_finite_non_negative(image, f"{job.stage_path}: scene {job.scene} variant {variant}")  # every backend (issue 10)
+    check_finite_non_negative(image, f"{job.stage_path}: scene {job.scene} variant {shown}")  # every backend (issue 10)
     return image
 
 

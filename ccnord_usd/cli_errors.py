@@ -158,6 +158,9 @@ def _run(prefix: str, func: Callable[[Any], Any], args: Any) -> int:
     except OSError as exc:
         print(f"{prefix}: error: {describe_os_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except UnicodeError as exc:  # a non-UTF-8 path reaching a library that needs UTF-8
+        print(f"{prefix}: error: a file name or text is not valid UTF-8 ({one_line(exc)[:160]})", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except SystemExit as exc:
         print(f"{prefix}: error: a plug-in or library called sys.exit({exc.code!r}) during the command; stopped", file=sys.stderr)
         return EXIT_BAD_INPUT

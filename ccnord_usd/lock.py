@@ -95,6 +95,11 @@ def dataset_lock(folder: str | Path, command: str, *, create: bool = True) -> It
         folder cannot hold a lock file (the OSError's path and reason).
     """
     d = Path(folder)
+    try:
+        str(d.resolve()).encode("utf-8")
+    except UnicodeEncodeError:  # USD writes and resolves layer paths as UTF-8
+        shown = str(d).encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+        raise InputError(f"{shown}: the path is not valid UTF-8 (USD needs UTF-8 file names); choose another folder") from None
     if d.exists() and not d.is_dir():
         raise InputError(f"{d}: exists and is not a folder")
     if not d.is_dir() and not create:

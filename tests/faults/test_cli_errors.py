@@ -93,6 +93,15 @@ def test_non_utf8_path(tmp_path):
     assert "Traceback" not in err and len(error_lines(err)) == 1
 
 
+def test_non_utf8_dataset_folder_generate(tmp_path):
+    name = os.fsencode(str(tmp_path)) + b"/u\xff"
+    r = subprocess.run([sys.executable, "-m", "ccnord_usd", "generate", name, "--scenes", "1", "--seed", "1", "--resolution", "16x12", "-q"],
+                       capture_output=True)
+    err = r.stderr.decode("utf-8", "replace")
+    assert r.returncode == 2 and "not valid UTF-8" in err and "Traceback" not in err, err
+    assert not os.path.exists(name)
+
+
 def test_broken_pipe_is_silent(tmp_path):
     """``ccnord illuminants --json | head -c 1``: the reader is gone before the output is written."""
     r, w = os.pipe()

@@ -104,6 +104,30 @@ def _mutmut(work: Path, *args: str, timeout: float | None = None) -> subprocess.
                           timeout=timeout)
 
 
+_DIFF_HELPER = """
+import json, sys
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+out = {}
+for name in json.loads(sys.stdin.read()):
+    try:
+        out[name] = get_diff_for_mutant(name)
+    except Exception as exc:  # a diff we cannot show is reported, not fatal
+        out[name] = f"(no diff: {exc})"
+print(json.dumps(out))
+"""
+
+
+def _diffs(work: Path, names: list[str]) -> dict[str, str]:
+    """Diffs of several mutants in one process (``mutmut show`` per mutant costs an interpreter each)."""
+    if not names:
+        return {}
+    r = subprocess.run([sys.executable, "-c", _DIFF_HELPER], cwd=work, input=json.dumps(names),
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        return {n: _mutmut(work, "show", n).stdout for n in names}
+    return json.loads(r.stdout)
+
+
 def run_module(module: str, max_children: int) -> dict:
     """Run mutmut on one module; return its verdicts and the diffs of the survivors."""
     work = Path(os.environ.get("CCNORD_MUTATION_DIR", "/tmp/ccnord-mutation")) / _slug(module)
@@ -120,10 +144,7 @@ def run_module(module: str, max_children: int) -> dict:
     if not status:
         raise SystemExit(f"mutation: error: mutmut produced no results for {module}:\n"
                          f"{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
-    diffs = {}
-    for name, st in status.items():
-        if st != "killed":
-            diffs[name] = _mutmut(work, "show", name).stdout
+    diffs = _diffs(work, [name for name, st in status.items() if st != "killed"])
     tail = [ln for ln in run.stdout.splitlines() if ln.strip()][-3:]
     return {"module": module, "tests": MODULE_TESTS[module], "wall_s": round(wall, 1),
             "status": status, "diffs": diffs, "mutmut_tail": tail}

@@ -134,3 +134,182 @@ def test_summary_is_computed_in_float64_and_names_bad_input():
         summarize([])
     with pytest.raises(ValueError, match=r"^2 error value\(s\) are NaN or Inf$"):
         summarize([1.0, np.nan, 2.0, np.inf, 3.0])
+
+
+def _acos_deg(a, b) -> float:
+    """Angle by the arccos formula in float64 (an independent route from the module's atan2)."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    c = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def test_angular_errors_are_float64_whatever_the_input_dtype():
+    # float16 holds ~3 digits: an angle computed in float16 would be off by ~0.05 deg
+    est = np.array([1.0, 0.3, 0.1], np.float16)
+    truth = np.array([0.5, 0.45, 0.2], np.float16)
+    want = _acos_deg(est, truth)  # of the float16 values themselves, in float64
+    got = recovery_angular_error(est, truth)
+    assert type(got) is float
+    assert got == pytest.approx(want, abs=1e-9)  # acos near 10 deg: ~1e-14 deg rounding
+    w = truth.astype(np.float64) / est.astype(np.float64)  # the reproduced white, by hand
+    assert reproduction_angular_error(est, truth) == pytest.approx(_acos_deg(w, np.ones(3)), abs=1e-9)
+    assert type(reproduction_angular_error(est, truth)) is float
+
+
+def test_errors_broadcast_per_row_for_both_errors():
+    est = np.array([[1.0, 0.5, 0.25], [0.2, 0.4, 1.0]])
+    truth = np.array([[0.5, 0.5, 0.5], [1.0, 1.0, 0.1]])  # two rows (not three: catches axis mix-ups)
+    rec = recovery_angular_error(est, truth)
+    rep = reproduction_angular_error(est, truth)
+    assert isinstance(rec, np.ndarray) and rec.shape == (2,)
+    assert isinstance(rep, np.ndarray) and rep.shape == (2,)
+    for i in range(2):
+        assert rec[i] == pytest.approx(_acos_deg(est[i], truth[i]), abs=1e-9)
+        assert rep[i] == pytest.approx(_acos_deg(truth[i] / est[i], np.ones(3)), abs=1e-9)
+    # one estimate against two truths of very different scale: still per row
+    rec2 = recovery_angular_error(est[0], truth * np.array([[1e-8], [1e8]]))
+    np.testing.assert_allclose(rec2, [_acos_deg(est[0], truth[0]), _acos_deg(est[0], truth[1])], atol=1e-9)
+
+
+def test_zero_estimate_is_neutral_per_row_without_warnings():
+    import warnings
+
+    truth = np.array([1.0, 0.0, 0.0])
+    neutral = math.degrees(math.acos(1 / math.sqrt(3)))  # (1,1,1) vs (1,0,0): 54.7356 deg
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the zero-divisor is guarded, not computed and discarded
+        assert recovery_angular_error(np.zeros(3), truth) == pytest.approx(neutral, abs=1e-9)
+        both = recovery_angular_error(np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]]), truth)
+    np.testing.assert_allclose(both, [neutral, 0.0], atol=1e-9)
+    # as a divisor, the neutral estimate is (1, 1, 1): von Kries leaves the image unchanged
+    img = np.random.Generator(np.random.PCG64(2)).random((3, 4, 3))
+    assert np.array_equal(von_kries_correct(img, np.zeros(3)), img)
+
+
+def test_bad_vectors_are_named():
+    good = np.ones(3)
+    with pytest.raises(ValueError, match=r"^estimate must have a last axis of length 3, got shape \(2,\)$"):
+        recovery_angular_error(np.ones(2), good)
+    with pytest.raises(ValueError, match=r"^ground truth must have a last axis of length 3, got shape \(4,\)$"):
+        recovery_angular_error(good, np.ones(4))
+    with pytest.raises(ValueError, match=r"^estimate contains NaN or Inf$"):
+        reproduction_angular_error(np.array([1.0, np.inf, 1.0]), good)
+    with pytest.raises(ValueError, match=r"^ground truth contains NaN or Inf$"):
+        recovery_angular_error(good, np.array([1.0, np.nan, 1.0]))
+    with pytest.raises(ValueError, match=r"^ground-truth illuminant has a negative component$"):
+        recovery_angular_error(good, np.array([1.0, -1e-9, 1.0]))
+    with pytest.raises(ValueError, match=r"^ground-truth illuminant is a zero vector$"):
+        recovery_angular_error(good, np.zeros(3))
+    # a zero truth among good ones is caught row by row, not hidden by another row's maximum
+    with pytest.raises(ValueError, match="zero vector"):
+        recovery_angular_error(good, np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]]))
+
+
+def test_von_kries_divides_per_channel():
+    img = np.random.Generator(np.random.PCG64(5)).random((2, 3, 3)).astype(np.float32)
+    out = von_kries_correct(img, np.array([2.0, 1.0, 0.5]))  # scaled to (1, 0.5, 0.25): divide by it
+    assert out.dtype == np.float64
+    np.testing.assert_array_equal(out, img.astype(np.float64) * np.array([1.0, 2.0, 4.0]))
+
+
+def _strip(n: int = 40):
+    """A one-row strip (order of pixels kept when sliced) of random colours and its image under LIGHT."""
+    can = np.random.Generator(np.random.PCG64(9)).uniform(0.05, 0.9, (1, n, 3))
+    return can, under(LIGHT, can).astype(np.float64)
+
+
+def test_delta_e_uses_the_given_reference_and_the_canonicals_mask():
+    from ccnord_usd.constancy.metrics import reference_for
+
+    can, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    full = delta_e_corrected(img, est, LIGHT, can)
+    # the cached reference is used as given: one built for the true light gives the true-light score
+    ref = reference_for(img, LIGHT, can)
+    assert delta_e_corrected(img, est, np.array([0.1, 1.0, 0.1]), reference_lab=ref) == full
+    # a canonical that is black on the left half: only the right half counts, exposure from it
+    dark = can.copy()
+    dark[:, :20] = 0.0
+    right = delta_e_corrected(img[:, 20:], est, LIGHT, can[:, 20:])
+    assert delta_e_corrected(img, est, LIGHT, dark) == right
+    assert abs(right - full) > 1e-3  # the halves differ, so the mask matters
+    # no canonical: the reference is the truth-corrected image, every lit pixel counts
+    assert delta_e_corrected(img, est, LIGHT) != right
+
+
+def test_delta_e_luminance_floor_is_relative_to_the_brightest_reference_pixel():
+    from ccnord_usd.constancy.metrics import LUMINANCE_FLOOR
+
+    can, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    bright = can * 50.0  # top luminance ~ 40: the floor is ~0.04
+    dim = bright.copy()
+    dim[:, :10] *= 0.5 * LUMINANCE_FLOOR * 50.0 / bright[:, :10].max()  # those pixels well below the floor
+    kept = delta_e_corrected(img[:, 10:], est, LIGHT, dim[:, 10:])
+    assert delta_e_corrected(img, est, LIGHT, dim) == kept
+
+
+def test_delta_e_ignores_brightness_for_a_wrong_estimate_too():
+    can, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    base = delta_e_corrected(img, est, LIGHT, can)
+    assert base > 1.0
+    # a rescaled test image: both corrections are brought to the canonical's mean luminance, so only
+    # rounding changes (~1e-15 relative; 1e-9 leaves room for the cube roots of CIELAB)
+    for k in (0.01, 0.5, 4.0, 300.0):
+        assert delta_e_corrected(img * k, est, LIGHT, can) == pytest.approx(base, rel=1e-9)
+    # ...while the canonical sets the exposure: a brighter canonical changes L* and the score
+    assert abs(delta_e_corrected(img, est, LIGHT, can * 4.0) - base) > 0.1
+
+
+def _plain_delta_e(img, est, truth):
+    """Mean CIEDE2000 over all pixels of the two von Kries corrections, the estimate's brought to the
+    truth-corrected image's mean luminance (the reference when there is no usable canonical)."""
+    from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+
+    flat = img.reshape(-1, 3)
+    a = flat / (np.asarray(est) / np.max(est))
+    b = flat / (np.asarray(truth) / np.max(truth))
+    a = a * (rec709_luminance(b).mean() / rec709_luminance(a).mean())
+    return float(delta_e_ciede2000(linear_rec709_to_lab(a), linear_rec709_to_lab(b)).mean())
+
+
+def test_delta_e_with_a_black_or_negative_reference_is_unscaled_and_finite():
+    can, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    # a black canonical: nothing to scale to, every finite pixel counts, the truth-corrected image is the reference
+    black = delta_e_corrected(img, est, LIGHT, np.zeros_like(can))
+    assert black == pytest.approx(_plain_delta_e(img, est, LIGHT), rel=1e-12)
+    # a canonical of negative luminance (noise on black): likewise
+    neg = -can * np.linspace(1e-6, 1.0, can.shape[1])[None, :, None]
+    assert delta_e_corrected(img, est, LIGHT, neg) == pytest.approx(_plain_delta_e(img, est, LIGHT), rel=1e-12)
+    # a black test image under a lit canonical: both corrections black, finite score 0
+    with np.errstate(all="raise"):
+        assert delta_e_corrected(np.zeros_like(img), est, LIGHT, can) == 0.0
+
+
+def test_delta_e_skips_non_finite_pixels_of_image_or_reference():
+    can, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    want = delta_e_corrected(img[:, 1:], est, LIGHT, can[:, 1:])
+    bad_img = img.copy()
+    bad_img[0, 0, 1] = np.nan
+    bad_can = can.copy()
+    bad_can[0, 0, 2] = np.inf
+    assert delta_e_corrected(bad_img, est, LIGHT, can) == want
+    assert delta_e_corrected(img, est, LIGHT, bad_can) == want
+    with pytest.raises(ValueError, match=r"^no finite pixels to compare$"):
+        delta_e_corrected(np.full_like(img, np.nan), est, LIGHT, can)
+
+
+def test_delta_e_shape_errors_are_named():
+    can, img = _strip()
+    with pytest.raises(ValueError, match=r"^expected an \(H, W, 3\) image, got shape \(1, 40\)$"):
+        delta_e_corrected(img[..., 0], LIGHT, LIGHT)
+    with pytest.raises(ValueError, match=r"^expected an \(H, W, 3\) image, got shape \(1, 40, 2\)$"):
+        delta_e_corrected(img[..., :2], LIGHT, LIGHT)
+    with pytest.raises(ValueError, match=r"^expected an \(H, W, 3\) image, got shape \(1, 10, 12\)$"):
+        delta_e_corrected(np.ones((1, 10, 12)), LIGHT, LIGHT)
+    with pytest.raises(ValueError, match=r"^canonical image shape \(1, 39, 3\) differs from the test image's \(1, 40, 3\)$"):
+        delta_e_corrected(img, LIGHT, LIGHT, can[:, 1:])

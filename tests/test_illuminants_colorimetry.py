@@ -122,3 +122,16 @@ def test_gamut_policy_moves_towards_white_and_keeps_hue() -> None:
     assert bool(ch) and out.min() == pytest.approx(cm.MIN_CHANNEL)
     with pytest.raises(ValueError):
         cm.into_rendering_gamut([1.0, 1.0, 1.0], min_channel=1.0)
+
+
+def test_shipped_planckian_table_is_colour_sciences_and_thread_independent() -> None:
+    """The shipped table equals colour-science's up to BLAS summation order, and is what CCT/Duv use.
+
+    Tolerance: the table is a matrix product over 471 wavelengths; a different summation order moves a
+    value by a few ulps (relative 1e-13 is ~500 ulps of margin, far below any colorimetric meaning).
+    """
+    shipped = np.load(cm.PLANCKIAN_TABLE_PATH, allow_pickle=False)
+    fresh = cm.compute_planckian_table()
+    assert shipped.shape == fresh.shape == (6849, 3)
+    np.testing.assert_allclose(shipped, fresh, rtol=1e-13, atol=0.0)
+    assert cm._planckian()[0] is not fresh and np.array_equal(cm._planckian()[0], shipped)

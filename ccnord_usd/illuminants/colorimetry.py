@@ -26,6 +26,7 @@ References
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -166,15 +167,29 @@ _T_LO = CCT_MIN_K * (1.0 - CCT_RANGE_SLACK)
 _T_HI = CCT_MAX_K * (1.0 + CCT_RANGE_SLACK)
 
 
-@functools.cache
-def _planckian() -> tuple[NDArray[np.float64], object]:
-    """colour-science's Ohno (2013) Planckian table (T, u, v) and a KD-tree over its uv."""
+#: The Ohno (2013) Planckian table (T, u, v), shipped as data: colour-science computes it with a BLAS
+#: matrix product whose summation order (hence the last bits, and through Ohno's parabolic fit the
+#: 8th digit of some Duv values) depends on the BLAS thread count.  Shipping the table computed once
+#: (colour-science 0.4.7, CIE 1931 2 degree CMFs, 1000..100000 K, default spacing, 2 BLAS threads: the
+#: values the first datasets were made with) makes every generated stage independent of the machine.
+PLANCKIAN_TABLE_PATH = Path(__file__).resolve().parent.parent / "data" / "planckian_ohno2013.npy"
+
+
+def compute_planckian_table() -> NDArray[np.float64]:
+    """colour-science's Ohno (2013) Planckian table (T, u, v) over the project's CCT range (slow, BLAS-dependent)."""
     from colour.colorimetry import handle_spectral_arguments
     from colour.temperature.ohno2013 import CCT_DEFAULT_SPACING_OHNO2013, planckian_table
-    from scipy.spatial import cKDTree
 
     cmfs, _ = handle_spectral_arguments(None)
-    table = np.asarray(planckian_table(cmfs, CCT_MIN_K, CCT_MAX_K, CCT_DEFAULT_SPACING_OHNO2013), dtype=np.float64)
+    return np.asarray(planckian_table(cmfs, CCT_MIN_K, CCT_MAX_K, CCT_DEFAULT_SPACING_OHNO2013), dtype=np.float64)
+
+
+@functools.cache
+def _planckian() -> tuple[NDArray[np.float64], object]:
+    """The shipped Ohno (2013) Planckian table (T, u, v) and a KD-tree over its uv."""
+    from scipy.spatial import cKDTree
+
+    table = np.load(PLANCKIAN_TABLE_PATH, allow_pickle=False)
     return table, cKDTree(table[:, 1:3])
 
 

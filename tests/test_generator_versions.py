@@ -64,3 +64,19 @@ def test_an_unknown_generator_version_is_bad_input(tmp_path: Path, capsys: pytes
     assert len(err) == 1 and "generator_version" in err[0] and "9.9.9" in err[0]
     assert not (tmp_path / "d").exists()
     assert GENERATOR_VERSIONS[-1] == GENERATOR_VERSION
+
+
+def test_generation_does_not_depend_on_the_blas_thread_count(tmp_path: Path) -> None:
+    """One BLAS thread (as on a 1-core machine or a Dask worker) makes the same bytes as the golden."""
+    import os
+    import subprocess
+    import sys
+
+    golden = json.loads(GOLDEN.read_text())
+    cmd = golden["command"]
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    out = tmp_path / "d"
+    subprocess.run([sys.executable, "-m", "ccnord_usd", "generate", str(out), "--scenes", str(cmd["scenes"]),
+                    "--seed", str(cmd["seed"]), "--resolution", "{}x{}".format(*cmd["resolution"]),
+                    "--generator-version", LEGACY_GENERATOR_VERSION, "-q"], check=True, env=env)
+    assert _hashes(out) == golden["sha256"]

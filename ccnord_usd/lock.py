@@ -155,3 +155,24 @@ def lock_for_command(command: str, args: object, argv: list[str]) -> contextlib.
     if folder is None:
         return contextlib.nullcontext()
     return dataset_lock(folder, "ccnord " + " ".join(argv), create=command in CREATES_FOLDER)
+
+
+def remove_orphaned_folders(parent: str | Path, prefix: str) -> int:
+    """Delete ``parent/<prefix><pid>-*`` folders whose process is gone (a ``kill -9``-ed verify's
+    temporary regeneration); returns how many.  Folders of live processes and other names stay."""
+    import re
+    import shutil
+
+    root = Path(parent)
+    pattern = re.compile(re.escape(prefix) + r"(\d+)-")
+    removed = 0
+    try:
+        candidates = list(root.iterdir())
+    except OSError:
+        return 0
+    for p in candidates:
+        m = pattern.match(p.name)
+        if m and p.is_dir() and not pid_alive(int(m.group(1))):
+            shutil.rmtree(p, ignore_errors=True)
+            removed += 1
+    return removed

@@ -22,12 +22,14 @@ is a pure function of the verified canonical file and the verified parameters.
 
 from __future__ import annotations
 
+import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccnord_usd.dataset import generate_dataset
 from ccnord_usd.dataset_files import foreign_files
+from ccnord_usd.lock import remove_orphaned_folders
 from ccnord_usd.errors import InputError
 from ccnord_usd.hashing import sha256_file
 from ccnord_usd.manifest import MANIFEST_NAME, dependency_versions, dumps, load_manifest
@@ -73,7 +75,8 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True, workers: int | None
         if recorded.get(name) != ver:
             report.version_notes.append(f"{name}: manifest has {recorded.get(name)}, running {ver}")
 
-    tmp_args = {"prefix": ".tmp-verify-", "dir": d} if scheduler is not None else {"prefix": "ccnord-verify-"}
+    tmp_args = {"prefix": ".tmp-verify-", "dir": d} if scheduler is not None else {"prefix": f"ccnord-verify-{os.getpid()}-"}
+    remove_orphaned_folders(tempfile.gettempdir(), "ccnord-verify-")  # left by a verify killed with -9 (issue 10)
     with tempfile.TemporaryDirectory(**tmp_args) as tmp:
         fresh = generate_dataset(Path(tmp) / "dataset", spec, quiet=quiet, progress_label="verify",
                                  workers=workers, scheduler=scheduler).manifest

@@ -49,3 +49,20 @@ def test_sigterm_verify_removes_its_temporary_folder(tmp_path, generated):
     out, err = p.communicate(timeout=120)
     assert p.returncode in (0, 143), err
     assert not list(tmp.glob("ccnord-verify-*"))
+
+
+def test_kill9_verify_folder_removed_by_the_next_verify(tmp_path, generated):
+    d = tmp_path / "ds"
+    shutil.copytree(generated, d)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"TMPDIR": str(tmp)}
+    p = _start(["verify", str(d), "-q"], env=env)
+    assert _wait_for(lambda: any(tmp.glob("ccnord-verify-*")) or p.poll() is not None)
+    p.kill()
+    p.communicate()
+    left = list(tmp.glob("ccnord-verify-*"))
+    r = subprocess.run([sys.executable, "-m", "ccnord_usd", "verify", str(d), "-q"], capture_output=True, text=True,
+                       env={**os.environ, **env})
+    assert r.returncode == 0, r.stderr
+    assert not list(tmp.glob("ccnord-verify-*")), left

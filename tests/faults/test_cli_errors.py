@@ -158,3 +158,32 @@ def test_plugin_cannot_change_other_methods_input(ren_copy, rendered, plugin_pat
     assert rc == 2
     line = _one_error_line(err, "benchmark")
     assert "vandal" in line and "read-only" in line
+
+
+@pytest.mark.parametrize("n", [1, 4, 9])
+def test_disk_full_during_generate_then_rerun_is_byte_identical(tmp_path, generated, capsys, monkeypatch, n):
+    """ENOSPC at the n-th atomic rename of generate: one line, exit 2; a plain rerun (no --force) ends byte-identical."""
+    import errno
+
+    import ccnord_usd.atomic as atomic
+    from tests.faults.conftest import RESOLUTION, SCENES, SEED, tree_digest
+
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def full(src, dst):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(dst))
+        return real_replace(src, dst)
+
+    d = tmp_path / "ds"
+    argv = ["generate", d, "--scenes", str(SCENES), "--seed", str(SEED), "--resolution", RESOLUTION, "-q"]
+    monkeypatch.setattr(atomic.os, "replace", full)
+    rc, _, err = cli(capsys, *argv)
+    monkeypatch.setattr(atomic.os, "replace", real_replace)
+    assert rc == 2, err
+    assert "no space left" in _one_error_line(err, "generate")
+    rc, _, err = cli(capsys, *argv)
+    assert rc == 0, err
+    assert tree_digest(d) == tree_digest(generated)

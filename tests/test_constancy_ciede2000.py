@@ -98,3 +98,139 @@ def test_lab_matches_colour_science_with_same_white():
     xyz = rgb @ RGB_TO_XYZ.T
     ref = colour.XYZ_to_Lab(xyz, np.array([0.3127, 0.3290]))
     np.testing.assert_allclose(linear_rec709_to_lab(rgb), ref, atol=1e-9, rtol=0)
+
+
+# --------------------------------------------------------------------------- worked by hand (issue 16)
+
+
+def test_rgb_to_xyz_matrix_is_the_published_rec709_matrix_and_maps_primaries():
+    from ccnord_usd.constancy.ciede2000 import rec709_luminance, rgb_to_xyz_matrix
+
+    m = rgb_to_xyz_matrix()
+    # IEC 61966-2-1 / ITU-R BT.709 matrix, published to 4 decimals
+    srgb = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+    np.testing.assert_allclose(m, srgb, atol=5e-5, rtol=0)
+    np.testing.assert_array_equal(m, RGB_TO_XYZ)
+    # any primaries: each primary maps to its own xy, white to the white's xy with Y = 1
+    prim = ((0.68, 0.32), (0.265, 0.69), (0.15, 0.06))  # Display P3
+    white = (0.3127, 0.329)
+    p3 = rgb_to_xyz_matrix(prim, white)
+    for k, (x, y) in enumerate(prim):
+        X, Y, Z = p3[:, k]
+        np.testing.assert_allclose([X / (X + Y + Z), Y / (X + Y + Z)], [x, y], rtol=0, atol=1e-14)
+    X, Y, Z = p3.sum(axis=1)
+    assert Y == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose([X / (X + Y + Z), Y / (X + Y + Z)], white, rtol=0, atol=1e-14)
+    # luminance: the Y row (0.2126, 0.7152, 0.0722 to 4 decimals), linear, white = 1
+    np.testing.assert_allclose(rec709_luminance(np.eye(3)), [0.2126, 0.7152, 0.0722], atol=5e-5, rtol=0)
+    assert rec709_luminance(np.ones(3)) == pytest.approx(1.0, abs=1e-15)
+    assert rec709_luminance([[0.5, 0.25, 2.0]]).shape == (1,)
+
+
+def test_weights_kl_kc_kh_divide_their_own_term():
+    # pure lightness and pure chroma (same hue angle) differences: the other terms and the rotation
+    # term R_T dC dH vanish, so doubling that term's weight halves the difference (k_h: via textiles below
+    # and the opposite-hue tests; a pure hue difference at equal C' needs a'b' values not exact in binary)
+    light = ([50.0, 10.0, 10.0], [55.0, 10.0, 10.0])
+    chroma = ([50.0, 10.0, 10.0], [50.0, 20.0, 20.0])
+    for (a, b), kw in ((light, "k_l"), (chroma, "k_c")):
+        one = float(delta_e_ciede2000(np.array(a), np.array(b)))
+        two = float(delta_e_ciede2000(np.array(a), np.array(b), **{kw: 2.0}))
+        assert one > 0.5 and two == pytest.approx(one / 2, rel=1e-12)
+        for other in {"k_l", "k_c", "k_h"} - {kw}:
+            assert float(delta_e_ciede2000(np.array(a), np.array(b), **{other: 2.0})) == pytest.approx(one, rel=1e-12)
+    # textiles (k_L = 2) against colour-science's own CIE 2000 with textiles=True
+    colour = pytest.importorskip("colour")
+    g = np.random.default_rng(5)
+    x = np.column_stack([g.uniform(0, 100, 500), g.uniform(-80, 80, 500), g.uniform(-80, 80, 500)])
+    y = x + g.normal(0, 5, x.shape)
+    ref = colour.difference.delta_E_CIE2000(x, y, textiles=True)
+    assert np.abs(delta_e_ciede2000(x, y, k_l=2.0) - ref).max() <= 1e-9
+
+
+def _textbook_opposite(lab1, lab2, shift=0.0):
+    """Sharma et al.'s equations, written out, for exactly opposite hues (|h1' - h2'| = 180 in exact
+    arithmetic: dh' = h2' - h1' = +-180 and h_bar' = (h1' + h2') / 2, the rule's "<= 180" case)."""
+    L1, a1, b1 = lab1.T
+    L2, a2, b2 = lab2.T
+    cab = 0.5 * (np.hypot(a1, b1) + np.hypot(a2, b2))
+    G = 0.5 * (1 - np.sqrt(cab**7 / (cab**7 + 25.0**7)))
+    ap1, ap2 = (1 + G) * a1, (1 + G) * a2
+    C1, C2 = np.hypot(ap1, b1), np.hypot(ap2, b2)
+    h1 = np.degrees(np.arctan2(b1, ap1)) % 360
+    h2 = np.degrees(np.arctan2(b2, ap2)) % 360
+    dh = np.where(h2 > h1, 180.0, -180.0)
+    hb = (0.5 * (h1 + h2) + shift) % 360
+    dL, dC = L2 - L1, C2 - C1
+    dH = 2 * np.sqrt(C1 * C2) * np.sin(np.radians(dh / 2))
+    Lb, Cb = 0.5 * (L1 + L2), 0.5 * (C1 + C2)
+    T = (1 - 0.17 * np.cos(np.radians(hb - 30)) + 0.24 * np.cos(np.radians(2 * hb))
+         + 0.32 * np.cos(np.radians(3 * hb + 6)) - 0.20 * np.cos(np.radians(4 * hb - 63)))
+    SL = 1 + 0.015 * (Lb - 50) ** 2 / np.sqrt(20 + (Lb - 50) ** 2)
+    SC = 1 + 0.045 * Cb
+    SH = 1 + 0.015 * Cb * T
+    RT = -np.sin(np.radians(2 * 30 * np.exp(-(((hb - 275) / 25) ** 2)))) * 2 * np.sqrt(Cb**7 / (Cb**7 + 25.0**7))
+    return np.sqrt((dL / SL) ** 2 + (dC / SC) ** 2 + (dH / SH) ** 2 + RT * (dC / SC) * (dH / SH))
+
+
+def test_exactly_opposite_hues_follow_sharmas_rule():
+    # (a, b) and (-2a, -2b): a' = a (1 + G) with a common G, so the a'b' vectors are exactly opposite.
+    # CIEDE2000 jumps there: h_bar' moves by 180 deg when |h1' - h2'| rounds above 180, which happens
+    # for some pairs in this module and in colour-science alike (they differ on ~1 % of such pairs), so
+    # the reference is the equations on either side of the jump, and the exact side must be the rule.
+    g = np.random.default_rng(11)
+    n = 2000
+    hue = g.uniform(0, 2 * np.pi, n)
+    c = g.uniform(0.1, 60, n)
+    a, b = c * np.cos(hue), c * np.sin(hue)
+    L = g.uniform(10, 90, n)
+    x = np.column_stack([L, a, b])
+    y = np.column_stack([L + g.normal(0, 3, n), -2 * a, -2 * b])
+    ours = delta_e_ciede2000(x, y)
+    # 1e-9: both are the same equations in float64 (the module's are rearranged: ~1e-13 apart)
+    exact_side = np.abs(ours - _textbook_opposite(x, y)) <= 1e-9
+    other_side = np.abs(ours - _textbook_opposite(x, y, 180.0)) <= 1e-9
+    assert (exact_side | other_side).all()
+    assert exact_side.mean() > 0.9
+    # hues 90 / 270 (both exact in binary): on the rule's side
+    h = delta_e_ciede2000(np.array([[50, 0, 1.0], [60, 0, 3.0]]), np.array([[50, 0, -1.0], [55, 0, -6.0]]))
+    np.testing.assert_allclose(h, _textbook_opposite(np.array([[50, 0, 1.0], [60, 0, 3.0]]),
+                                                     np.array([[50, 0, -1.0], [55, 0, -6.0]])), rtol=0, atol=1e-9)
+    assert np.abs(delta_e_ciede2000(y, x) - ours).max() <= 1e-12  # symmetric in its arguments
+
+
+def test_small_hue_differences_keep_their_relative_accuracy():
+    colour = pytest.importorskip("colour")
+    # chroma ~0.7 (a'b' dot product < 1) and hue differences down to 1e-7 rad: the stable branch
+    # (2 x^2 / (P + d)) keeps ~1e-9 relative accuracy where 2 (P - d) would cancel to ~1e-2
+    ang = 0.3 + np.array([1e-7, 1e-6, 1e-5, 1e-4])
+    x = np.column_stack([np.full(4, 50.0), np.full(4, 0.7 * np.cos(0.3)), np.full(4, 0.7 * np.sin(0.3))])
+    y = np.column_stack([np.full(4, 50.0), 0.7 * np.cos(ang), 0.7 * np.sin(ang)])
+    ref = colour.delta_E(x, y, method="CIE 2000")
+    np.testing.assert_allclose(delta_e_ciede2000(x, y), ref, rtol=1e-6, atol=0)
+
+
+def test_no_floating_point_warnings_on_achromatic_or_opposite_colours():
+    x = np.array([[50, 0, 0], [50, 0, 0], [50, 0, 1.0], [50, 2, 0]])
+    y = np.array([[60, 0, 0], [50, 3, 4], [50, 0, -1.0], [50, 4, 0]])
+    with np.errstate(all="raise"):
+        d = delta_e_ciede2000(x, y)
+    assert np.isfinite(d).all()
+
+
+def test_dtype_shape_and_chunking():
+    g = np.random.default_rng(2)
+    x = np.column_stack([g.uniform(0, 100, 9000), g.uniform(-80, 80, 9000), g.uniform(-80, 80, 9000)])
+    y = x + g.normal(0, 3, x.shape)
+    full = delta_e_ciede2000(x, y)
+    # computed in float64 whatever the input dtype: float32 inputs give the float64 result of their values
+    x32, y32 = x.astype(np.float32), y.astype(np.float32)
+    assert np.array_equal(delta_e_ciede2000(x32, y32), delta_e_ciede2000(x32.astype(float), y32.astype(float)))
+    # more pixels than one chunk (8192): every pixel as computed alone
+    assert np.array_equal(full[[0, 8191, 8192, 8999]], [float(delta_e_ciede2000(x[i], y[i])) for i in (0, 8191, 8192, 8999)])
+    # broadcasting both ways
+    assert delta_e_ciede2000(x[0], y[:6].reshape(2, 3, 3)).shape == (2, 3)
+    assert delta_e_ciede2000(y[:6].reshape(2, 3, 3), x[0]).shape == (2, 3)
+    np.testing.assert_array_equal(delta_e_ciede2000(x[0], y[:6]), delta_e_ciede2000(np.tile(x[0], (6, 1)), y[:6]))
+    with pytest.raises(ValueError, match=r"^CIELAB arrays need a last axis of length 3, got \(4,\) and \(4,\)$"):
+        delta_e_ciede2000(np.ones(4), np.ones(4))

@@ -409,3 +409,23 @@ def test_every_method_recovers_the_light_of_a_rendered_gray_scene(tmp_path):
         if name == "general_cc":
             continue
         assert angle_deg(getattr(M, name)(img), light) < 1e-3, name
+
+
+def test_bb_cc_uses_only_the_pixels_of_the_user_mask():
+    # left half: bright gray salient spots under LIGHT; right half: the same under a blue light
+    g = np.random.default_rng(21)
+    h, w, b = 128, 128, 64
+    refl = np.zeros((h, w, 3))
+    for by in range(0, h, b):
+        for bx in range(0, w, b):
+            refl[by : by + b, bx : bx + b] = g.uniform(0.2, 0.4, 3)
+    refl[g.random((h, w)) < 0.05] = 0.9
+    blue = np.array([0.3, 0.5, 0.9])
+    img = under(LIGHT, refl)
+    img[:, 64:] = under(blue, refl[:, 64:])
+    left = np.zeros((h, w), bool)
+    left[:, :64] = True
+    # only the left blocks have kept pixels (the right blocks have none and are skipped): exactly LIGHT
+    assert angle_deg(M.bb_cc(img, mask=left), LIGHT) < 1e-4
+    assert angle_deg(M.bb_cc(img, mask=~left), blue) < 1e-4
+    assert angle_deg(M.bb_cc(img), LIGHT) > 3.0 and angle_deg(M.bb_cc(img), blue) > 3.0

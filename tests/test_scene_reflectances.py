@@ -119,6 +119,13 @@ def test_roles_take_near_neutral_textures_in_the_documented_proportions() -> Non
         frac = sum(tone == "neutral" for _, tone in picks) / len(picks)
         assert abs(frac - share) < 0.035, (role, frac)
         assert all(materials.ROLE_KIND_WEIGHTS[role].get(kind, 0.0) > 0.0 for kind, _ in picks)
+        # large surfaces are redrawn (same tone) while too dark: (almost) every pick has the role's least mean luminance
+        ids = [materials.pick_texture(rng, pool, role) for _ in range(300)]
+        dark = sum(materials.texture_mean_luminance(pool, t) < materials.ROLE_MIN_LUMINANCE[role] for t in ids)
+        assert dark <= 3, (role, dark)
+        assert all(materials.ROLE_KIND_WEIGHTS[role].get(pool.texture_plan(t)[0], 0.0) > 0.0 for t in ids)
+    # and the floor does bite: some pool textures are darker than the walls' floor
+    assert min(materials.texture_mean_luminance(pool, t) for t in pool.texture_ids()[:48]) < materials.ROLE_MIN_LUMINANCE["wall"]
     with pytest.raises(ValueError, match="role"):
         materials.pick_texture(rng, pool, "ceiling_fan")
 

@@ -60,7 +60,7 @@ def test_luminance_kinds_vary_mostly_in_luminance_with_some_chroma_detail() -> N
         for kind in ("luminance_detail", "fine_noise"):
             image = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "chromatic")
             cv, rg = _luminance_and_chromaticity_spread(image)
-            assert cv > 0.05 and rg < 0.25 * cv, (kind, seed, cv, rg)
+            assert cv > 0.05 and rg < 0.5 * cv, (kind, seed, cv, rg)  # median rg / cv about 0.07
             if float(np.median(refl.chroma_ab(_linear(image).reshape(-1, 3)))) > 15.0:
                 detail.append(rg)
     # a chromatic colour is not merely scaled (a pure scaling looks grey to the grey-pixel methods):

@@ -159,6 +159,8 @@ def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.
 
     if setup == "closeup":
         region = float(rng.uniform(0.22, 0.4))
+        if spec.generator_version != LEGACY_GENERATOR_VERSION:
+            region *= CLOSEUP_REGION_SCALE  # objects grouped closer: the camera frames them tighter
         half_extent = (region, region)
         support = PlacedObject(
             name="Surface",
@@ -304,6 +306,19 @@ LIGHT_ATTEMPTS = 4
 #: A pair this dark (fraction of black rays) or better ends the search at once.
 GOOD_BLACK_FRACTION = 0.02
 
+#: Generator 0.2.0 close-ups: the objects' placement region is this fraction of 0.1.0's (the paper's
+#: close-ups have the objects filling much of the frame), and the camera stands at this range of
+#: multiples of the distance at which the content's bounding sphere just fits the frame's height
+#: (below 1: the sphere is larger than the objects' silhouettes; the composition rules bound the
+#: result: no miss, no object over MAX_OBJECT_COVERAGE).
+CLOSEUP_REGION_SCALE = 0.6
+CLOSEUP_DISTANCE_FACTOR = (0.6, 0.9)
+#: Close-up light: within this many degrees of the camera's azimuth, at these elevations (degrees):
+#: near the camera's side and high, so the objects' shadows fall mostly behind them as seen from the
+#: camera (a tightly framed close-up shows little but objects and their shadows otherwise).
+CLOSEUP_LIGHT_AZIMUTH_DEG = 30.0
+CLOSEUP_LIGHT_ELEVATION_DEG = (45.0, 80.0)
+
 #: The close-up backdrop of generator 0.2.0 (metres): floor, cove and wall, see meshes.make_cyclorama.
 CYCLORAMA_SIZE_M = {"width": 8.0, "floor_depth": 6.0, "cove_radius": 0.4, "height": 3.0}
 
@@ -360,13 +375,13 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
             report = composition_report(estimate, intensity, len(supports))
             light = LightDescription(position=_vec(position), radius=min(light_radius, 0.5 * d_min), intensity=intensity,
                                      exposure=0.0, min_distance=float(d_min))
-            if best is None or report.score() < best[0].score():
+            if best is None or (report.score(), report.black_fraction) < (best[0].score(), best[0].black_fraction):
                 best = (report, support, camera, light)
             if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION:
                 return support, camera, light, report
             if not framing_ok:
                 break
-        if best[0].acceptable or framed >= FRAMED_CAMERAS:
+        if framed >= FRAMED_CAMERAS:
             break
     report, support, camera, light = best
     return support, camera, light, report
@@ -383,7 +398,7 @@ def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: floa
     aspect_half_fov = math.atan(min(HORIZONTAL_APERTURE_MM, vertical_aperture) / 2.0 / FOCAL_LENGTH_MM)
     azimuth = float(rng.uniform(0.0, 2.0 * math.pi))
     elevation = math.radians(float(rng.uniform(25.0, 65.0)))
-    distance = max(layout.content_radius / math.sin(aspect_half_fov) * float(rng.uniform(1.05, 1.4)), 0.25)
+    distance = max(layout.content_radius / math.sin(aspect_half_fov) * float(rng.uniform(*CLOSEUP_DISTANCE_FACTOR)), 0.25)
     target = layout.centre.copy()
     camera = _rig_camera(target + distance * _direction(azimuth, elevation), target, vertical_aperture, near=0.01)
 
@@ -398,8 +413,8 @@ def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: floa
     boxes = layout.boxes
 
     def draw_light(r) -> np.ndarray:
-        light_az = azimuth + math.radians(float(r.uniform(-40.0, 40.0)))
-        light_el = math.radians(float(r.uniform(40.0, 75.0)))
+        light_az = azimuth + math.radians(float(r.uniform(-CLOSEUP_LIGHT_AZIMUTH_DEG, CLOSEUP_LIGHT_AZIMUTH_DEG)))
+        light_el = math.radians(float(r.uniform(*CLOSEUP_LIGHT_ELEVATION_DEG)))
         return target + float(r.uniform(0.6, 1.6)) * _direction(light_az, light_el)
 
     def distance_to_geometry(p: np.ndarray) -> float:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ccnord_usd.scene.pool import AssetPool
 
-__all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "pick_texture"]
+__all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -28,12 +28,12 @@ ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 USER_TEXTURE_SHARE = 0.5
 
 #: Probability that a surface of each role takes a near-neutral texture.
-ROLE_NEUTRAL_SHARE: dict[str, float] = {"object": 0.3, "closeup_surface": 0.5, "floor": 0.5, "wall": 0.75}
+ROLE_NEUTRAL_SHARE: dict[str, float] = {"object": 0.3, "closeup_surface": 0.2, "floor": 0.25, "wall": 0.3}
 
 #: Relative weights of the texture kinds per role (missing kinds: weight 0).
 ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
     "object": {
-        "uniform": 1.0, "gradient": 1.0, "smooth_noise": 1.0, "sharp": 1.0, "motif": 1.0, "pattern": 1.0,
+        "uniform": 0.4, "gradient": 1.0, "smooth_noise": 1.0, "sharp": 1.0, "motif": 1.0, "pattern": 1.0,
         "fine_noise": 1.0, "luminance_detail": 1.0, "wood": 1.0, "fabric": 1.0, "stone": 1.0, "paper": 0.5,
     },
     "closeup_surface": {
@@ -50,6 +50,13 @@ ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
     },
 }
 
+
+#: Least mean linear luminance (Rec.709 Y of the decoded texels) of a procedural texture for the
+#: large surfaces: backdrops, walls and floors are rarely near-black (they set the image's median;
+#: under one light the camera's dynamic range leaves a very dark background at a median near 0.02).
+#: A drawn texture below it is drawn again, up to :data:`MIN_LUMINANCE_REDRAWS` times.
+ROLE_MIN_LUMINANCE: dict[str, float] = {"object": 0.0, "closeup_surface": 0.12, "floor": 0.08, "wall": 0.15}
+MIN_LUMINANCE_REDRAWS = 8
 
 _GROUP_CACHE: dict[int, tuple[weakref.ref, list[str], dict[str, dict[str, list[str]]]]] = {}
 
@@ -76,6 +83,26 @@ def _groups(pool: AssetPool) -> tuple[list[str], dict[str, dict[str, list[str]]]
     return user, groups
 
 
+_MEAN_Y_CACHE: dict[int, tuple[weakref.ref, dict[str, float]]] = {}
+
+
+def texture_mean_luminance(pool: AssetPool, texture_id: str) -> float:
+    """Mean linear luminance of a pool texture (every 4th texel each way; cached per pool)."""
+    entry = _MEAN_Y_CACHE.get(id(pool))
+    if entry is None or entry[0]() is not pool:
+        for key in [k for k, v in _MEAN_Y_CACHE.items() if v[0]() is None]:
+            del _MEAN_Y_CACHE[key]
+        entry = _MEAN_Y_CACHE[id(pool)] = (weakref.ref(pool), {})
+    cache = entry[1]
+    y = cache.get(texture_id)
+    if y is None:
+        from ccnord_usd.scene.exposure import REC709_LUMINANCE, SRGB_U8_TO_LINEAR
+
+        y = float(np.mean(SRGB_U8_TO_LINEAR[pool.texture(texture_id)[::4, ::4]] @ REC709_LUMINANCE))
+        cache[texture_id] = y
+    return y
+
+
 def _choose(rng: np.random.Generator, weights: np.ndarray) -> int:
     cumulative = np.cumsum(weights)
     return int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right"))
@@ -85,7 +112,9 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     """A texture id of ``pool`` for a surface of ``role`` (one of :data:`ROLES`).
 
     Deterministic in ``rng``: draws one or two uniforms (user share, tone), one for the kind and one
-    for the texture.  For pools whose textures have no known tone (generator 0.1.0), the tone draw is
+    for the texture; for a role with a :data:`ROLE_MIN_LUMINANCE` the kind and texture (of the
+    same tone: the role's neutral share stays exact) are drawn again while the texture's mean luminance is below it (at most
+    :data:`MIN_LUMINANCE_REDRAWS` times; the last draw is kept).  For pools whose textures have no known tone (generator 0.1.0), the tone draw is
     made but every procedural texture of the chosen kind qualifies.
 
     Raises
@@ -99,6 +128,15 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
     tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
+    min_y = ROLE_MIN_LUMINANCE[role]
+    for _draw in range(MIN_LUMINANCE_REDRAWS + 1):
+        picked = _pick_of_tone(rng, groups, role, tone)
+        if min_y <= 0.0 or texture_mean_luminance(pool, picked) >= min_y:
+            break
+    return picked
+
+
+def _pick_of_tone(rng: np.random.Generator, groups: dict[str, dict[str, list[str]]], role: str, tone: str) -> str:
     of_tone = groups[tone] or groups["chromatic"] or groups["neutral"]
     weights = ROLE_KIND_WEIGHTS[role]
     kinds = sorted(k for k in of_tone if weights.get(k, 0.0) > 0.0)

@@ -69,8 +69,12 @@ LEVELS = 256
 #: never perfectly smooth), and the range of its depth (darkening by at most this fraction).
 GRAIN_SHARE = 0.75
 GRAIN_AMPLITUDE = (0.04, 0.15)
-#: How far the lightest texels of ``fine_noise`` move towards the grey of their luminance.
-DETAIL_DESATURATION = (0.1, 0.3)
+#: How far the lightest texels of ``fine_noise`` (and of the shaded chromatic kinds: wood, fabric)
+#: move towards the grey of their luminance: darker texels are more saturated, as in dyed and painted
+#: materials, so a chromatic texture's contrast is not the same in the three channels.
+DETAIL_DESATURATION = (0.3, 0.6)
+#: Range of the largest move towards the grey in ``luminance_detail``.
+LUMINANCE_DETAIL_DESATURATION = (0.3, 0.6)
 #: Share of ``"neutral"`` textures among the kinds that take either tone (paper is always neutral,
 #: wood always chromatic); with them 43.75 % of a 192-texture pool is neutral (see docs/scenes.md).
 NEUTRAL_TEXTURE_SHARE = 0.4
@@ -208,6 +212,13 @@ def _luminance_table(colours: np.ndarray, k_low: float, levels: int = LEVELS) ->
     return (colours[:, None, :] * k[None, :, None]).reshape(-1, 3)
 
 
+def _coupled_tables(colours: np.ndarray, palette: refl.Palette, k_low: float, desaturation: float, levels: int = LEVELS) -> np.ndarray:
+    """``(len(colours) * levels, 3)``: :func:`_coupled_table` of each colour (its grey from
+    :func:`_grey_of`): shading that darkens a chromatic colour also saturates it (a grey colour
+    gives a pure luminance ramp)."""
+    return np.concatenate([_coupled_table(c, _grey_of(c, palette), k_low, desaturation, levels) for c in colours])
+
+
 # --------------------------------------------------------------------------------------------
 # Kinds
 # --------------------------------------------------------------------------------------------
@@ -229,7 +240,7 @@ def _luminance_detail(
     base = source(rng, 1, None)[0]
     # the chroma detail: towards the grey of the same luminance by up to `amount` (lower chroma)
     other = _grey_of(base, palette)
-    amount = float(rng.uniform(0.1, 0.35))
+    amount = float(rng.uniform(*LUMINANCE_DETAIL_DESATURATION))
     k_low = float(rng.uniform(0.25, 0.55))
     lum = _unit(gaussian_field(rng, size, -2.0))
     mix = _unit(gaussian_field(rng, size, -3.5, low_cut=2.0))
@@ -265,7 +276,7 @@ def _wood(
     ring_levels, grain_levels = 32, 32
     mix = np.linspace(0.0, 1.0, ring_levels)[:, None]
     colours = early[None, :] * (1.0 - mix) + late[None, :] * mix
-    table = _luminance_table(colours, 1.0 - grain_amp, grain_levels)
+    table = _coupled_tables(colours, palette, 1.0 - grain_amp, float(rng.uniform(*DETAIL_DESATURATION)), grain_levels)
     return tex0._paint(_levels(late_w, ring_levels) * grain_levels + _levels(grain, grain_levels), table)
 
 
@@ -301,7 +312,7 @@ def _fabric(
     k_low = 0.55 * 0.88 * 0.9
     levels = 128
     t = (shade - k_low) / (1.0 - k_low)
-    table = _luminance_table(colours, k_low, levels)
+    table = _coupled_tables(colours, palette, k_low, float(rng.uniform(*DETAIL_DESATURATION)), levels)
     return tex0._paint(np.where(warp_up, 0, levels) + _levels(t, levels), table)
 
 

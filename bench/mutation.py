@@ -6,7 +6,8 @@ Usage::
     .venv/bin/python bench/mutation.py --all          # every module in MODULE_TESTS (slow: hours on 2 cores)
     .venv/bin/python bench/mutation.py --report-only  # rewrite docs/mutation.md from the stored results
 
-For each module it copies the repository's code and tests into a scratch folder
+For each module it extracts the committed code and tests (``git archive HEAD``, or
+``$CCNORD_MUTATION_COMMIT``) into a scratch folder
 (``$CCNORD_MUTATION_DIR``, default ``/tmp/ccnord-mutation/<module>``), writes a ``setup.cfg``
 ``[mutmut]`` section that mutates only that module and selects only that module's own fast tests
 (``MODULE_TESTS``), runs ``mutmut run`` there, reads ``mutmut results --all true`` and
@@ -69,6 +70,8 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.render.noise.x__draw_into__mutmut_29': ('NOISE_THREADS > 2',
+        'the threaded and the serial path give the same bits (the field is defined per row block; tested for 1, 2, 3 threads)'),
     'ccnord_usd.constancy.metrics.x_delta_e_corrected__mutmut_18': ('dtype=None',
         'the next operation divides by a float64 array, so any input dtype is promoted to float64 at the same values'),
     'ccnord_usd.constancy.metrics.x_delta_e_corrected__mutmut_20': ('np.asarray(image, )',
@@ -170,7 +173,6 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
 }
 
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
-_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache", "*.egg-info")
 
 
 def _slug(module: str) -> str:
@@ -182,12 +184,12 @@ def _prepare(module: str, work: Path) -> None:
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    for name in KEEP:
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, work / name, ignore=_IGNORE, symlinks=True)
-        elif src.exists():
-            shutil.copy2(src, work / name)
+    # the committed tree (not the working tree, which may hold others' unfinished edits): reproducible,
+    # and the report names the commit
+    present = [n for n in KEEP if subprocess.run(["git", "cat-file", "-e", f"{COMMIT}:{n}"], cwd=REPO).returncode == 0]
+    archive = subprocess.run(["git", "archive", "--format=tar", COMMIT, *present], cwd=REPO, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(work)], input=archive, check=True)
     tests = "\n    ".join(MODULE_TESTS[module])
     (work / "setup.cfg").write_text(
         "[mutmut]\n"
@@ -198,6 +200,10 @@ def _prepare(module: str, work: Path) -> None:
         "use_git_change_detection = false\n",
         encoding="utf-8",
     )
+
+
+COMMIT = os.environ.get("CCNORD_MUTATION_COMMIT") or subprocess.run(
+    ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
 
 
 def _mutmut(work: Path, *args: str, timeout: float | None = None) -> subprocess.CompletedProcess:
@@ -248,7 +254,7 @@ def run_module(module: str, max_children: int) -> dict:
                          f"{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
     diffs = _diffs(work, [name for name, st in status.items() if st != "killed"])
     tail = [ln for ln in run.stdout.splitlines() if ln.strip()][-3:]
-    return {"module": module, "tests": MODULE_TESTS[module], "wall_s": round(wall, 1),
+    return {"module": module, "tests": MODULE_TESTS[module], "wall_s": round(wall, 1), "commit": COMMIT[:12],
             "status": status, "diffs": diffs, "mutmut_tail": tail}
 
 
@@ -309,7 +315,7 @@ def write_report(results: dict[str, dict]) -> None:
         tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in e["tests"])
         if len(tests) > 60:
             tests = f"{len(e['tests'])} tests of {Path(e['tests'][0].split('::')[0]).name}"
-        lines.append(f"| `{module}` | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
+        lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
                      f"| {e['wall_s']} |")
         if equivalent or survived or other:
             detail.append(f"## `{module}`")

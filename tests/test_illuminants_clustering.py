@@ -130,3 +130,45 @@ def test_canonical_order_puts_undefined_cct_last_by_descending_u():
     order = clustering._canonical_order(rgb[:, :2] / rgb.sum(axis=1, keepdims=True))
     undefined_by_u = [0, 2] if uv[0, 0] > uv[2, 0] else [2, 0]
     assert order.tolist() == [1, 3] + undefined_by_u
+
+
+def test_conversions_are_float64_and_two_member_clusters_have_a_covariance():
+    l1 = np.array([[0.5, 0.3, 0.2]], np.float32)
+    assert l1_to_rg(l1).dtype == np.float64 and rg_to_l1(l1_to_rg(l1).astype(np.float32)).dtype == np.float64
+    # two members (0.3, 0.3), (0.5, 0.4): mean (0.4, 0.35), ddof-1 covariance = d d^T * 2 with d = (0.1, 0.05)
+    two = cluster_statistics(np.array([[0.3, 0.3], [0.5, 0.4]]), 0)
+    np.testing.assert_allclose(two.covariance_rg, [[0.02, 0.01], [0.01, 0.005]], rtol=1e-12)
+    # each of two points is at Mahalanobis distance (n-1)/sqrt(n) = 1/sqrt(2) (a rank-1 covariance: COV_EPS
+    # regularises the other direction, which the points do not use)
+    assert two.max_radius == pytest.approx(1 / math.sqrt(2), rel=1e-6)
+
+
+def test_kmeans_with_exactly_k_points_and_default_names():
+    l1 = np.array([[0.5, 0.3, 0.2], [0.33, 0.33, 0.34], [0.25, 0.3, 0.45]])
+    res = kmeans_rg(l1, k=3, n_init=2)
+    assert sorted(res.labels.tolist()) == [0, 1, 2] and res.inertia == 0.0
+    with pytest.raises(InputError, match=r"^illuminants: 3 unique illuminant\(s\), k-means with k = 4 needs at least 4$"):
+        kmeans_rg(l1, k=4)
+    with pytest.raises(InputError, match=r"^x: k-means left 1 of 2 clusters empty \(too few distinct illuminants\)$"):
+        with pytest.warns(Warning):
+            kmeans_rg(np.repeat(l1[:1], 4, axis=0), k=2, what="x")
+
+
+def test_canonical_order_is_by_cct_not_by_duv_and_undefined_by_u_not_v():
+    from ccnord_usd.illuminants import colorimetry
+
+    # three lights near the locus whose Duv order differs from their CCT order
+    rgb = np.array([[1.0, 0.75, 0.55], [0.8, 0.9, 1.0], [1.0, 0.95, 0.8], [1.0, 0.7, 0.6]])
+    uv = colorimetry.rgb_to_uv(rgb)
+    cd = colorimetry.uv_to_CCT_Duv(uv)
+    assert np.isfinite(cd).all()
+    by_cct = np.argsort(cd[:, 0]).tolist()
+    assert by_cct != np.argsort(cd[:, 1]).tolist()
+    assert clustering._canonical_order(rgb[:, :2] / rgb.sum(axis=1, keepdims=True)).tolist() == by_cct
+    # two undefined-CCT centroids whose u order and v order disagree: by descending u
+    blue = np.array([[0.05, 0.3, 1.0], [0.15, 0.05, 1.0]])
+    buv = colorimetry.rgb_to_uv(blue)
+    assert not np.isfinite(colorimetry.uv_to_CCT_Duv(buv)[:, 0]).any()
+    assert (buv[0, 0] - buv[1, 0]) * (buv[0, 1] - buv[1, 1]) < 0  # u and v orders disagree
+    order = clustering._canonical_order(blue[:, :2] / blue.sum(axis=1, keepdims=True)).tolist()
+    assert order == np.argsort(-buv[:, 0]).tolist()

@@ -70,6 +70,20 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.illuminants.clustering.x__canonical_order__mutmut_13': ('np.where(None, 0.0, cct)',
+        "undefined rows are ordered by the `undefined` key first, so their primary value is never compared with a defined one's; among themselves NaN ties like 0"),
+    'ccnord_usd.illuminants.clustering.x__canonical_order__mutmut_19': ('np.where(undefined, 1.0, cct)',
+        'undefined rows are ordered by the `undefined` key first; a constant primary among them ties like 0'),
+    'ccnord_usd.illuminants.clustering.x__canonical_order__mutmut_29': ('-uv[:, 0], 1.0)',
+        'the secondary key of defined rows is a constant either way (0 or 1): they are ordered by CCT'),
+    'ccnord_usd.illuminants.clustering.x_cluster_statistics__mutmut_33': ('n >= 1',
+        'one member: the Mahalanobis distance of the centroid itself is 0, as the else branch'),
+    'ccnord_usd.illuminants.clustering.x_kmeans_rg__mutmut_38': ('dtype=None',
+        'the labels are re-indexed through an int64 array (new_label[labels]) before they are returned'),
+    'ccnord_usd.illuminants.clustering.x_kmeans_rg__mutmut_40': ('np.asarray(km.labels_, )',
+        'the labels are re-indexed through an int64 array (new_label[labels]) before they are returned'),
+    'ccnord_usd.illuminants.clustering.x_rg_to_l1__mutmut_15': ('rg[..., 1:3]',
+        'rg has 2 columns: 1:3 and 1:2 are the same slice'),
     'ccnord_usd.render.noise.x__draw_into__mutmut_29': ('NOISE_THREADS > 2',
         'the threaded and the serial path give the same bits (the field is defined per row block; tested for 1, 2, 3 threads)'),
     'ccnord_usd.constancy.metrics.x_delta_e_corrected__mutmut_18': ('dtype=None',

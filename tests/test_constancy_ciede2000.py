@@ -234,3 +234,73 @@ def test_dtype_shape_and_chunking():
     np.testing.assert_array_equal(delta_e_ciede2000(x[0], y[:6]), delta_e_ciede2000(np.tile(x[0], (6, 1)), y[:6]))
     with pytest.raises(ValueError, match=r"^CIELAB arrays need a last axis of length 3, got \(4,\) and \(4,\)$"):
         delta_e_ciede2000(np.ones(4), np.ones(4))
+
+
+# --------------------------------------------------------------------------- fused float32 path (issue 9)
+
+
+def _render_like_rgb(n: int = 40_000):
+    """(3, n) linear RGB: random colours, greys, near-black (CIELAB linear segment), a few > 1."""
+    g = np.random.Generator(np.random.PCG64(17))
+    rgb = g.uniform(0.0, 1.0, (3, n))
+    rgb[:, : n // 10] = rgb[:1, : n // 10]  # achromatic
+    rgb[:, n // 10 : n // 5] *= 1e-3  # dark: linear segment
+    rgb[:, -100:] *= 3.0
+    return rgb
+
+
+def test_lab_planes_is_linear_rec709_to_lab_of_the_scaled_pixels():
+    from ccnord_usd.constancy.ciede2000 import RGB_TO_XYZ_WHITE, lab_planes
+
+    rgb = _render_like_rgb()
+    s = np.array([1.3, 0.9, 2.1])
+    want = linear_rec709_to_lab((rgb * s[:, None]).T).T
+    np.testing.assert_allclose(lab_planes(rgb, RGB_TO_XYZ_WHITE * s, dtype=np.float64), want, atol=1e-10, rtol=0)
+    got32 = lab_planes(rgb, RGB_TO_XYZ_WHITE * s)
+    assert got32.dtype == np.float32
+    # per pixel a* = 500 (fx - fy) amplifies float32 rounding (~6e-8) by ~1000: up to ~1.2e-4 here
+    np.testing.assert_allclose(got32, want, atol=3e-4, rtol=0)
+
+
+def test_mean_delta_e_rgb_float64_equals_the_mean_of_delta_e_and_float32_is_within_its_bound():
+    from ccnord_usd.constancy.ciede2000 import FLOAT32_MEAN_BOUND, FUSED_CHUNK, RGB_TO_XYZ_WHITE, lab_planes, mean_delta_e_rgb
+
+    rgb = _render_like_rgb(3 * FUSED_CHUNK + 123)  # several chunks and a partial one
+    s_ref = np.array([1.0, 1.25, 1.6])
+    ref64 = lab_planes(rgb, RGB_TO_XYZ_WHITE * s_ref, dtype=np.float64)
+    ref32 = lab_planes(rgb, RGB_TO_XYZ_WHITE * s_ref)
+    for s in ([1.0, 1.2, 1.7], [1.6, 1.0, 0.7], [0.4, 2.0, 3.0]):
+        m = RGB_TO_XYZ_WHITE * np.array(s)
+        want = float(delta_e_ciede2000(linear_rec709_to_lab((rgb * np.array(s)[:, None]).T), ref64.T).mean())
+        assert mean_delta_e_rgb(rgb, m, ref64, dtype=np.float64) == pytest.approx(want, rel=1e-12)
+        got = mean_delta_e_rgb(rgb, m, ref32)
+        assert abs(got - want) <= FLOAT32_MEAN_BOUND
+        assert got == mean_delta_e_rgb(rgb.astype(np.float32), m, ref32)  # deterministic, float32 input alike
+    # identical matrices give exactly zero, also in float32
+    assert mean_delta_e_rgb(rgb, RGB_TO_XYZ_WHITE * s_ref, ref32) == 0.0
+
+
+def test_float32_ciede2000_of_published_pairs_and_huge_chroma():
+    from ccnord_usd.constancy.ciede2000 import _ciede2000_planes
+
+    d32 = _ciede2000_planes(SHARMA[:, :3].T.astype(np.float32), SHARMA[:, 3:6].T.astype(np.float32), 1.0, 1.0, 1.0)
+    assert d32.dtype == np.float32
+    # pairs 9-15 straddle the formula's jump at opposite hues (b = +-0.001): 1.5e-4 from the table there
+    np.testing.assert_allclose(d32, SHARMA[:, 6], atol=3e-4, rtol=0)
+    np.testing.assert_allclose(d32[:8], SHARMA[:8, 6], atol=5e-5, rtol=0)
+    np.testing.assert_allclose(d32[15:], SHARMA[15:, 6], atol=5e-5, rtol=0)
+    # chroma far beyond 25: C^7 would overflow (float32 at ~3e5, float64 at ~1e44) without the clamp
+    big = np.array([[50.0, 1e6, 0.0], [50.0, 1e50, 3.0]])
+    other = np.array([[50.0, 1e6, 10.0], [50.0, 1e50, 0.0]])
+    assert np.isfinite(delta_e_ciede2000(big, other)).all()
+    with np.errstate(over="raise", invalid="raise"):
+        assert np.isfinite(_ciede2000_planes(big[:1].T.astype(np.float32), other[:1].T.astype(np.float32), 1.0, 1.0, 1.0)).all()
+
+
+def test_mean_delta_e_rgb_shape_errors_are_named():
+    from ccnord_usd.constancy.ciede2000 import RGB_TO_XYZ_WHITE, mean_delta_e_rgb
+
+    with pytest.raises(ValueError, match=r"^expected \(3, N\) channel-first pixels, got shape \(4, 3\)$"):
+        mean_delta_e_rgb(np.ones((4, 3)), RGB_TO_XYZ_WHITE, np.ones((4, 3)))
+    with pytest.raises(ValueError, match=r"^reference Lab shape \(3, 4\) differs from the pixels' \(3, 5\)$"):
+        mean_delta_e_rgb(np.ones((3, 5)), RGB_TO_XYZ_WHITE, np.ones((3, 4)))

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ccnord_usd.constancy.ciede2000 import FLOAT32_MEAN_BOUND
 from ccnord_usd.constancy.metrics import (
     delta_e_corrected,
     recovery_angular_error,
@@ -254,11 +255,14 @@ def test_delta_e_ignores_brightness_for_a_wrong_estimate_too():
     can, img = _strip()
     est = np.array([1.0, 0.8, 0.6])
     base = delta_e_corrected(img, est, LIGHT, can)
+    base64 = delta_e_corrected(img, est, LIGHT, can, dtype=np.float64)
     assert base > 1.0
     # a rescaled test image: both corrections are brought to the canonical's mean luminance, so only
     # rounding changes (~1e-15 relative; 1e-9 leaves room for the cube roots of CIELAB)
     for k in (0.01, 0.5, 4.0, 300.0):
-        assert delta_e_corrected(img * k, est, LIGHT, can) == pytest.approx(base, rel=1e-9)
+        assert delta_e_corrected(img * k, est, LIGHT, can, dtype=np.float64) == pytest.approx(base64, rel=1e-9)
+        # the default float32 CIELAB/CIEDE2000: within its documented bound of float64
+        assert delta_e_corrected(img * k, est, LIGHT, can) == pytest.approx(base64, abs=FLOAT32_MEAN_BOUND)
     # ...while the canonical sets the exposure: a brighter canonical changes L* and the score
     assert abs(delta_e_corrected(img, est, LIGHT, can * 4.0) - base) > 0.1
 
@@ -279,11 +283,14 @@ def test_delta_e_with_a_black_or_negative_reference_is_unscaled_and_finite():
     can, img = _strip()
     est = np.array([1.0, 0.8, 0.6])
     # a black canonical: nothing to scale to, every finite pixel counts, the truth-corrected image is the reference
-    black = delta_e_corrected(img, est, LIGHT, np.zeros_like(can))
-    assert black == pytest.approx(_plain_delta_e(img, est, LIGHT), rel=1e-12)
+    plain = _plain_delta_e(img, est, LIGHT)
+    black = delta_e_corrected(img, est, LIGHT, np.zeros_like(can), dtype=np.float64)
+    assert black == pytest.approx(plain, rel=1e-12)
+    assert delta_e_corrected(img, est, LIGHT, np.zeros_like(can)) == pytest.approx(plain, abs=FLOAT32_MEAN_BOUND)
     # a canonical of negative luminance (noise on black): likewise
     neg = -can * np.linspace(1e-6, 1.0, can.shape[1])[None, :, None]
-    assert delta_e_corrected(img, est, LIGHT, neg) == pytest.approx(_plain_delta_e(img, est, LIGHT), rel=1e-12)
+    assert delta_e_corrected(img, est, LIGHT, neg, dtype=np.float64) == pytest.approx(plain, rel=1e-12)
+    assert delta_e_corrected(img, est, LIGHT, neg) == pytest.approx(plain, abs=FLOAT32_MEAN_BOUND)
     # a black test image under a lit canonical: both corrections black, finite score 0
     with np.errstate(all="raise"):
         assert delta_e_corrected(np.zeros_like(img), est, LIGHT, can) == 0.0
@@ -313,3 +320,60 @@ def test_delta_e_shape_errors_are_named():
         delta_e_corrected(np.ones((1, 10, 12)), LIGHT, LIGHT)
     with pytest.raises(ValueError, match=r"^canonical image shape \(1, 39, 3\) differs from the test image's \(1, 40, 3\)$"):
         delta_e_corrected(img, LIGHT, LIGHT, can[:, 1:])
+
+
+# --------------------------------------------------------------------------- float32 fused path (issue 9)
+
+
+def _noisy_render_like(h: int = 60, w: int = 70):
+    """A Mondrian under LIGHT with shading, a black band, dark (CIELAB-linear-segment) pixels and noise."""
+    g = np.random.Generator(np.random.PCG64(91))
+    can = mondrian(h, w) * np.linspace(0.02, 1.0, w)[None, :, None]
+    can[:5] = 0.0
+    can[5:8] *= 1e-3
+    img = under(LIGHT, can) + g.normal(0.0, 0.01, (h, w, 3))
+    return can, img.astype(np.float32)
+
+
+def test_delta_e_float32_is_within_its_bound_of_float64_and_of_the_plain_formula():
+    from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+    from ccnord_usd.constancy.metrics import floored_estimate, reference_for
+
+    can, img = _noisy_render_like()
+    ref32, ref64 = reference_for(img, LIGHT, can), reference_for(img, LIGHT, can, dtype=np.float64)
+    assert ref32.pixels.dtype == np.float32 and ref64.lab.dtype == np.float64
+    np.testing.assert_array_equal(ref32.idx, ref64.idx)
+    # the former float64 path written out: counted pixels, divide, mean luminance, Lab, CIEDE2000
+    px = img.reshape(-1, 3).astype(np.float64)[ref64.idx]
+    gt = px / floored_estimate(LIGHT)
+    gt *= ref64.target_y / rec709_luminance(gt).mean()
+    worst = 0.0
+    for est in ([1.0, 0.8, 0.6], [0.3, 1.0, 0.2], [1.0, 1.0, 1.0], [0.05, 0.1, 1.0], [1.0, 1e-9, 0.5]):
+        c = px / floored_estimate(np.array(est))
+        c *= ref64.target_y / rec709_luminance(c).mean()
+        plain = float(delta_e_ciede2000(linear_rec709_to_lab(c), linear_rec709_to_lab(gt)).mean())
+        d64 = delta_e_corrected(img, np.array(est), LIGHT, can, dtype=np.float64)
+        d32 = delta_e_corrected(img, np.array(est), LIGHT, can)
+        assert d64 == pytest.approx(plain, rel=1e-12, abs=1e-12)
+        worst = max(worst, abs(d32 - d64))
+        assert plain > 0.5
+    assert worst <= FLOAT32_MEAN_BOUND
+    assert worst > 0.0  # float32 really is used
+
+
+def test_delta_e_of_the_exact_estimate_is_exactly_zero_in_float32():
+    can, img = _noisy_render_like()
+    for scale in (1.0, 7.0, 1e-3):
+        assert delta_e_corrected(img, scale * LIGHT, LIGHT, can) == 0.0
+        assert delta_e_corrected(img, scale * LIGHT, LIGHT) == 0.0
+
+
+def test_delta_e_float32_is_deterministic_and_independent_of_other_calls():
+    from ccnord_usd.constancy.metrics import delta_e_from_reference, reference_for
+
+    can, img = _noisy_render_like()
+    ref = reference_for(img, LIGHT, can)
+    est = np.array([1.0, 0.8, 0.6])
+    first = delta_e_from_reference(ref, est)
+    delta_e_from_reference(ref, np.array([0.2, 0.3, 1.0]))
+    assert delta_e_from_reference(ref, est) == first == delta_e_corrected(img, est, LIGHT, can)

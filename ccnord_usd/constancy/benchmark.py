@@ -14,11 +14,11 @@ sorted order), drawn without replacement with ``rng_for(sample_seed, 0, "benchma
 + stratum)``.  The reports say so.
 
 Shared work per image (done once, not once per method): reading or deriving the image and
-its scene's canonical image, the counted-pixel mask, the counted pixels in float64, the
+its scene's canonical image, the counted-pixel mask, the counted pixels (float32, channel-first), the
 ground-truth-corrected reference and its CIELAB (:func:`ccnord_usd.constancy.metrics.reference_for`);
-methods that give the same unit estimate share one CIEDE2000 evaluation.  The numbers are the
-same as :func:`ccnord_usd.constancy.metrics.delta_e_corrected` computes (same operations, same
-order; tested).
+methods that give the same unit estimate share one CIEDE2000 evaluation (float32, fused with the
+correction: :func:`ccnord_usd.constancy.metrics.delta_e_from_reference`).  The numbers are the
+same as :func:`ccnord_usd.constancy.metrics.delta_e_corrected` computes (same function; tested).
 
 Subsets: ``all``, ``cluster`` (cluster_00..17), ``offctc`` (offctc_00..06),
 ``clean`` (noise_variance 0), ``noisy`` (noise_variance > 0); empty subsets are
@@ -57,6 +57,7 @@ import numpy as np
 from ccnord_usd.atomic import atomic_path, atomic_write_text
 from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.metrics import (
+    delta_e_from_reference,
     recovery_angular_error,
     reference_for,
     reproduction_angular_error,
@@ -283,33 +284,23 @@ class _SharedImage:
     """Work shared by every method on one image: the image, the reference Lab, the counted pixels.
 
     :meth:`errors` gives exactly what :func:`ccnord_usd.constancy.metrics.delta_e_corrected`
-    and the angular errors give (the same operations in the same order), evaluating CIEDE2000
-    once per distinct unit estimate.
+    and the angular errors give (the same functions on the shared
+    :class:`~ccnord_usd.constancy.metrics.CiedeReference`), evaluating CIEDE2000 once per
+    distinct unit estimate.
     """
 
     def __init__(self, rec: ImageRecord, img: np.ndarray, canonical: np.ndarray | None) -> None:
         self.rec = rec
         self.truth = np.asarray(rec.rgb)
         self.ref = reference_for(img, self.truth, canonical)
-        self.counted = np.asarray(img, dtype=np.float64).reshape(-1, 3)[self.ref[1]]
         self._memo: dict[bytes, float] = {}
 
     def delta_e(self, est: np.ndarray) -> float:
-        from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
-        from ccnord_usd.constancy.metrics import floored_estimate
-
         key = np.asarray(est, dtype=np.float64).tobytes()
         hit = self._memo.get(key)
-        if hit is not None:
-            return hit
-        lab_ref, _, target_y = self.ref
-        corr = self.counted / floored_estimate(est)
-        y = float(rec709_luminance(corr).mean())
-        if y > 0:
-            corr *= target_y / y
-        value = float(delta_e_ciede2000(linear_rec709_to_lab(corr), lab_ref).mean())
-        self._memo[key] = value
-        return value
+        if hit is None:
+            hit = self._memo[key] = delta_e_from_reference(self.ref, est)
+        return hit
 
     def errors(self, est: np.ndarray) -> dict[str, float]:
         return {

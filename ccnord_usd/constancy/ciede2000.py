@@ -8,6 +8,13 @@ method="CIE 2000")`` to round-off (tested to 1e-9); it avoids ``np.select``
 and repeated temporaries, which makes it several times faster over a full
 image (see ``bench/bench_ciede2000.py``).
 
+:func:`mean_delta_e_rgb` is the benchmark's fused path: linear RGB pixels (channel-first) ->
+a 3x3 matrix per call (von Kries correction, exposure and RGB -> XYZ / white folded into one
+matrix) -> CIELAB -> CIEDE2000 against a precomputed reference Lab -> mean, in cache-sized
+chunks and in float32 by default (float64 on request).  Its float32 results differ from the
+float64 ones by at most :data:`FLOAT32_MEAN_BOUND` (mean ΔE00; measured on full-size renders
+by ``bench/bench_metric_cost.py``, tested in ``tests/test_constancy_ciede2000.py``).
+
 References
 ----------
 G. Sharma, W. Wu, E. N. Dalal, "The CIEDE2000 color-difference formula:
@@ -78,7 +85,17 @@ def _hue_deg(b: np.ndarray, a: np.ndarray) -> np.ndarray:
     return h
 
 
+#: Chroma above which sqrt(C^7 / (C^7 + 25^7)) is 1 in float64 (and float32): C is clamped there
+#: before the 7th power, which changes no value and keeps C^7 finite (float32 overflows at C ~ 3e5).
+_C7_CLAMP = 1e4
+
+
+#: Float32 clamp of ((h_bar - 275) / 25)^2 in the rotation term (see :func:`_ciede2000_planes`).
+_Z2_CLAMP_F32 = 25.0
+
+
 def _pow7(x: np.ndarray) -> np.ndarray:
+    x = np.minimum(x, _C7_CLAMP)
     x2 = x * x
     x3 = x2 * x
     return x3 * x3 * x
@@ -162,7 +179,13 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     prod = cp1 * cp2
     dot = ap1 * ap2 + b1 * b2
     cross = ap1 * b2 - ap2 * b1
-    arg = np.where(dot >= 0.0, 2.0 * cross * cross / np.maximum(prod + dot, 1e-300), 2.0 * (prod - dot))
+    # Select without np.where (slow on random masks): m A + (1 - m) B with both branches finite
+    # (A's denominator P + |d| equals P + d where A is used, and is >= P elsewhere, so A <= 2 P).
+    m = (dot >= 0.0).astype(cp1.dtype)
+    arg = (2.0 * cross) * (cross / np.maximum(prod + np.abs(dot), np.finfo(cp1.dtype).tiny))
+    arg *= m
+    m -= 1.0
+    arg -= m * (2.0 * (prod - dot))
     d_hp = np.copysign(np.sqrt(arg), cross)
 
     # Mean hue direction: unit hue vectors summed (an achromatic colour contributes nothing).
@@ -189,7 +212,7 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     sh = ms * inv_m
     h_bar = np.arctan2(sh, ch)
     h_bar *= _DEG
-    np.add(h_bar, 360.0, out=h_bar, where=h_bar < 0.0)
+    h_bar += 360.0 * (h_bar < 0.0)  # to [0, 360) (a ufunc where= is slow on random masks)
 
     # T as a polynomial in c = cos(h_bar), s = sin(h_bar), q = c^2 (multiple-angle identities).
     q = ch * ch
@@ -204,7 +227,12 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     cbp7 = _pow7(c_bar_p)
     r_c = 2.0 * np.sqrt(cbp7 / (cbp7 + _25_POW_7))
     z = (h_bar - 275.0) * (1.0 / 25.0)
-    d_theta = 30.0 * np.exp(-(z * z))
+    z *= z
+    # z^2 clamped: exp(-z^2) and sin(2 d_theta) stay far from subnormal numbers, on which numpy's
+    # float32 exp and sin are ~20-30x slower.  At the clamp |R_T| < 3e-11 (float32) / 1e-34
+    # (float64) and it only enters as R_T dC dH <= |R_T| (dC^2 + dH^2) / 2: ΔE changes by less
+    # than 2e-11 of itself (float32: far below its rounding), 1e-34 (float64).
+    d_theta = 30.0 * np.exp(-np.minimum(z, _Z2_CLAMP_F32 if z.dtype == np.float32 else 80.0))
     r_t = -np.sin(2.0 * d_theta * _RAD) * r_c
 
     dl = (l2 - l1) / (k_l * s_l)
@@ -223,3 +251,87 @@ def _opposite_fix(sel, ap1, b1, ap2, b2, prod, mc, ms, d_hp) -> None:
     hb = np.where(np.abs(h1 - h2) > 180.0, np.where(hs < 360.0, (hs + 360.0) * 0.5, (hs - 360.0) * 0.5), hs * 0.5)
     mc[sel] = np.cos(hb * _RAD)
     ms[sel] = np.sin(hb * _RAD)
+
+
+#: Largest |float32 - float64| of :func:`mean_delta_e_rgb` (mean ΔE00) accepted: the float32 path's
+#: documented bound (measured on full-size renders: see docs/benchmark.md).
+FLOAT32_MEAN_BOUND = 1e-4
+#: Pixels per chunk of :func:`mean_delta_e_rgb` and :func:`lab_planes` (about 64 kB per float32 temporary).
+FUSED_CHUNK = 16384
+#: Linear RGB -> XYZ / white (rows: X/Xw, Y, Z/Zw): what :func:`linear_rec709_to_lab` applies.
+RGB_TO_XYZ_WHITE: np.ndarray = RGB_TO_XYZ / WHITE_XYZ[:, None]
+RGB_TO_XYZ_WHITE.setflags(write=False)
+
+
+def _lab_chunk(pixels: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """(3, n) channel-first RGB -> (3, n) CIELAB of ``matrix @ pixels`` (matrix: RGB -> XYZ/white)."""
+    f = matrix @ pixels
+    lin = f <= _EPSILON
+    any_lin = bool(lin.any())
+    if any_lin:
+        low = f[lin]
+    np.cbrt(f, out=f)
+    if any_lin:
+        f[lin] = (_KAPPA * low + 16.0) / 116.0
+    fx, fy, fz = f
+    lab = np.empty_like(f)
+    np.multiply(fy, 116.0, out=lab[0])
+    lab[0] -= 16.0
+    np.subtract(fx, fy, out=lab[1])
+    lab[1] *= 500.0
+    np.subtract(fy, fz, out=lab[2])
+    lab[2] *= 200.0
+    return lab
+
+
+def _check_pixels(pixels: np.ndarray, matrix: np.ndarray, dtype) -> tuple[np.ndarray, np.ndarray]:
+    px = np.asarray(pixels)
+    if px.ndim != 2 or px.shape[0] != 3:
+        raise ValueError(f"expected (3, N) channel-first pixels, got shape {px.shape}")
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.shape != (3, 3):
+        raise ValueError(f"expected a 3x3 matrix, got shape {m.shape}")
+    return px.astype(dtype, copy=False), m.astype(dtype)
+
+
+def lab_planes(pixels: np.ndarray, matrix: np.ndarray, *, dtype=np.float32) -> np.ndarray:
+    """CIELAB (3, N) of ``matrix @ pixels``: channel-first linear RGB (3, N), ``matrix`` RGB -> XYZ/white.
+
+    With ``matrix = RGB_TO_XYZ_WHITE * s`` (s: per-channel factors, e.g. a von Kries
+    correction times an exposure) this is :func:`linear_rec709_to_lab` of ``rgb * s``, computed
+    in ``dtype`` (float32 by default) in chunks of :data:`FUSED_CHUNK` pixels.  Not clipped;
+    NaN in gives NaN out; float32 overflows (Inf) for XYZ above ~3e38.
+    """
+    px, m = _check_pixels(pixels, matrix, dtype)
+    n = px.shape[1]
+    out = np.empty((3, n), dtype=dtype)
+    for start in range(0, n, FUSED_CHUNK):
+        stop = min(start + FUSED_CHUNK, n)
+        out[:, start:stop] = _lab_chunk(px[:, start:stop], m)
+    return out
+
+
+def mean_delta_e_rgb(pixels: np.ndarray, matrix: np.ndarray, reference_lab: np.ndarray, *, dtype=np.float32) -> float:
+    """Mean CIEDE2000 between ``lab_planes(pixels, matrix)`` and ``reference_lab`` (both (3, N)).
+
+    Fused and chunked (:data:`FUSED_CHUNK` pixels: the chain of temporaries stays in cache):
+    per chunk the Lab conversion, :func:`delta_e_ciede2000`'s formulas in ``dtype`` (float32
+    by default; ``reference_lab`` is used in that dtype) and a float64 sum; the mean is the
+    sum of the chunk sums over N, so the result depends only on the pixels and their order
+    (deterministic).  The float32 result is within :data:`FLOAT32_MEAN_BOUND` of the float64
+    one (measured; see the module docstring).  0 pixels give NaN; NaN pixels give NaN.
+    """
+    px, m = _check_pixels(pixels, matrix, dtype)
+    ref = np.asarray(reference_lab).astype(dtype, copy=False)
+    if ref.shape != px.shape:
+        raise ValueError(f"reference Lab shape {ref.shape} differs from the pixels' {px.shape}")
+    n = px.shape[1]
+    if n == 0:
+        return float("nan")
+    total = 0.0
+    for start in range(0, n, FUSED_CHUNK):
+        stop = min(start + FUSED_CHUNK, n)
+        lab = _lab_chunk(px[:, start:stop], m)
+        de = _ciede2000_planes(lab, ref[:, start:stop], 1.0, 1.0, 1.0)
+        total += float(de.sum(dtype=np.float64))
+    return total / n

@@ -32,13 +32,31 @@ the test image and the reference, and with reference luminance above
 black shadows and background, would only add zeros); if none qualifies,
 every finite pixel counts.  The score is the mean CIEDE2000 over the counted
 pixels.
+
+Computation: both corrections are per-channel factors (``1 / e`` times the exposure factor),
+so each is folded with RGB -> XYZ / white into one 3x3 matrix, and CIELAB and CIEDE2000 are
+evaluated in float32 by :func:`ccnord_usd.constancy.ciede2000.mean_delta_e_rgb` on the
+counted pixels (float32, as the EXRs store them; the mean luminances are float64, from the
+counted pixels' float64 channel means).  The score differs from the same definition
+evaluated in float64 (``dtype=np.float64``) by at most
+:data:`ccnord_usd.constancy.ciede2000.FLOAT32_MEAN_BOUND` (1e-4 ΔE00; measured on full-size
+renders, see docs/benchmark.md); the estimate equal to the ground truth (any scale) gives
+exactly 0.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+from dataclasses import dataclass
+
+from ccnord_usd.constancy.ciede2000 import (
+    RGB_TO_XYZ,
+    RGB_TO_XYZ_WHITE,
+    lab_planes,
+    mean_delta_e_rgb,
+    rec709_luminance,
+)
 
 #: Estimate channels below this fraction of the largest channel are raised to it before dividing.
 CHANNEL_FLOOR = 1e-6
@@ -120,13 +138,58 @@ def von_kries_correct(image: np.ndarray, illuminant: np.ndarray) -> np.ndarray:
     return img / floored_estimate(illuminant)
 
 
+@dataclass(frozen=True)
+class CiedeReference:
+    """What :func:`delta_e_corrected` shares between estimates on one image (from :func:`reference_for`).
+
+    Attributes
+    ----------
+    lab
+        (3, N) CIELAB of the ground-truth-corrected, exposure-scaled counted pixels (``dtype``).
+    idx
+        Flat indices of the N counted pixels.
+    target_y
+        The mean Rec.709 luminance every corrected image is scaled to.
+    pixels
+        (3, N) counted test-image pixels, channel-first, in ``dtype``.
+    channel_mean
+        (3,) float64 mean of the counted pixels per channel (mean luminance of a correction).
+    dtype
+        The CIELAB / CIEDE2000 precision (float32 by default).
+    """
+
+    lab: np.ndarray
+    idx: np.ndarray
+    target_y: float
+    pixels: np.ndarray
+    channel_mean: np.ndarray
+    dtype: type = np.float32
+
+
+def _correction_matrix(channel_mean: np.ndarray, divisor: np.ndarray, target_y: float | None) -> tuple[np.ndarray, float]:
+    """RGB -> XYZ/white matrix of the correction ``rgb / divisor`` scaled to mean luminance ``target_y``
+    (unscaled when its mean luminance is not positive, or ``target_y`` is None), and that luminance."""
+    k = 1.0 / divisor
+    y = float(channel_mean @ (RGB_TO_XYZ[1] * k))
+    if target_y is not None and y > 0:
+        k = k * (target_y / y)
+    return RGB_TO_XYZ_WHITE * k[None, :], y
+
+
+def delta_e_from_reference(ref: CiedeReference, estimate: np.ndarray) -> float:
+    """Mean CIEDE2000 of the image corrected with ``estimate`` against the reference ``ref``."""
+    m, _ = _correction_matrix(ref.channel_mean, floored_estimate(estimate), ref.target_y)
+    return mean_delta_e_rgb(ref.pixels, m, ref.lab, dtype=ref.dtype)
+
+
 def delta_e_corrected(
     image: np.ndarray,
     estimate: np.ndarray,
     truth: np.ndarray,
     canonical: np.ndarray | None = None,
     *,
-    reference_lab: tuple[np.ndarray, np.ndarray, float] | None = None,
+    reference_lab: CiedeReference | None = None,
+    dtype=np.float32,
 ) -> float:
     """Mean CIEDE2000 between the image corrected with the estimate and with the ground truth.
 
@@ -142,49 +205,51 @@ def delta_e_corrected(
         Optional (H, W, 3) white-light render of the same scene: the exposure
         reference and the source of the counted-pixel mask.
     reference_lab
-        Optional cache from :func:`reference_for` (same image, truth and canonical).
+        Optional cache from :func:`reference_for` (same image, truth and canonical); when
+        given, ``image``, ``truth``, ``canonical`` and ``dtype`` are not used.
+    dtype
+        CIELAB / CIEDE2000 precision: float32 (default; within
+        :data:`~ccnord_usd.constancy.ciede2000.FLOAT32_MEAN_BOUND` of float64) or float64.
     """
-    ref = reference_lab if reference_lab is not None else reference_for(image, truth, canonical)
-    lab_ref, counted, target_y = ref
-    img = np.asarray(image, dtype=np.float64).reshape(-1, 3)[counted]
-    corr = img / floored_estimate(estimate)
-    y = float(rec709_luminance(corr).mean())
-    if y > 0:
-        corr *= target_y / y
-    lab = linear_rec709_to_lab(corr)
-    return float(delta_e_ciede2000(lab, lab_ref).mean())
+    ref = reference_lab if reference_lab is not None else reference_for(image, truth, canonical, dtype=dtype)
+    return delta_e_from_reference(ref, estimate)
 
 
 def reference_for(
-    image: np.ndarray, truth: np.ndarray, canonical: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Lab of the ground-truth-corrected counted pixels, the counted-pixel indices and the target luminance."""
-    img = np.asarray(image, dtype=np.float64)
+    image: np.ndarray, truth: np.ndarray, canonical: np.ndarray | None = None, *, dtype=np.float32
+) -> CiedeReference:
+    """The counted pixels, target luminance and Lab of the ground-truth-corrected image (:class:`CiedeReference`)."""
+    img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) image, got shape {img.shape}")
     flat = img.reshape(-1, 3)
-    gt = flat / floored_estimate(truth)
     if canonical is not None:
-        can = np.asarray(canonical, dtype=np.float64)
+        can = np.asarray(canonical)
         if can.shape != img.shape:
             raise ValueError(f"canonical image shape {can.shape} differs from the test image's {img.shape}")
         refimg = can.reshape(-1, 3)
     else:
-        refimg = gt
-    finite = np.isfinite(flat).all(axis=1) & np.isfinite(refimg).all(axis=1)
+        refimg = None
+    finite = np.isfinite(flat).all(axis=1)
+    if refimg is not None:
+        finite &= np.isfinite(refimg).all(axis=1)
     if not finite.any():
         raise ValueError("no finite pixels to compare")
-    ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
+    t = floored_estimate(truth)
+    if refimg is not None:
+        ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
+    else:  # the ground-truth-corrected image is the reference
+        ref_y = rec709_luminance(np.where(finite[:, None], flat, 0.0) / t)
     top = float(ref_y[finite].max())
     counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
     if not counted.any():
         counted = finite
     idx = np.flatnonzero(counted)
     target_y = float(ref_y[idx].mean())
-    gt_c = gt[idx]
-    y = float(rec709_luminance(gt_c).mean())
-    if y > 0 and target_y > 0:
-        gt_c = gt_c * (target_y / y)
-    else:
+    px64 = flat[idx].astype(np.float64)
+    channel_mean = px64.mean(axis=0)
+    pixels = np.ascontiguousarray(px64.T, dtype=dtype)
+    m, y = _correction_matrix(channel_mean, t, target_y if target_y > 0 else None)
+    if not (y > 0 and target_y > 0):
         target_y = y
-    return linear_rec709_to_lab(gt_c), idx, target_y
+    return CiedeReference(lab_planes(pixels, m, dtype=dtype), idx, target_y, pixels, channel_mean, dtype)

@@ -1,0 +1,176 @@
+"""The benchmark's cost per full-size image and the float32 CIEDE2000's accuracy (issue 9, item 5).
+
+Generates and renders one scene at 1400x965 (VTK; or takes ``--dataset DIR``, rendered), picks
+``--images`` test images (clean, noisy, off-CTC first), runs the 11 traditional methods once
+per image, then, ``--repeat`` times, the per-image metric work of every method in three ways:
+
+* ``current``: ``ccnord_usd.constancy.benchmark._SharedImage`` (what ``ccnord benchmark`` does):
+  ``metrics.reference_for`` once, then ``metrics.delta_e_from_reference`` per method (correction,
+  exposure and RGB -> XYZ folded into one matrix; CIELAB + CIEDE2000 fused, float32);
+* ``float64``: the same fused path in float64 (``dtype=np.float64``);
+* ``former``: the code before this change, written out here: counted pixels in float64,
+  ``pixels / estimate``, mean luminance, ``linear_rec709_to_lab``, ``delta_e_ciede2000`` per method.
+
+Reports per image CPU seconds (``time.process_time``: less disturbed by other processes on the
+shared machine; BLAS single-threaded, so one core's seconds) of the read, each path's reference
+and metrics, the methods, and the totals ``read + reference + methods + metrics`` (current and
+former), median / min / max over the repeats and images; and the accuracy of float32: the
+largest |current - float64| and |current - former| of the mean ΔE00 over all methods and images,
+and the largest per-pixel |float32 - float64| ΔE00.
+
+Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR]``
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import machine_info  # noqa: E402
+
+clock = time.process_time
+
+
+def stats(xs: list[float]) -> dict[str, float]:
+    return {"median": round(statistics.median(xs), 4), "min": round(min(xs), 4), "max": round(max(xs), 4)}
+
+
+def former_reference(img, truth, canonical):
+    """The former ``reference_for``: float64 (N, 3) Lab of the truth-corrected counted pixels."""
+    from ccnord_usd.constancy.ciede2000 import linear_rec709_to_lab, rec709_luminance
+    from ccnord_usd.constancy.metrics import LUMINANCE_FLOOR, floored_estimate
+
+    flat = np.asarray(img, dtype=np.float64).reshape(-1, 3)
+    gt = flat / floored_estimate(truth)
+    refimg = np.asarray(canonical, dtype=np.float64).reshape(-1, 3)
+    finite = np.isfinite(flat).all(axis=1) & np.isfinite(refimg).all(axis=1)
+    ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
+    top = float(ref_y[finite].max())
+    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
+    idx = np.flatnonzero(counted)
+    target_y = float(ref_y[idx].mean())
+    gt_c = gt[idx]
+    gt_c = gt_c * (target_y / float(rec709_luminance(gt_c).mean()))
+    return linear_rec709_to_lab(gt_c), flat[idx], target_y
+
+
+def former_delta_e(ref, est) -> float:
+    from ccnord_usd.constancy.ciede2000 import delta_e_ciede2000, linear_rec709_to_lab, rec709_luminance
+    from ccnord_usd.constancy.metrics import floored_estimate
+
+    lab_ref, counted, target_y = ref
+    corr = counted / floored_estimate(est)
+    y = float(rec709_luminance(corr).mean())
+    if y > 0:
+        corr *= target_y / y
+    return float(delta_e_ciede2000(linear_rec709_to_lab(corr), lab_ref).mean())
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--images", type=int, default=3)
+    ap.add_argument("--resolution", default="1400x965")
+    ap.add_argument("--seed", type=int, default=20)
+    ap.add_argument("--dataset", type=Path, default=None, help="a rendered dataset (default: make one in a temp folder)")
+    args = ap.parse_args()
+
+    import ccnord_usd
+    from ccnord_usd.constancy import benchmark as bm
+    from ccnord_usd.constancy.ciede2000 import _ciede2000_planes, lab_planes
+    from ccnord_usd.constancy.metrics import _correction_matrix, delta_e_from_reference, floored_estimate, reference_for
+    from ccnord_usd.constancy.registry import BUILTIN_METHODS, checked_estimate
+
+    report: dict[str, object] = {"machine": machine_info(), "repeat": args.repeat, "clock": "process_time"}
+    with tempfile.TemporaryDirectory(prefix="bench-metric-") as tmp:
+        root = args.dataset
+        if root is None:
+            from ccnord_usd.dataset import generate_dataset
+            from ccnord_usd.render.pipeline import render_dataset
+            from ccnord_usd.spec import spec_from_recipe
+
+            w, h = (int(v) for v in args.resolution.split("x"))
+            root = Path(tmp) / "ds"
+            generate_dataset(root, spec_from_recipe(args.seed, 1, resolution=(w, h)), quiet=True)
+            render_dataset(root, workers=1, quiet=True)
+        root_s = str(Path(root).resolve())
+        ds = ccnord_usd.open_dataset(root_s)
+        entries = [e for e in ds.entries if e.variant != "canonical"]
+        picks = [entries[0]] + [e for e in entries if e.noisy][:1] + [e for e in entries if e.family == "offctc"][:1]
+        picks = (picks + [e for e in entries if e not in picks])[: args.images]
+        trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
+        report["methods"] = [m.name for m in trad]
+        rows, tot_cur, tot_former = [], [], []
+        worst64 = worst_former = worst_pixel = 0.0
+        for e in picks:
+            rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
+            truth = np.asarray(e.rgb)
+            bm._READERS.clear()
+            t0 = clock()
+            img, can = bm._load(root_s, "vtk", rec)
+            t_read = clock() - t0
+            ests, t_methods = {}, 0.0
+            for m in trad:
+                t0 = clock()
+                est = checked_estimate(m.name, m.estimate(img))
+                t_methods += clock() - t0
+                ests[m.name] = est / np.linalg.norm(est)
+            t = {k: [] for k in ("reference", "metrics", "reference_float64", "metrics_float64",
+                                 "reference_former", "metrics_former")}
+            for _ in range(args.repeat):
+                t0 = clock()
+                shared = bm._SharedImage(rec, img, can)
+                t1 = clock()
+                cur = {k: shared.errors(v)["ciede2000"] for k, v in ests.items()}
+                t2 = clock()
+                r64 = reference_for(img, truth, can, dtype=np.float64)
+                t3 = clock()
+                f64 = {k: delta_e_from_reference(r64, v) for k, v in ests.items()}
+                t4 = clock()
+                rf = former_reference(img, truth, can)
+                t5 = clock()
+                old = {k: former_delta_e(rf, v) for k, v in ests.items()}
+                t6 = clock()
+                for k, v in zip(t, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+                    t[k].append(v)
+                # the benchmark's own per-image total: read + reference + methods + metrics (angular errors included)
+                tot_cur.append(t_read + (t1 - t0) + t_methods + (t2 - t1))
+                tot_former.append(t_read + (t5 - t4) + t_methods + (t6 - t5))
+            worst64 = max(worst64, max(abs(cur[k] - f64[k]) for k in cur))
+            worst_former = max(worst_former, max(abs(cur[k] - old[k]) for k in cur))
+            ref32 = shared.ref
+            for k, v in ests.items():  # per-pixel float32 vs float64 (same definition)
+                m32, _ = _correction_matrix(ref32.channel_mean, floored_estimate(v), ref32.target_y)
+                d32 = _ciede2000_planes(lab_planes(ref32.pixels, m32), ref32.lab, 1.0, 1.0, 1.0)
+                d64 = _ciede2000_planes(lab_planes(r64.pixels, m32, dtype=np.float64), r64.lab, 1.0, 1.0, 1.0)
+                worst_pixel = max(worst_pixel, float(np.abs(d32.astype(np.float64) - d64).max()))
+            rows.append({"variant": e.variant, "noisy": e.noisy, "counted_pixels": int(len(shared.ref.idx)),
+                         "read_s": round(t_read, 4), "methods_s": round(t_methods, 4),
+                         "distinct_estimates": len({v.tobytes() for v in ests.values()}),
+                         **{k + "_s": stats(v) for k, v in t.items()}})
+        report["per_image"] = rows
+        report["total_per_image_current_s"] = stats(tot_cur)
+        report["total_per_image_former_s"] = stats(tot_former)
+        report["max_abs_mean_de00_current_vs_float64"] = worst64
+        report["max_abs_mean_de00_current_vs_former"] = worst_former
+        report["max_abs_pixel_de00_float32_vs_float64"] = worst_pixel
+        report["machine_after"] = machine_info()["load_average_1_5_15"]
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

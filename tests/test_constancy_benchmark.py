@@ -296,3 +296,64 @@ def test_benchmark_of_derived_images_equals_benchmark_of_materialized_files(tmp_
     b = run_benchmark(mat, methods=methods, write=False)
     strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
     assert len(a.images) == 6 and strip(a.rows()) == strip(b.rows())
+
+
+def _angle(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))))))
+
+
+def _stats(e: list[float]) -> dict[str, float]:
+    """Mean, median, Tukey trimean, best/worst 25 % means (quartiles by linear interpolation), by hand."""
+    x = np.sort(np.asarray(e, float))
+    q1, q2, q3 = np.quantile(x, [0.25, 0.5, 0.75])
+    return {"mean": x.mean(), "median": q2, "trimean": (q1 + 2 * q2 + q3) / 4,
+            "best25": x[x <= q1].mean(), "worst25": x[x >= q3].mean()}
+
+
+def test_every_column_and_subset_of_benchmark_csv_by_hand(dataset, tmp_path):
+    """benchmark.csv recomputed from the files (issue 16): Gray World's estimate per image, the recovery
+    angle to the truth, the reproduction angle of truth / estimate to white (arguments in that order),
+    CIEDE2000 of the estimate-corrected image against the truth-corrected one (not the truth against
+    itself), and the subsets from the ground truth's variant names and noise variances."""
+    from ccnord_usd.constancy.methods import gray_world
+    from ccnord_usd.constancy.metrics import delta_e_corrected
+    from ccnord_usd.exr import read_exr
+
+    import shutil
+
+    ds = tmp_path / "ds"
+    shutil.copytree(dataset, ds, ignore=shutil.ignore_patterns("reports"))
+    r = run_ccnord("benchmark", str(ds), "--backend", "vtk", "--methods", "gray_world")
+    assert r.returncode == 0, r.stderr
+    rows = _read_csv(ds / "reports" / "benchmark.csv")
+    gt = _read_csv(ds / "renders" / "vtk" / "ground_truth.csv")
+    canon = {g["scene"]: read_exr(ds / g["file"])[0] for g in gt if g["variant"] == "canonical"}
+    errors: dict[str, dict[str, list[float]]] = {}
+    for g in gt:
+        if g["variant"] == "canonical":
+            continue
+        img, _ = read_exr(ds / g["file"])
+        truth = np.array([float(g["r"]), float(g["g"]), float(g["b"])])
+        est = gray_world(img)
+        e = {"recovery": _angle(est, truth), "reproduction": _angle(truth / est, np.ones(3)),
+             "ciede2000": delta_e_corrected(img, est, truth, canon[g["scene"]])}
+        assert e["ciede2000"] > 0.01  # a wrong estimate: a real colour difference
+        subsets = ["all", "cluster" if g["variant"].startswith("cluster_") else "offctc",
+                   "noisy" if float(g["noise_variance"]) > 0 else "clean"]
+        for s in subsets:
+            for metric, v in e.items():
+                errors.setdefault(s, {}).setdefault(metric, []).append(v)
+    assert len(errors["all"]["recovery"]) == 3 * len(VARIANTS) and len(errors["noisy"]["recovery"]) == 6
+    seen = set()
+    for row in rows:
+        want = _stats(errors[row["subset"]][row["metric"]])
+        # CSV values have 6 decimals (rounding 5e-7); the arccos route here and the atan2 one there differ
+        # by ~1e-7 deg, and a few ulps of the float32-summed estimate move an angle by ~1e-6 deg: 5e-6.
+        # CIEDE2000 may be computed in float32 (documented bound 1e-4 dE00 of the float64 definition).
+        tol = 5e-6 if row["metric"] != "ciede2000" else 1e-4 + 1e-6
+        for col, v in want.items():
+            assert float(row[col]) == pytest.approx(v, abs=tol), (row["metric"], row["subset"], col)
+        assert float(row["runtime_s"]) >= 0
+        seen.add((row["metric"], row["subset"]))
+    assert seen == {(m, s) for m in ("recovery", "reproduction", "ciede2000") for s in SUBSETS}

@@ -334,3 +334,26 @@ def test_generation_from_the_real_illuminant_files_is_recorded_and_verifies(tmp_
     cluster_sources = [v["source"] for v in info["variants"] if v["name"].startswith("cluster_")]
     assert all(s.split(":")[0] in sources for s in cluster_sources)  # drawn from real members
     assert run_ccnord("verify", str(d)).returncode == 0
+
+
+def test_verify_catches_a_tampered_manifest(small_dataset: Path, tmp_path: Path) -> None:
+    """The manifest is itself compared with the regenerated one (issue 16): a recorded hash edited to
+    match a tampered file, or an invented entry, is caught even when every file is untouched."""
+    d = tmp_path / "copy"
+    shutil.copytree(small_dataset, d)
+    path = d / "manifest.json"
+    manifest = json.loads(path.read_text())
+    rel = sorted(k for k in manifest["files"] if k.startswith("stages/"))[0]
+    entry = manifest["files"][rel]
+    if isinstance(entry, dict):
+        key = next(k for k, v in entry.items() if isinstance(v, str) and len(v) == 64)
+        entry[key] = "0" * 64
+    else:
+        manifest["files"][rel] = "0" * 64
+    manifest["files"]["stages/scene_99999.usda"] = manifest["files"][rel]
+    path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    r = run_ccnord("verify", str(d))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "differs: manifest.json" in r.stdout
+    assert "missing: stages/scene_99999.usda" in r.stdout
+    assert f"differs: {rel}" not in r.stdout  # the stage itself is intact

@@ -601,3 +601,18 @@ def test_add_noise_model_by_hand():
         noise_field(shape, variance, -1)
     with pytest.raises(ValueError, match=r"^noise seed must be >= 0, got -1$"):
         add_noise(img, variance, -1)
+
+
+def test_relight_output_is_float32_and_messages_name_the_stage():
+    from ccnord_usd.render.relight import derive_variant, read_light_color
+
+    img = np.random.Generator(np.random.PCG64(6)).random((4, 3, 3))  # float64 in
+    assert relight(img, (1.0, 1.0, 1.0), (0.5, 1.0, 1.0)).dtype == np.float32
+    assert derive_variant(img, (1.0, 1.0, 1.0), (0.5, 1.0, 1.0)).dtype == np.float32
+    with pytest.raises(InputError, match=r"^s\.usda: canonical light colour"):
+        derive_variant(img, (1.0, 0.0, 1.0), (1.0, 1.0, 1.0), where="s.usda")
+    # a zero channel is a valid light colour (>= 0); the stage path reaches find_light's message
+    assert read_light_color(_stage_with_light((1.0, 0.0, 0.5))) == (1.0, 0.0, 0.5)
+    from pxr import Usd
+    with pytest.raises(InputError, match=r"^s\.usda: expected one UsdLux light"):
+        read_light_color(Usd.Stage.CreateInMemory(), "s.usda")

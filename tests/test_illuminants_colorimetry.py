@@ -135,3 +135,66 @@ def test_shipped_planckian_table_is_colour_sciences_and_thread_independent() -> 
     assert shipped.shape == fresh.shape == (6849, 3)
     np.testing.assert_allclose(shipped, fresh, rtol=1e-13, atol=0.0)
     assert cm._planckian()[0] is not fresh and np.array_equal(cm._planckian()[0], shipped)
+
+
+# --------------------------------------------------------------------------- worked by hand (issue 16)
+
+
+def test_conversions_compute_in_float64_and_raise_no_fp_errors():
+    from ccnord_usd.illuminants import colorimetry as C
+
+    rgb = np.array([[1.0, 0.6, 0.3], [0.0, 0.0, 0.0], [0.2, 0.5, 1.0]], np.float32)
+    XYZ = C.rgb_to_XYZ(rgb.astype(np.float64)).astype(np.float32)
+    uv = np.array([[0.2, 0.31], [np.nan, np.nan], [0.25, 0.35]], np.float32)
+    xy = np.array([[0.3127, 0.329], [0.4, 0.4]], np.float32)
+    cases = [(C.rgb_to_XYZ, rgb), (C.XYZ_to_rgb, XYZ), (C.XYZ_to_xy, XYZ), (C.XYZ_to_uv, XYZ), (C.uv_to_xy, uv),
+             (C.xy_to_XYZ, xy), (C.rgb_to_xy, rgb), (C.rgb_to_uv, rgb), (C.max_normalise, rgb), (C.uv_to_CCT_Duv, uv),
+             (C.xy_to_rgb, xy)]
+    with np.errstate(all="raise"):  # black, NaN: guarded, never computed and discarded
+        for f, x in cases:
+            got = f(x)
+            assert got.dtype == np.float64, f.__name__
+            np.testing.assert_array_equal(got, f(x.astype(np.float64)), err_msg=f.__name__)
+        d = C.describe_rgb(rgb)
+    assert set(d) == {"xy", "uv", "cct_duv"}
+    np.testing.assert_array_equal(d["xy"], C.rgb_to_xy(rgb))
+    np.testing.assert_array_equal(d["uv"], C.rgb_to_uv(rgb))
+    np.testing.assert_array_equal(d["cct_duv"], C.uv_to_CCT_Duv(C.rgb_to_uv(rgb)))
+    assert np.isnan(d["xy"][1]).all() and np.isnan(d["cct_duv"][1]).all()  # black: undefined
+
+
+def test_max_normalise_and_xy_to_XYZ_by_hand():
+    from ccnord_usd.illuminants import colorimetry as C
+
+    out = C.max_normalise(np.array([[2.0, 1.0, 0.5], [0.5, 0.25, 0.1]]))  # per row, not the global max
+    np.testing.assert_array_equal(out, [[1.0, 0.5, 0.25], [1.0, 0.5, 0.2]])
+    assert np.isnan(C.max_normalise(np.array([0.0, 0.0, 0.0]))).all()
+    assert np.isnan(C.max_normalise(np.array([1.0, np.inf, 0.0]))).all()
+    # xy (0.25, 0.5), Y = 2: X = xY/y = 1, Z = (1 - x - y) Y / y = 1
+    np.testing.assert_allclose(C.xy_to_XYZ(np.array([0.25, 0.5]), Y=2.0), [1.0, 2.0, 1.0], rtol=1e-15)
+    np.testing.assert_allclose(C.xy_to_XYZ(np.array([0.25, 0.5])), [0.5, 1.0, 0.5], rtol=1e-15)  # Y = 1 default
+    # uv of XYZ: u = 4X / (X + 15Y + 3Z), v = 6Y / (...): (1, 1, 1) -> (4/19, 6/19)
+    np.testing.assert_allclose(C.XYZ_to_uv(np.array([1.0, 1.0, 1.0])), [4 / 19, 6 / 19], rtol=1e-15)
+    np.testing.assert_allclose(C.XYZ_to_uv(np.array([0.1, 0.02, 0.05])), [0.4 / 0.55, 0.12 / 0.55], rtol=1e-14)
+
+
+def test_into_rendering_gamut_mixes_in_white_just_enough():
+    from ccnord_usd.illuminants import colorimetry as C
+
+    rgb = np.array([[1.0, 0.5, -0.2], [0.5, 1.0, 0.1], [2.0, 1.0, 0.02]])
+    out, mapped = C.into_rendering_gamut(rgb, min_channel=0.01)
+    # row 0: a = (0.01 + 0.2) / 0.99, out = (n + a) / (1 + a): (1, (0.5 + a) / (1 + a), 0.01)
+    a = 0.21 / 0.99
+    np.testing.assert_allclose(out[0], [1.0, (0.5 + a) / (1 + a), 0.01], rtol=1e-13)
+    np.testing.assert_array_equal(out[1], [0.5, 1.0, 0.1])  # in gamut: max-normalised only
+    np.testing.assert_array_equal(out[2], [1.0, 0.5, 0.01])  # min exactly at the bound: kept, not mapped
+    assert mapped.tolist() == [True, False, False]
+    # the chromaticity moves along the straight xy line to the white point (hue kept)
+    xy0, xy1, w = C.rgb_to_xy(rgb[0]), C.rgb_to_xy(out[0]), C.rgb_to_xy(np.ones(3))
+    cross = (xy1 - w)[0] * (xy0 - w)[1] - (xy1 - w)[1] * (xy0 - w)[0]
+    assert abs(cross) < 1e-12 and np.linalg.norm(xy1 - w) < np.linalg.norm(xy0 - w)
+    out0, mapped0 = C.into_rendering_gamut(np.array([1.0, 0.5, -0.2]), min_channel=0.0)  # 0 is allowed
+    np.testing.assert_allclose(out0, [1.0, (0.5 + 0.2) / 1.2, 0.0], rtol=1e-13, atol=1e-16)
+    assert bool(mapped0)
+    with pytest.raises(ValueError, match=r"^min_channel must be in \[0, 1\), got 1\.0$"):
+        C.into_rendering_gamut(rgb, min_channel=1.0)

@@ -13,6 +13,7 @@ from ccnord_usd.dataset import catalogue_for, generate_dataset
 from ccnord_usd.scene.exposure import (
     CLIP_HEADROOM,
     INTENSITY_STEPS_PER_STOP,
+    MEDIAN_HEADROOM,
     REC709_LUMINANCE,
     ExposureRule,
     SceneRayCaster,
@@ -101,7 +102,8 @@ def test_rule_puts_the_percentile_at_the_target_unless_clip_or_median_binds() ->
     # a flat scene: the median cap binds
     flat = np.full((4000, 3), 0.05)
     i3, binding3 = intensity_for_target(flat, ExposureRule(median_max=0.3), fallback=1.0)
-    assert binding3 == "median" and 0.3 * 2 ** (-1 / INTENSITY_STEPS_PER_STOP) <= 0.05 * i3 <= 0.3
+    cap = 0.3 * MEDIAN_HEADROOM  # below the rule's cap: margin for the estimate's error
+    assert binding3 == "median" and cap * 2 ** (-1 / INTENSITY_STEPS_PER_STOP) <= 0.05 * i3 <= cap
     # nothing lit: the fallback
     assert intensity_for_target(np.zeros((10, 3)), rule, fallback=7.0) == (7.0, "fallback")
     assert intensity_for_target(np.full((10, 3), np.nan), rule, fallback=7.0) == (7.0, "fallback")

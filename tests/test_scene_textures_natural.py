@@ -113,8 +113,8 @@ def test_uniform_textures_take_a_palette_entry_or_a_near_neutral_mix() -> None:
         image = tn.make_natural_texture("uniform", np.random.default_rng(seed), 64, "chromatic").reshape(-1, 3)
         # one colour, mixed by the grain (if any) with a darker grey: its brightest texel is the colour
         # itself, no texel is lighter or more colourful, none darker than the grain allows
-        colour = image[int(np.argmax(image.astype(np.int64).sum(axis=1)))]
         y = _linear(image) @ refl.RGB_TO_XYZ[1]
+        colour = image[int(np.argmax(y))]  # (by channel sum, an 8-bit tie can pick a grained texel)
         y0 = float(_linear(colour) @ refl.RGB_TO_XYZ[1])
         assert y.max() <= y0 * (1 + 1e-9) and y.min() >= y0 * (1.0 - tn.GRAIN_AMPLITUDE[1]) - 2e-3
         assert refl.chroma_ab(_linear(image)).max() <= refl.chroma_ab(_linear(colour)) + 1.0

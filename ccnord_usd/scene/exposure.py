@@ -62,7 +62,10 @@ REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 INTENSITY_STEPS_PER_STOP = 64
 
 #: The clip constraint puts the estimated clip percentile of the largest channel at this level, not at 1.
-CLIP_HEADROOM = 0.92
+CLIP_HEADROOM = 0.87
+#: The median cap is applied at this fraction of the rule's ``median_max`` (the estimate's median is
+#: within a few per cent of the render's; at 1.0 the renders' medians landed up to 0.3 % above it).
+MEDIAN_HEADROOM = 0.97
 
 #: Shadow rays start this far (metres) off the surface along the geometric normal.
 _SHADOW_OFFSET_M = 1e-4
@@ -460,7 +463,7 @@ class ExposureRule:
     - at most ``clip_fraction`` of the pixels have a channel above 1: the ``100 (1 - clip_fraction)``-th
       percentile of the largest channel is at most :data:`CLIP_HEADROOM` (below 1: the coarse
       estimate's error, measured on VTK renders, stays inside it);
-    - the median luminance is at most ``median_max`` (a camera meters for mid-grey: a scene of
+    - the median luminance is at most :data:`MEDIAN_HEADROOM` times ``median_max`` (a camera meters for mid-grey: a scene of
       light, evenly lit surfaces is not pushed to a bright median).
     """
 
@@ -506,7 +509,7 @@ def intensity_for_target(radiance: np.ndarray, rule: ExposureRule, fallback: flo
         limits.append((CLIP_HEADROOM / top, "clip"))
     median = _percentile(y, 50.0)
     if median > 0.0:
-        limits.append((rule.median_max / median, "median"))
+        limits.append((MEDIAN_HEADROOM * rule.median_max / median, "median"))
     if not limits:
         return float(fallback), "fallback"
     intensity, binding = min(limits)

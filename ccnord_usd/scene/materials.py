@@ -55,7 +55,7 @@ ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
 #: large surfaces: backdrops, walls and floors are rarely near-black (they set the image's median;
 #: under one light the camera's dynamic range leaves a very dark background at a median near 0.02).
 #: A drawn texture below it is drawn again, up to :data:`MIN_LUMINANCE_REDRAWS` times.
-ROLE_MIN_LUMINANCE: dict[str, float] = {"object": 0.0, "closeup_surface": 0.12, "floor": 0.08, "wall": 0.15}
+ROLE_MIN_LUMINANCE: dict[str, float] = {"object": 0.0, "closeup_surface": 0.15, "floor": 0.1, "wall": 0.2}
 MIN_LUMINANCE_REDRAWS = 8
 
 _GROUP_CACHE: dict[int, tuple[weakref.ref, list[str], dict[str, dict[str, list[str]]]]] = {}

@@ -5,8 +5,9 @@
 fed with measured colours instead of arbitrary RGB; 75 % of them get a fine luminance grain, a 1/f
 field flat below 8 cycles/tile darkening by 4-15 % at most) and
 
-``fine_noise``        a palette colour modulated in luminance only by a Gaussian random field with a
-                      1/f amplitude spectrum (power spectrum slope -2, like natural images);
+``fine_noise``        a palette colour modulated in luminance by a Gaussian random field with a
+                      1/f amplitude spectrum (power spectrum slope -2, like natural images), darker
+                      texels more saturated (lighter ones moved towards the colour's grey);
 ``luminance_detail``  luminance-dominated variation: a 1/f luminance field times a slowly varying,
                       low-amplitude mix between a palette colour and a less saturated version of it;
 ``wood``              flat-sawn boards: warped growth rings (earlywood / latewood of two palette
@@ -62,7 +63,7 @@ TONES: tuple[str, ...] = ("neutral", "chromatic")
 
 #: Probability that a colour of a ``"chromatic"`` texture is near-neutral (grey grounds, white
 #: motifs).
-CHROMATIC_NEUTRAL_SHARE = 0.2
+CHROMATIC_NEUTRAL_SHARE = 0.1
 #: Luminance levels of the modulated kinds (finer than the 8-bit output).
 LEVELS = 256
 #: Share of the paper's six kinds that get a fine luminance grain (real paint, plastic and print are

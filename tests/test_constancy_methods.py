@@ -360,8 +360,10 @@ def test_weighted_gray_edge_stops_after_ten_iterations():
 
 def test_grayness_index_and_msgp_find_the_gray_pixels():
     img = under(LIGHT, textured_gray_and_flat_colour())
-    assert angle_deg(M.grayness_index(img), LIGHT) < 0.5
-    assert angle_deg(M.msgp(img), LIGHT) < 0.5
+    # the grey pixels are exactly grey up to the float32 image's rounding (6e-8 relative per channel, a few
+    # 1e-6 deg per pixel at worst), and both estimates average them: 1e-5 deg (measured ~2e-7)
+    assert angle_deg(M.grayness_index(img), LIGHT) < 1e-5
+    assert angle_deg(M.msgp(img), LIGHT) < 1e-5
 
 
 def test_docc_exact_on_a_gray_scene():

@@ -357,3 +357,34 @@ def test_every_column_and_subset_of_benchmark_csv_by_hand(dataset, tmp_path):
         assert float(row["runtime_s"]) >= 0
         seen.add((row["metric"], row["subset"]))
     assert seen == {(m, s) for m in ("recovery", "reproduction", "ciede2000") for s in SUBSETS}
+
+
+def test_learning_baselines_are_fit_on_other_scenes_cluster_lights_only(dataset, monkeypatch):
+    """What the learned baselines were fit on (issue 16): a spy on the real fit records the training
+    illuminants; each fold's must be exactly the cluster images of the other scenes (no off-CTC light,
+    nothing of the held-out scene)."""
+    from ccnord_usd.constancy import benchmark as B
+
+    fits: list[np.ndarray] = []
+    real_fit = B.HistogramRegressor.fit
+
+    def spy(self, features, illuminants):
+        fits.append(np.array(illuminants, dtype=float))
+        return real_fit(self, features, illuminants)
+
+    monkeypatch.setattr(B.HistogramRegressor, "fit", spy)
+    res = run_benchmark(dataset, methods="lch_ridge", write=False, workers=1)
+    by_light = {tuple(np.round(r.rgb, 12)): r for r in res.images}
+    scenes = sorted({r.scene for r in res.images})
+    assert len(fits) == len(scenes)  # one fit per held-out scene (3 scenes: 3 folds)
+    held_out = []
+    for truths in fits:
+        recs = [by_light[tuple(np.round(t, 12))] for t in truths]
+        assert all(r.family == "cluster" for r in recs)
+        used = {r.scene for r in recs}
+        assert len(used) == len(scenes) - 1
+        (missing,) = set(scenes) - used
+        held_out.append(missing)
+        want = sorted(tuple(np.round(r.rgb, 12)) for r in res.images if r.family == "cluster" and r.scene != missing)
+        assert sorted(tuple(np.round(t, 12)) for t in truths) == want
+    assert sorted(held_out) == scenes

@@ -332,6 +332,7 @@ def write_report(results: dict[str, dict]) -> None:
         "Written by `bench/mutation.py` (mutmut "
         f"{_mutmut_version()}); raw verdicts and survivor diffs: `docs/mutation-results.json`.",
         "Run it on the modules a change touches: `.venv/bin/python bench/mutation.py MODULE...`",
+        "(mutmut is a developer tool: `CCNORD_DEV=1 bin/setup` installs `requirements-dev.lock`)",
         "(too slow for CI). Score = killed / (killed + survived), equivalent mutants excluded;",
         "a mutant that times out or crashes the tests counts as killed (mutmut's convention).",
         "",
@@ -402,6 +403,10 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"mutation: error: no tests mapped for {', '.join(unknown)} (add them to MODULE_TESTS)",
               file=sys.stderr)
+        return 2
+    if not a.report_only and not MUTMUT.exists():
+        print("mutation: error: mutmut is not installed in this environment "
+              "(CCNORD_DEV=1 bin/setup, or pip install -r requirements-dev.lock)", file=sys.stderr)
         return 2
     if not a.report_only:
         for module in modules:

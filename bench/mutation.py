@@ -66,6 +66,15 @@ MODULE_TESTS: dict[str, list[str]] = {
     ],
     "ccnord_usd/illuminants/colorimetry.py": ["tests/test_illuminants_colorimetry.py"],
     "ccnord_usd/illuminants/clustering.py": ["tests/test_illuminants_clustering.py"],
+    # mapped, not yet run (see docs/mutation.md): the method ports and the modules under change
+    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_methods.py"]
+       for m in ("gray_world", "shades_of_gray", "general", "gray_edge", "_derivatives", "weighted_gray_edge",
+                 "pca", "lsrs", "bb_cc", "docc")},
+    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py"]
+       for m in ("grayness_index", "msgp", "_grayness")},
+    "ccnord_usd/constancy/benchmark.py": ["tests/test_constancy_benchmark.py"],
+    "ccnord_usd/verify.py": ["tests/test_dataset.py", "tests/test_reader.py"],
+    "ccnord_usd/manifest.py": ["tests/test_dataset.py"],
 }
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)

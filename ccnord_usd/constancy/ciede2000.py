@@ -232,13 +232,25 @@ def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_
     # float32 exp and sin are ~20-30x slower.  At the clamp |R_T| < 3e-11 (float32) / 1e-34
     # (float64) and it only enters as R_T dC dH <= |R_T| (dC^2 + dH^2) / 2: ΔE changes by less
     # than 2e-11 of itself (float32: far below its rounding), 1e-34 (float64).
-    d_theta = 30.0 * np.exp(-np.minimum(z, _Z2_CLAMP_F32 if z.dtype == np.float32 else 80.0))
-    r_t = -np.sin(2.0 * d_theta * _RAD) * r_c
+    np.minimum(z, _Z2_CLAMP_F32 if z.dtype == np.float32 else 80.0, out=z)
+    np.negative(z, out=z)
+    np.exp(z, out=z)  # d_theta = 30 exp(-z^2) degrees
+    z *= 60.0 * _RAD  # 2 d_theta in radians
+    np.sin(z, out=z)
+    z *= r_c  # -R_T (the sign is applied below)
 
-    dl = (l2 - l1) / (k_l * s_l)
-    dc = (cp2 - cp1) / (k_c * s_c)
-    dhh = d_hp / (k_h * s_h)
-    return np.sqrt(dl * dl + dc * dc + dhh * dhh + r_t * dc * dhh)
+    dl = l2 - l1
+    dl /= s_l if k_l == 1.0 else k_l * s_l
+    dc = cp2 - cp1
+    dc /= s_c if k_c == 1.0 else k_c * s_c
+    dhh = d_hp / (s_h if k_h == 1.0 else k_h * s_h)
+    out = dl * dl
+    out += dc * dc
+    out += dhh * dhh
+    dc *= dhh
+    dc *= z
+    out -= dc  # + R_T dC dH
+    return np.sqrt(out, out=out)
 
 
 def _opposite_fix(sel, ap1, b1, ap2, b2, prod, mc, ms, d_hp) -> None:

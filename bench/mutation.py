@@ -63,6 +63,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_render_pipeline.py::test_noise_blocks_are_independent_and_gaussian",
         "tests/test_render_pipeline.py::test_add_noise_model_by_hand",
         "tests/test_render_pipeline.py::test_read_noise_from_a_stage",
+        "tests/test_render_pipeline.py::test_read_noise_with_a_blocked_value_names_it",
     ],
     "ccnord_usd/illuminants/colorimetry.py": ["tests/test_illuminants_colorimetry.py"],
     "ccnord_usd/illuminants/clustering.py": ["tests/test_illuminants_clustering.py"],
@@ -79,20 +80,6 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
-    'ccnord_usd.render.noise.x_read_noise__mutmut_12': ('or True',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_15': ('or True',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_16': ('and seed is None',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_19': ('raise InputError',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_20': ('raise InputError',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_21': ('raise InputError',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
-    'ccnord_usd.render.noise.x_read_noise__mutmut_22': ('raise InputError',
-        "CCNordNoiseAPI is a registered schema whose attributes have fallbacks: an applied API always yields a variance and a seed, so the 'no value' branch cannot run"),
     'ccnord_usd.render.relight.x_read_light_color__mutmut_10': ('value is None',
         "a UsdLux light's colour attribute has the schema fallback (1, 1, 1): Get() never returns None, the branch cannot run"),
     'ccnord_usd.render.relight.x_read_light_color__mutmut_12': ('value is None',

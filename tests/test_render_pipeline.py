@@ -616,3 +616,18 @@ def test_relight_output_is_float32_and_messages_name_the_stage():
     from pxr import Usd
     with pytest.raises(InputError, match=r"^s\.usda: expected one UsdLux light"):
         read_light_color(Usd.Stage.CreateInMemory(), "s.usda")
+
+
+def test_read_noise_with_a_blocked_value_names_it():
+    from ccnord_usd.render.noise import read_noise
+
+    for name in ("variance", "seed"):
+        stage = _stage_with_noise(1e-4, 3)
+        stage.GetDefaultPrim().GetAttribute(f"ccnord:noise:{name}").Block()  # authored "no value"
+        with pytest.raises(InputError, match=rf"^s: /World has CCNordNoiseAPI but no ccnord:noise:{name} value$"):
+            read_noise(stage, "s")
+    both = _stage_with_noise(1e-4, 3)
+    for name in ("variance", "seed"):
+        both.GetDefaultPrim().GetAttribute(f"ccnord:noise:{name}").Block()
+    with pytest.raises(InputError, match="no ccnord:noise:variance value"):
+        read_noise(both, "s")

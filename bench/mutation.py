@@ -80,6 +80,10 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.render.relight.x_derivation_probe__mutmut_5': ('dtype=None',
+        'the probe k/120 then comes out float64 and is rounded to float32 by relight: for these 120 values that equals the float32 quotient (no double-rounding case), so the hash is the same'),
+    'ccnord_usd.render.relight.x_derivation_probe__mutmut_7': ('np.arange(int(np.prod(PROBE_SHAPE)), )',
+        'the probe k/120 then comes out float64 and is rounded to float32 by relight: for these 120 values that equals the float32 quotient (no double-rounding case), so the hash is the same'),
     'ccnord_usd.render.relight.x_read_light_color__mutmut_10': ('value is None',
         "a UsdLux light's colour attribute has the schema fallback (1, 1, 1): Get() never returns None, the branch cannot run"),
     'ccnord_usd.render.relight.x_read_light_color__mutmut_12': ('value is None',

@@ -80,6 +80,12 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.constancy.metrics.x_von_kries_correct__mutmut_3': ('dtype=None',
+        'the image is divided by the float64 floored estimate right after: any input dtype is promoted to float64 at the same values'),
+    'ccnord_usd.constancy.metrics.x_von_kries_correct__mutmut_5': ('np.asarray(image, )',
+        'the image is divided by the float64 floored estimate right after: any input dtype is promoted to float64 at the same values'),
+    'ccnord_usd.constancy.metrics.x_reference_for__mutmut_57': ('refimg, None)',
+        'rec709_luminance casts to float64, which turns None into NaN; those pixels are only read through the `finite` mask'),
     'ccnord_usd.render.relight.x_derivation_probe__mutmut_5': ('dtype=None',
         'the probe k/120 then comes out float64 and is rounded to float32 by relight: for these 120 values that equals the float32 quotient (no double-rounding case), so the hash is the same'),
     'ccnord_usd.render.relight.x_derivation_probe__mutmut_7': ('np.arange(int(np.prod(PROBE_SHAPE)), )',

@@ -80,6 +80,18 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.illuminants.colorimetry.x_XYZ_to_rgb__mutmut_2': ('dtype=None',
+        'matmul with the float64 matrix promotes any input to float64 at the same values'),
+    'ccnord_usd.illuminants.colorimetry.x_XYZ_to_rgb__mutmut_4': ('np.asarray(XYZ, )',
+        'matmul with the float64 matrix promotes any input to float64 at the same values'),
+    'ccnord_usd.illuminants.colorimetry.x_rgb_to_XYZ__mutmut_2': ('dtype=None',
+        'matmul with the float64 matrix promotes any input to float64 at the same values'),
+    'ccnord_usd.illuminants.colorimetry.x_rgb_to_XYZ__mutmut_4': ('np.asarray(rgb, )',
+        'matmul with the float64 matrix promotes any input to float64 at the same values'),
+    'ccnord_usd.illuminants.colorimetry.x_uv_to_CCT_Duv__mutmut_13': ('reshape(-2, 2)',
+        "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)"),
+    'ccnord_usd.illuminants.colorimetry.x_uv_to_CCT_Duv__mutmut_19': ('all(axis=+1)',
+        'pts is (n, 2): axis +1 and axis -1 are the same axis'),
     'ccnord_usd.constancy.metrics.x_von_kries_correct__mutmut_3': ('dtype=None',
         'the image is divided by the float64 floored estimate right after: any input dtype is promoted to float64 at the same values'),
     'ccnord_usd.constancy.metrics.x_von_kries_correct__mutmut_5': ('np.asarray(image, )',

@@ -301,10 +301,13 @@ def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture)
 
 #: Cameras tried per scene, and lights per camera, before the best pair found is kept (0.2.0).
 CAMERA_ATTEMPTS = 8
-FRAMED_CAMERAS = 3
-LIGHT_ATTEMPTS = 4
-#: A pair this dark (fraction of black rays) or better ends the search at once.
+FRAMED_CAMERAS = 5
+LIGHT_ATTEMPTS = 8
+#: A pair this dark (fraction of black rays) or better ends the search at once, if its estimated
+#: median luminance (after exposure) is at least GOOD_MEDIAN_LUMINANCE (issue 11's lower bound: a
+#: light that sets the exposure on a small object next to it leaves the rest of the image dark).
 GOOD_BLACK_FRACTION = 0.02
+GOOD_MEDIAN_LUMINANCE = 0.1
 
 #: Generator 0.2.0 close-ups: the objects' placement region is this fraction of 0.1.0's (the paper's
 #: close-ups have the objects filling much of the frame), and the camera stands at this range of
@@ -375,9 +378,9 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
             report = composition_report(estimate, intensity, len(supports))
             light = LightDescription(position=_vec(position), radius=min(light_radius, 0.5 * d_min), intensity=intensity,
                                      exposure=0.0, min_distance=float(d_min))
-            if best is None or (report.score(), report.black_fraction) < (best[0].score(), best[0].black_fraction):
+            if best is None or _search_key(report) < _search_key(best[0]):
                 best = (report, support, camera, light)
-            if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION:
+            if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION and report.median_luminance >= GOOD_MEDIAN_LUMINANCE:
                 return support, camera, light, report
             if not framing_ok:
                 break
@@ -385,6 +388,12 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
             break
     report, support, camera, light = best
     return support, camera, light, report
+
+
+def _search_key(report) -> tuple[float, float, float]:
+    """Order of the composition search's candidates: the rules' score, then how far the median
+    luminance falls below GOOD_MEDIAN_LUMINANCE, then the black rays (lower is better)."""
+    return (report.score(), max(GOOD_MEDIAN_LUMINANCE - report.median_luminance, 0.0), report.black_fraction)
 
 
 def _max_object_coverage(obj: np.ndarray, supports: int) -> float:

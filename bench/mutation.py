@@ -56,6 +56,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_render_pipeline.py::test_relight_handles_black_nan_and_huge_input",
         "tests/test_render_pipeline.py::test_derive_variant_is_relight_then_noise_and_the_probe_hashes_it",
         "tests/test_render_pipeline.py::test_read_light_color_from_a_stage",
+        "tests/test_render_pipeline.py::test_relight_output_is_float32_and_messages_name_the_stage",
     ],
     "ccnord_usd/render/noise.py": [
         "tests/test_render_pipeline.py::test_noise_statistics_match_the_stated_variance",

@@ -81,6 +81,14 @@ MODULE_TESTS: dict[str, list[str]] = {
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)
 EQUIVALENT: dict[str, tuple[str, str]] = {
+    'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_32': ('0.0), 1.0)',
+        'unmapped rows take the max-normalised input (np.where(mapped, out, n)): their `a` is never used'),
+    'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_34': ('(n + a) * (1.0 + a)',
+        'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels'),
+    'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_36': ('(1.0 - a)',
+        'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels (a < 1/(1-min_channel) - ... keeps 1 - a > 0 for in-range minima)'),
+    'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_37': ('(2.0 + a)',
+        'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels'),
     'ccnord_usd.illuminants.colorimetry.x_XYZ_to_rgb__mutmut_2': ('dtype=None',
         'matmul with the float64 matrix promotes any input to float64 at the same values'),
     'ccnord_usd.illuminants.colorimetry.x_XYZ_to_rgb__mutmut_4': ('np.asarray(XYZ, )',

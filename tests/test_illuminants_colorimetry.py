@@ -198,3 +198,18 @@ def test_into_rendering_gamut_mixes_in_white_just_enough():
     assert bool(mapped0)
     with pytest.raises(ValueError, match=r"^min_channel must be in \[0, 1\), got 1\.0$"):
         C.into_rendering_gamut(rgb, min_channel=1.0)
+
+
+def test_largest_channel_is_exactly_one_per_row():
+    from ccnord_usd.illuminants import colorimetry as C
+
+    xy = np.array([[0.3127, 0.329], [0.45, 0.41], [0.25, 0.25]])
+    rgb = C.xy_to_rgb(xy)
+    assert np.array_equal(rgb.max(axis=-1), np.ones(3))  # per row, exactly (documented: no 0.9999999)
+    np.testing.assert_allclose(C.rgb_to_xy(rgb), xy, rtol=0, atol=1e-14)
+    g = np.random.default_rng(4)
+    tri = np.column_stack([g.uniform(0.2, 2.0, 200), g.uniform(-0.3, 1.0, 200), g.uniform(-0.3, 1.0, 200)])
+    out, mapped = C.into_rendering_gamut(tri, min_channel=0.02)
+    assert mapped.any() and (~mapped).any()
+    assert np.array_equal(out.max(axis=-1), np.ones(200))
+    np.testing.assert_allclose(out.min(axis=-1)[mapped], 0.02, rtol=1e-12)

@@ -85,8 +85,6 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
         'unmapped rows take the max-normalised input (np.where(mapped, out, n)): their `a` is never used'),
     'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_34': ('(n + a) * (1.0 + a)',
         'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels'),
-    'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_36': ('(1.0 - a)',
-        'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels (a < 1/(1-min_channel) - ... keeps 1 - a > 0 for in-range minima)'),
     'ccnord_usd.illuminants.colorimetry.x_into_rendering_gamut__mutmut_37': ('(2.0 + a)',
         'the mixed triplet is max-normalised right after, so a positive scalar denominator cancels'),
     'ccnord_usd.illuminants.colorimetry.x_XYZ_to_rgb__mutmut_2': ('dtype=None',

@@ -183,18 +183,26 @@ def test_scene_geometry_rules(small_dataset: Path) -> None:
         light = stage.GetPrimAtPath("/Scene/Light")
         lpos = np.array(cache.GetLocalToWorldTransform(light).ExtractTranslation())
         d_min_sampled = min(np.linalg.norm(w - lpos, axis=1).min() for w in all_points)
-        intensity = light.GetAttribute("inputs:intensity").Get()
-        d_bound = math.sqrt(intensity / math.pi)
-        assert d_bound <= d_min_sampled + 1e-4  # intensity = pi * d_min^2 with d_min a true lower bound
-        assert d_bound > light.GetAttribute("inputs:radius").Get()
+        radius = light.GetAttribute("inputs:radius").Get()
+        assert d_min_sampled > radius  # the light sphere is clear of all geometry
+        if stage.GetPrimAtPath("/Scene").GetAttribute("ccnord:generatorVersion").Get() == "0.1.0":
+            intensity = light.GetAttribute("inputs:intensity").Get()
+            d_bound = math.sqrt(intensity / math.pi)
+            assert d_bound <= d_min_sampled + 1e-4  # 0.1.0: intensity = pi * d_min^2 with d_min a true lower bound
+            assert d_bound > radius
+        # 0.2.0 exposes from a ray-cast estimate of the image: tests/test_scene_exposure.py
         # the camera looks at the content: object centres project inside the frame
         cam = UsdGeom.Camera(stage.GetPrimAtPath("/Scene/Camera")).GetCamera()
         frustum = cam.frustum
         inside = [frustum.Intersects(gf_point(c, 0.05)) for c, _ in discs]
         if scene["setup"] == "closeup":
             assert all(inside), scene["name"]  # close-up: every object in the frame
-        else:
+        elif stage.GetPrimAtPath("/Scene").GetAttribute("ccnord:generatorVersion").Get() == "0.1.0":
             assert sum(inside) >= (len(inside) + 1) // 2, scene["name"]  # indoor: camera inside the room faces the content
+        else:
+            # 0.2.0 keeps the camera 0.7 m clear of furniture and limits what one object may cover
+            # (tests/test_scene_composition.py), so fewer pieces fit the frame; it still faces the content.
+            assert sum(inside) >= max(1, len(inside) // 3), scene["name"]
         assets = set(scene["assets"])
         if previous is not None:
             assert assets - previous, f"{scene['name']} repeats every asset of the previous scene"

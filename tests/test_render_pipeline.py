@@ -354,7 +354,7 @@ def test_cli_render_stage_hand_written_stage_and_overwrite_refusal(tmp_path):
     info = json.loads(r.stdout)
     orange, header = read_exr(out)
     assert header["ccnord:variant"] == "orange" and header["ccnord:illuminant"] == "1.0 0.6 0.25"
-    assert info["sha256"] and info["rgb"] == ["1.0", "0.6", "0.25"]
+    assert info["sha256"] and info["rgb"] == [1.0, 0.6, 0.25]  # numbers in JSON, not strings
     # The variant selected renders its colour: green/red and blue/red follow the light colour.
     lit = orange[..., 0] > 0.05
     np.testing.assert_allclose(orange[..., 1][lit] / orange[..., 0][lit], 0.6, rtol=1e-5)

@@ -90,7 +90,7 @@ def _run_render_stage(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(info, sort_keys=True, indent=1))
     else:
-        print(f"{info['file']}: variant {info['variant'] or '(none)'}, light {' '.join(info['rgb'])}, {info['seconds']:.2f} s")
+        print(f"{info['file']}: variant {info['variant'] or '(none)'}, light {' '.join(str(c) for c in info['rgb'])}, {info['seconds']:.2f} s")
     return 0
 
 

@@ -748,7 +748,7 @@ def render_stage_file(
         "file": str(out),
         "sha256": sha256_file(out),
         "variant": spec.name,
-        "rgb": [format_float32(c) for c in spec.rgb],
+        "rgb": [float(format_float32(c)) for c in spec.rgb],  # numbers; each the shortest text of its float32
         "noise_variance": float(spec.noise_variance) if spec.noisy else 0.0,
         "noise_seed": int(spec.noise_seed) if spec.noisy else None,
         "backend": backend_name,

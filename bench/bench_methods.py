@@ -45,13 +45,13 @@ def synthetic_image(h: int = 965, w: int = 1400) -> np.ndarray:
     return img.astype(np.float32)
 
 
-def time_call(fn, repeats: int) -> list[float]:
+def time_call(fn, repeats: int, clock=time.perf_counter) -> list[float]:
     fn()  # warm-up
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        out.append(time.perf_counter() - t0)
+        out.append(clock() - t0)
     return out
 
 
@@ -61,7 +61,11 @@ def main() -> int:
     ap.add_argument("--exr", type=Path, default=None, help="time on this EXR image instead of the synthetic one")
     ap.add_argument("--methods", default=None, help="comma-separated subset")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="wall: time.perf_counter; cpu: time.process_time (this process's CPU seconds: fairer on a "
+                         "shared machine; run with OPENBLAS_NUM_THREADS=1 for one core)")
     args = ap.parse_args()
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
 
     if args.exr is not None:
         from ccnord_usd.exr import read_exr
@@ -77,7 +81,7 @@ def main() -> int:
     lights = rng_for(0, 0, "bench:lights").uniform(0.2, 1.0, (18, 3))
     results = []
     info = machine_info()
-    print(f"image: {source} {img.shape}; machine: {info}")
+    print(f"image: {source} {img.shape}; clock: {args.clock}; machine: {info}")
     print(f"{'method':20s} {'median s':>9s} {'min s':>8s} {'max s':>8s} {'Table I s':>9s} {'ratio':>6s}  target")
     for name in names:
         spec = BUILTIN_METHODS[name]
@@ -87,7 +91,7 @@ def main() -> int:
             fn = lambda reg=reg: reg.predict(reg.features(img)[None, :])  # noqa: E731
         else:
             fn = lambda spec=spec: spec.estimate(img)  # noqa: E731
-        ts = time_call(fn, args.repeats)
+        ts = time_call(fn, args.repeats, clock)
         med = statistics.median(ts)
         paper = spec.table1_runtime_s
         ratio = med / paper if paper else float("nan")
@@ -95,7 +99,7 @@ def main() -> int:
         print(f"{name:20s} {med:9.3f} {min(ts):8.3f} {max(ts):8.3f} {paper if paper else float('nan'):9.3f} {ratio:6.2f}  {verdict}")
         results.append({"method": name, "median_s": med, "min_s": min(ts), "max_s": max(ts), "table1_s": paper, "target_met": verdict == "met" if paper else None})
     if args.json:
-        args.json.write_text(json.dumps({"image": source, "machine": info, "repeats": args.repeats, "results": results}, indent=2))
+        args.json.write_text(json.dumps({"image": source, "clock": args.clock, "machine": info, "repeats": args.repeats, "results": results}, indent=2))
     return 0
 
 

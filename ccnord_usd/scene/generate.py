@@ -270,17 +270,7 @@ def _closeup_camera_and_light(rng, centre, radius, half_fov, boxes, vertical_ape
 
 def _indoor_camera_and_light(rng, centre, room, discs, boxes, vertical_aperture):
     width, depth, height = room
-    best = None
-    for _attempt in range(100):
-        pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
-        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + 0.3 for cx, cy, cr in discs)
-        dist = float(np.linalg.norm(pos[:2] - centre[:2]))
-        if clear and (best is None or dist > best[0]):
-            best = (dist, pos)
-        if clear and dist >= 1.8:
-            break
-    position = best[1] if best is not None else np.array([0.0, -depth / 2 + 0.3, 1.6])
-    target = np.array([centre[0], centre[1], min(float(centre[2]), 1.0)]) + rng.normal(0.0, 0.1, 3)
+    position, target = _indoor_eye(rng, room, centre, discs, clearance=0.3)
     camera = _rig_camera(position, target, vertical_aperture, near=0.05)
     light_radius = float(rng.uniform(0.03, 0.12))
     top = max(float(hi[2]) for _, hi in boxes)
@@ -442,17 +432,7 @@ def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
     """An indoor camera at eye height and a lamp sampler (ceiling lamp or standing lamp)."""
     width, depth, height = layout.room
     centre, discs, boxes = layout.centre, layout.discs, layout.boxes
-    best = None
-    for _attempt in range(100):
-        pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
-        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + 0.7 for cx, cy, cr in discs)
-        dist = float(np.linalg.norm(pos[:2] - centre[:2]))
-        if clear and (best is None or dist > best[0]):
-            best = (dist, pos)
-        if clear and dist >= 1.8:
-            break
-    position = best[1] if best is not None else np.array([0.0, -depth / 2 + 0.3, 1.6])
-    target = np.array([centre[0], centre[1], min(float(centre[2]), 1.0)]) + rng.normal(0.0, 0.1, 3)
+    position, target = _indoor_eye(rng, layout.room, centre, discs, clearance=0.7)
     camera = _rig_camera(position, target, vertical_aperture, near=0.05)
     top = max(float(hi[2]) for _, hi in boxes)
     view = target[:2] - position[:2]
@@ -478,6 +458,28 @@ def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
 
     return layout.support, camera, draw_light, distance_to_geometry
 
+
+
+def _indoor_eye(rng, room, centre, discs, clearance: float) -> tuple[np.ndarray, np.ndarray]:
+    """An indoor camera position at eye height (1.2-1.8 m) and its target, drawn from ``rng``.
+
+    Of up to 100 random positions inside the room (0.3 m from the walls) whose distance to every
+    footprint disc is at least ``clearance``, the first at least 1.8 m from the content's centre is
+    taken, else the farthest; the target is the content's centre (at most 1 m high) plus N(0, 0.1) m.
+    """
+    width, depth, _height = room
+    best = None
+    for _attempt in range(100):
+        pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
+        clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + clearance for cx, cy, cr in discs)
+        dist = float(np.linalg.norm(pos[:2] - centre[:2]))
+        if clear and (best is None or dist > best[0]):
+            best = (dist, pos)
+        if clear and dist >= 1.8:
+            break
+    position = best[1] if best is not None else np.array([0.0, -depth / 2 + 0.3, 1.6])
+    target = np.array([centre[0], centre[1], min(float(centre[2]), 1.0)]) + rng.normal(0.0, 0.1, 3)
+    return position, target
 
 def _rig_camera(position, target, vertical_aperture: float, near: float) -> CameraDescription:
     """The camera rig (35 mm lens, 36 mm sensor width) at ``position`` looking at ``target``."""

@@ -65,6 +65,7 @@ from ccnord_usd.constancy.metrics import (
 from ccnord_usd.constancy.registry import MethodSpec, checked_estimate, resolve_methods
 from ccnord_usd.constancy.statistics import summarize
 from ccnord_usd.errors import InputError
+from ccnord_usd.reader import Entry
 
 GROUND_TRUTH_COLUMNS = ("scene", "variant", "file", "r", "g", "b", "noise_variance", "noise_seed")
 SUBSETS = ("all", "cluster", "offctc", "clean", "noisy")
@@ -74,24 +75,14 @@ _VARIANT = re.compile(r"^(canonical|cluster_(0\d|1[0-7])|offctc_0[0-6])$")
 
 
 @dataclass(frozen=True)
-class ImageRecord:
-    """One test image (a non-canonical row of ``ground_truth.csv``)."""
-
-    scene: str
-    variant: str
-    path: Path | None
-    rgb: tuple[float, float, float]
-    noise_variance: float
-    noise_seed: int | None = None
-    setup: str | None = None
+class ImageRecord(Entry):
+    """One test image: a non-canonical row of ``ground_truth.csv`` as the reader parses it (:class:`Entry`),
+    with the benchmark's strata and subsets."""
 
     @property
-    def family(self) -> str:
-        return self.variant.split("_", 1)[0]
-
-    @property
-    def noisy(self) -> bool:
-        return self.noise_variance > 0.0
+    def path(self) -> Path | None:
+        """The stored image file, or None for a derived variant (the reader's ``file``)."""
+        return self.file
 
     @property
     def stratum(self) -> tuple[str, str, str]:

@@ -75,8 +75,24 @@ MODULE_TESTS: dict[str, list[str]] = {
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py"]
        for m in ("grayness_index", "msgp", "_grayness")},
     "ccnord_usd/constancy/benchmark.py": ["tests/test_constancy_benchmark.py"],
-    "ccnord_usd/verify.py": ["tests/test_dataset.py", "tests/test_reader.py"],
-    "ccnord_usd/manifest.py": ["tests/test_dataset.py"],
+    # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
+    "ccnord_usd/verify.py": [
+        *(f"tests/test_dataset.py::test_{t}" for t in (
+            "verify_checks_every_recorded_file_and_the_manifest", "verify_names_a_file_the_manifest_does_not_know",
+            "verify_notes_dependency_versions_that_differ", "verify_refuses_a_malformed_spec_naming_the_manifest",
+            "verify_regenerates_in_a_temporary_folder_and_removes_orphans")),
+        *(f"tests/test_reader.py::test_verify_renders_{t}" for t in (
+            "counts_each_image_the_ground_truth_each_scene_and_each_derived_variant",
+            "a_changed_or_missing_canonical_and_what_follows", "the_ground_truth_file_missing_or_changed",
+            "a_forged_row_against_its_stage_and_its_probe", "derived_rows_and_manifest_entries_that_do_not_match",
+            "rows_whose_stage_is_gone_or_unreadable")),
+    ],
+    "ccnord_usd/manifest.py": [
+        *(f"tests/test_dataset.py::test_{t}" for t in (
+            "manifest_text_is_canonical_and_load_refuses_bad_manifests",
+            "record_renders_adds_one_backend_and_keeps_the_rest", "dependency_versions_are_the_installed_ones",
+            "verify_checks_every_recorded_file_and_the_manifest", "verify_notes_dependency_versions_that_differ")),
+    ],
 }
 
 # mutant name -> (fragment of its diff that must still be there, one-line reason it is equivalent)

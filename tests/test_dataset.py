@@ -365,3 +365,207 @@ def test_verify_catches_a_tampered_manifest(small_dataset: Path, tmp_path: Path)
     assert "differs: manifest.json" in r.stdout
     assert "missing: stages/scene_99999.usda" in r.stdout
     assert f"differs: {rel}" not in r.stdout  # the stage itself is intact
+
+
+# --- verify and the manifest in process, on a one-scene dataset (issue 16) ---------------------------------
+# Small and in-process so that mutation testing (bench/mutation.py) can run them once per mutant.
+
+
+@pytest.fixture(scope="module")
+def one_scene(tmp_path_factory) -> Path:
+    """A generated dataset of one scene at 16x12 pixels, small pools (about 1 s to regenerate)."""
+    d = tmp_path_factory.mktemp("one") / "dataset"
+    generate_dataset(d, spec_from_recipe(11, 1, resolution=(16, 12), texture_size=32), quiet=True)
+    return d
+
+
+def _copy_of(src: Path, tmp_path: Path) -> Path:
+    d = tmp_path / "copy"
+    shutil.copytree(src, d)
+    return d
+
+
+def test_verify_checks_every_recorded_file_and_the_manifest(one_scene: Path, tmp_path: Path) -> None:
+    """One check per file the manifest records plus one for the manifest; a missing file and a
+    changed file are told apart, and either alone makes the report fail."""
+    d = _copy_of(one_scene, tmp_path)
+    files = sorted(load_manifest(d)["files"])
+    rep = verify_dataset(d)
+    assert rep.to_json() == {"ok": True, "checked": len(files) + 1, "differing": [], "missing": [],
+                             "version_notes": []}
+    mesh = next(f for f in files if f.startswith("assets/meshes/"))
+    (d / mesh).unlink()
+    rep = verify_dataset(d)
+    assert (rep.ok, rep.missing, rep.differing, rep.checked) == (False, [mesh], [], len(files) + 1)
+    assert rep.to_json()["ok"] is False
+    shutil.copy2(one_scene / mesh, d / mesh)
+    stage = next(f for f in files if f.startswith("stages/"))
+    (d / stage).write_bytes((d / stage).read_bytes() + b"\n")
+    rep = verify_dataset(d)
+    assert (rep.ok, rep.missing, rep.differing) == (False, [], [stage])
+
+
+def test_verify_names_a_file_the_manifest_does_not_know(one_scene: Path, tmp_path: Path) -> None:
+    """A foreign file under stages/ is reported; one the manifest lists but generation does not make is
+    reported as differing when present (and the manifest with it), as missing when absent."""
+    d = _copy_of(one_scene, tmp_path)
+    (d / "stages" / "notes.txt").write_text("x")
+    rep = verify_dataset(d)
+    assert rep.differing == ["stages/notes.txt (not in the manifest)"] and rep.missing == [] and not rep.ok
+    path = d / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["files"]["stages/notes.txt"] = sha256_file(d / "stages" / "notes.txt")
+    manifest["files"]["stages/gone.usda"] = "0" * 64
+    path.write_text(json.dumps(manifest))
+    rep = verify_dataset(d)
+    assert rep.differing == ["stages/notes.txt", "manifest.json"] and rep.missing == ["stages/gone.usda"]
+    assert rep.checked == len(manifest["files"]) + 1
+
+
+def test_verify_notes_dependency_versions_that_differ(one_scene: Path, tmp_path: Path) -> None:
+    """A recorded version other than the running one gives a note naming both (a missing entry reads
+    None); the manifest then differs from the regenerated one."""
+    from ccnord_usd.manifest import dependency_versions
+
+    d = _copy_of(one_scene, tmp_path)
+    path = d / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["dependencies"]["numpy"] = "0.0.1"
+    del manifest["dependencies"]["scipy"]
+    path.write_text(json.dumps(manifest))
+    rep = verify_dataset(d)
+    running = dependency_versions()
+    assert rep.version_notes == [f"numpy: manifest has 0.0.1, running {running['numpy']}",
+                                 f"scipy: manifest has None, running {running['scipy']}"]
+    assert rep.differing == ["manifest.json"] and rep.missing == []
+
+
+def test_verify_refuses_a_malformed_spec_naming_the_manifest(one_scene: Path, tmp_path: Path) -> None:
+    d = _copy_of(one_scene, tmp_path)
+    path = d / "manifest.json"
+    good = json.loads(path.read_text())
+    from ccnord_usd.errors import InputError
+
+    for spoil in (lambda s: s.pop("seed"), lambda s: s.update(resolution=[16]), lambda s: s.update(scenes="x"),
+                  lambda s: s.update(setups=None)):
+        manifest = json.loads(json.dumps(good))
+        spoil(manifest["spec"])
+        path.write_text(json.dumps(manifest))
+        with pytest.raises(InputError) as info:
+            verify_dataset(d)
+        assert str(info.value).startswith(f"{path}: malformed spec in manifest (")
+        assert "\n" not in str(info.value)
+
+
+def test_verify_regenerates_in_a_temporary_folder_and_removes_orphans(one_scene: Path, tmp_path: Path,
+                                                                      monkeypatch) -> None:
+    """The regeneration goes to a ``ccnord-verify-<pid>-`` folder of the temporary directory, which is gone
+    afterwards; such folders of dead processes (a verify killed with -9) are removed, others stay."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    d = _copy_of(one_scene, tmp_path)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    (tmp / f"ccnord-verify-{dead}-abc").mkdir()
+    (tmp / f"ccnord-verify-{os.getpid()}-live").mkdir()
+    (tmp / f"other-{dead}-abc").mkdir()
+    seen: list[str] = []
+    real = tempfile.TemporaryDirectory
+
+    def watching(*args, **kwargs):
+        t = real(*args, **kwargs)
+        seen.append(t.name)
+        return t
+
+    monkeypatch.setattr(tempfile, "TemporaryDirectory", watching)
+    assert verify_dataset(d).ok
+    assert sorted(p.name for p in tmp.iterdir()) == sorted([f"ccnord-verify-{os.getpid()}-live", f"other-{dead}-abc"])
+    assert len(seen) == 1 and Path(seen[0]).parent == tmp
+    assert Path(seen[0]).name.startswith(f"ccnord-verify-{os.getpid()}-")
+
+
+def test_manifest_text_is_canonical_and_load_refuses_bad_manifests(tmp_path: Path) -> None:
+    """dumps: sorted keys, one-space indent, ASCII, a trailing newline, no NaN; load_manifest names the file
+    and the problem for each kind of bad manifest and reads a good one back."""
+    from ccnord_usd.errors import InputError
+    from ccnord_usd.manifest import MANIFEST_NAME, dumps, load_manifest, new_manifest, write_manifest
+    from ccnord_usd.version import MANIFEST_FORMAT_VERSION
+
+    text = dumps({"b": 1, "a": {"d": [1, 2], "c": "é"}})
+    assert text == '{\n "a": {\n  "c": "\\u00e9",\n  "d": [\n   1,\n   2\n  ]\n },\n "b": 1\n}\n'
+    with pytest.raises(ValueError):
+        dumps({"x": float("nan")})
+    m = new_manifest({"generator_version": "9.9.9", "seed": 1}, {"s": 1}, {"t": 2}, [{"stage": "x"}],
+                     {"b.usda": "2", "a.usda": "1"})
+    assert m["format_version"] == MANIFEST_FORMAT_VERSION and m["generator"] == {"name": "ccnord-usd", "version": "9.9.9"}
+    assert list(m["files"]) == ["a.usda", "b.usda"] and m["spec"] == {"generator_version": "9.9.9", "seed": 1}
+    assert (m["illuminant_source"], m["illuminants"], m["scenes"]) == ({"s": 1}, {"t": 2}, [{"stage": "x"}])
+    from ccnord_usd.version import LEGACY_GENERATOR_VERSION
+
+    assert new_manifest({}, {}, {}, [], {})["generator"]["version"] == LEGACY_GENERATOR_VERSION
+    d = tmp_path / "d"
+    d.mkdir()
+    path = write_manifest(d, m)
+    assert path == d / MANIFEST_NAME and path.read_text() == dumps(m)
+    assert load_manifest(d) == m
+    cases = [
+        ("{ not json", "malformed manifest: Expecting property name enclosed in double quotes at line 1 column 3"),
+        ("[1]", "malformed manifest: top level is not an object"),
+        ('{"format_version": "1"}', "malformed manifest: no integer format_version"),
+        (json.dumps({**m, "format_version": MANIFEST_FORMAT_VERSION + 1}),
+         f"manifest format {MANIFEST_FORMAT_VERSION + 1} is newer than this ccnord-usd understands "
+         f"({MANIFEST_FORMAT_VERSION}); upgrade ccnord-usd"),
+    ] + [(json.dumps({k: v for k, v in m.items() if k != key}), f"malformed manifest: missing key {key!r}")
+         for key in ("generator", "spec", "scenes", "files")]
+    for body, message in cases:
+        path.write_text(body)
+        with pytest.raises(InputError) as info:
+            load_manifest(d)
+        assert str(info.value) == f"{path}: {message}"
+    path.write_text(json.dumps({**m, "format_version": MANIFEST_FORMAT_VERSION}))
+    assert load_manifest(d)["format_version"] == MANIFEST_FORMAT_VERSION  # the current format is read
+    path.write_bytes(b"\xff\xfe{}")
+    with pytest.raises(InputError, match=r"unreadable manifest"):
+        load_manifest(d)
+    path.unlink()
+    with pytest.raises(InputError) as info:
+        load_manifest(d)
+    assert str(info.value) == f"{path}: no manifest (is {d} a dataset made by 'ccnord generate'?)"
+
+
+def test_record_renders_adds_one_backend_and_keeps_the_rest(tmp_path: Path) -> None:
+    from ccnord_usd.manifest import dumps, load_manifest, new_manifest, record_renders, write_manifest
+
+    d = tmp_path / "d"
+    d.mkdir()
+    m = new_manifest({"seed": 1}, {}, {}, [], {"a": "1"})
+    write_manifest(d, m)
+    record_renders(d, "vtk", {"images": {"r/v.exr": "ab"}})
+    record_renders(d, "blender", {"images": {}})
+    record_renders(d, "vtk", {"images": {"r/v.exr": "cd"}})
+    got = load_manifest(d)
+    assert list(got["renders"]) == ["blender", "vtk"]  # sorted, the second vtk record replaced the first
+    assert got["renders"]["vtk"] == {"images": {"r/v.exr": "cd"}} and got["renders"]["blender"] == {"images": {}}
+    assert {k: v for k, v in got.items() if k != "renders"} == m
+    assert (d / "manifest.json").read_text() == dumps(got)
+
+
+def test_dependency_versions_are_the_installed_ones() -> None:
+    from importlib.metadata import version
+
+    from ccnord_usd.manifest import OUTPUT_DEPENDENCIES, dependency_versions
+
+    got = dependency_versions()
+    assert list(got) == [*OUTPUT_DEPENDENCIES, "zlib (Pillow)"]
+    assert got["numpy"] == np.__version__ and got["usd-core"] == version("usd-core")
+    assert dependency_versions(("numpy", "no-such-distribution-xyz")) == {
+        "numpy": np.__version__, "no-such-distribution-xyz": "not installed", "zlib (Pillow)": got["zlib (Pillow)"]}
+    from PIL import features
+
+    assert got["zlib (Pillow)"] == str(features.version("zlib"))

@@ -181,3 +181,195 @@ def test_reader_errors_are_input_errors(tmp_path):
         "scene,variant,file,r,g,b,noise_variance,noise_seed\nscene_00000,cluster_00,,1,0.5,0.2,0,\n")
     with pytest.raises(InputError, match="stores no canonical image"):
         ccnord_usd.open_dataset(tmp_path / "d")
+
+
+# --- verify_renders in process on a one-scene dataset (issue 16) ------------------------------------------
+# Each check of ccnord_usd.verify.verify_renders against a tampered copy, without regenerating (milliseconds
+# each, so that mutation testing can run them once per mutant).
+
+GT = "renders/vtk/ground_truth.csv"
+CANON = "renders/vtk/scene_00000/canonical.exr"
+DERIVED = [f"renders/vtk/scene_00000/{v} (derived)" for v in sorted(VARIANT_NAMES[1:])]
+
+
+@pytest.fixture(scope="module")
+def one_rendered(tmp_path_factory):
+    """One generated scene (16x12) rendered with VTK, canonical image stored, 25 variants derived."""
+    from ccnord_usd.dataset import generate_dataset
+    from ccnord_usd.render.pipeline import render_dataset
+    from ccnord_usd.spec import spec_from_recipe
+
+    d = tmp_path_factory.mktemp("one_rendered") / "ds"
+    generate_dataset(d, spec_from_recipe(11, 1, resolution=(16, 12), texture_size=32), quiet=True)
+    render_dataset(d, options=RenderOptions(supersampling=1, resolution=(16, 12)), workers=1, quiet=True)
+    return d
+
+
+def _renders_report(d: Path, record: dict | None = None):
+    from ccnord_usd.manifest import load_manifest
+    from ccnord_usd.verify import VerifyReport, verify_renders
+
+    report = VerifyReport()
+    verify_renders(d, "vtk", load_manifest(d)["renders"]["vtk"] if record is None else record, report)
+    return report
+
+
+def _forge_gt(d: Path, edit) -> None:
+    """Edit ground_truth.csv rows (list of cell lists, header first) and record the new hash in the manifest."""
+    import hashlib
+
+    from ccnord_usd.manifest import load_manifest, write_manifest
+
+    path = d / GT
+    rows = [line.split(",") for line in path.read_text().splitlines()]
+    rows = edit(rows)
+    path.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    m = load_manifest(d)
+    m["renders"]["vtk"]["ground_truth"]["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    write_manifest(d, m)
+
+
+def _record(d: Path) -> dict:
+    from ccnord_usd.manifest import load_manifest
+
+    return load_manifest(d)["renders"]["vtk"]
+
+
+def test_verify_renders_counts_each_image_the_ground_truth_each_scene_and_each_derived_variant(one_rendered, tmp_path):
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    rep = _renders_report(d)
+    # 1 stored image + 1 ground-truth file + 1 scene's rows against its stage + 25 derived variants
+    assert (rep.ok, rep.checked, rep.differing, rep.missing) == (True, 28, [], [])
+    from ccnord_usd.verify import verify_dataset
+
+    full = verify_dataset(d)  # the renders section is not part of the regenerated manifest
+    assert full.ok and full.checked == len(_manifest_files(d)) + 1 + 28, full.to_json()
+
+
+def _manifest_files(d: Path) -> dict:
+    from ccnord_usd.manifest import load_manifest
+
+    return load_manifest(d)["files"]
+
+
+def test_verify_renders_a_changed_or_missing_canonical_and_what_follows(one_rendered, tmp_path):
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    data = bytearray((d / CANON).read_bytes())
+    data[-50] ^= 0x01
+    (d / CANON).write_bytes(bytes(data))
+    rep = _renders_report(d)
+    # the stored file differs, so every variant derived from it does too (it is not re-derived)
+    assert rep.differing == [CANON, *DERIVED] and rep.missing == [] and rep.checked == 28
+    (d / CANON).unlink()
+    rep = _renders_report(d)
+    assert rep.missing == [CANON]
+    assert len(rep.differing) == 1 and rep.differing[0].startswith(f"{GT} (") and "does not exist" in rep.differing[0]
+
+
+def test_verify_renders_the_ground_truth_file_missing_or_changed(one_rendered, tmp_path):
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    gt = (d / GT).read_bytes()
+    (d / GT).write_bytes(gt + b"\n")
+    rep = _renders_report(d)
+    assert (rep.differing, rep.missing, rep.checked) == ([GT], [], 2)  # stops at the ground truth
+    (d / GT).unlink()
+    rep = _renders_report(d)
+    assert (rep.differing, rep.missing, rep.checked) == ([], [GT], 2)
+    (d / GT).write_bytes(gt)
+    # defaults of a record: folder renders/<backend>, file ground_truth.csv; no ground truth: images only
+    record = _record(d)
+    assert _renders_report(d, {k: v for k, v in record.items() if k != "folder"}).checked == 28
+    assert _renders_report(d, {**record, "ground_truth": {"sha256": record["ground_truth"]["sha256"]}}).ok
+    old = _renders_report(d, {k: v for k, v in record.items() if k != "ground_truth"})
+    assert (old.ok, old.checked) == (True, 1)
+    (d / CANON).write_bytes(b"")
+    old = _renders_report(d, {k: v for k, v in record.items() if k != "ground_truth"})
+    assert old.differing == [CANON]
+
+
+@pytest.mark.parametrize("column,value", [(3, "0.5"), (5, "0.25"), (6, "0.0001"), (7, "12345")])
+def test_verify_renders_a_forged_row_against_its_stage_and_its_probe(one_rendered, tmp_path, column, value):
+    """A ground-truth row edited (colour r or b, noise variance or seed) with its hash forged to match is
+    caught twice: it differs from what the stage says, and re-deriving with it misses the recorded probe."""
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    noisy = column == 7
+
+    def edit(rows):
+        k = next(i for i, r in enumerate(rows) if r[1] != "canonical" and i > 0 and (r[7] != "") == noisy)
+        edit.variant = rows[k][1]
+        rows[k][column] = value
+        if column == 6:
+            rows[k][7] = "77"  # a noise variance needs a seed
+        return rows
+
+    _forge_gt(d, edit)
+    rep = _renders_report(d)
+    v = edit.variant
+    assert rep.differing == [f"{GT} (scene_00000 {v}: colour or noise differs from the stage)",
+                             f"renders/vtk/scene_00000/{v} (derived)"], rep.differing
+    assert rep.missing == []
+
+
+def test_verify_renders_derived_rows_and_manifest_entries_that_do_not_match(one_rendered, tmp_path):
+    from ccnord_usd.manifest import load_manifest, write_manifest
+
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    good = load_manifest(d)
+    # a derived variant the manifest does not list
+    m = json.loads(json.dumps(good))
+    del m["renders"]["vtk"]["derived"]["scene_00000"]["variants"]["cluster_03"]
+    rep = _renders_report(d, m["renders"]["vtk"])
+    assert rep.differing == [f"{GT} (scene_00000 cluster_03: derived row not in the manifest)"] and rep.checked == 27
+    # a forged probe
+    m = json.loads(json.dumps(good))
+    m["renders"]["vtk"]["derived"]["scene_00000"]["variants"]["cluster_05"] = "0" * 64
+    rep = _renders_report(d, m["renders"]["vtk"])
+    assert rep.differing == ["renders/vtk/scene_00000/cluster_05 (derived)"] and rep.missing == []
+    # derived from a file that is not a stored, recorded image: every variant is missing its base
+    for base in ("renders/vtk/scene_00000/other.exr", ""):
+        m = json.loads(json.dumps(good))
+        m["renders"]["vtk"]["derived"]["scene_00000"]["from"] = base
+        rep = _renders_report(d, m["renders"]["vtk"])
+        assert rep.missing == DERIVED and rep.differing == []
+    m = json.loads(json.dumps(good))
+    del m["renders"]["vtk"]["images"][CANON]
+    rep = _renders_report(d, m["renders"]["vtk"])
+    assert rep.missing == DERIVED and rep.differing == [] and rep.checked == 27
+    # a listed variant without a row, and a derived row that names a file
+    write_manifest(d, good)
+    _forge_gt(d, lambda rows: [r for r in rows if r[1] != "cluster_04"])
+    rep = _renders_report(d)
+    assert rep.missing == ["renders/vtk/scene_00000/cluster_04 (derived)"] and rep.differing == []
+    shutil.copy2(one_rendered / GT, d / GT)
+    write_manifest(d, good)
+
+    def name_a_file(rows):
+        k = next(i for i, r in enumerate(rows) if r[1] == "cluster_06")
+        rows[k][2] = CANON
+        return rows
+
+    _forge_gt(d, name_a_file)
+    rep = _renders_report(d)
+    assert rep.differing == ["renders/vtk/scene_00000/cluster_06 (derived)"] and rep.missing == []
+
+
+def test_verify_renders_rows_whose_stage_is_gone_or_unreadable(one_rendered, tmp_path):
+    d = tmp_path / "d"
+    shutil.copytree(one_rendered, d)
+    stage = d / "stages" / "scene_00000.usda"
+    text = stage.read_bytes()
+    stage.rename(d / "stages" / "scene_00001.usda")
+    rep = _renders_report(d)
+    assert f"{GT} (scene_00000: no such stage)" in rep.differing
+    (d / "stages" / "scene_00001.usda").unlink()
+    assert _renders_report(d).differing == []  # no stages at all: verify_dataset reports them missing
+    stage.write_text("#usda 1.0\n")
+    rep = _renders_report(d)
+    assert len(rep.differing) == 1 and rep.differing[0].startswith(f"{GT} (scene_00000: ") and rep.missing == []
+    stage.write_bytes(text)
+    assert _renders_report(d).ok

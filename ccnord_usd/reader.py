@@ -23,6 +23,18 @@ Records are dicts with the keys
 ``setup``           the scene's setup from the manifest (``closeup``, ``indoor``) or None
 ``stored``          True when the image was read from a file, False when derived
 ``file``            the stored file's path, or None
+``illuminant_map``  float32 (H, W, 3) per-pixel ground-truth illuminant (issue 14,
+                    :func:`ccnord_usd.render.mixing.illuminant_map`): ``sum_k w_k(x) L_k`` with ``w_k``
+                    light ``k``'s share of the pixel's white-light luminance (equal shares where no
+                    light reaches the pixel); for a single-light scene the constant ``illuminant``
+                    (then a read-only broadcast view, no memory per record)
+``lights``          float64 (K, 3) every light's colour, the key light first ((1, 3) for one light)
+``lit``             bool (H, W): some light reaches the pixel (multi-light scenes), else None
+
+Multi-light scenes (``ccnord generate --lights K``) store one white render per light,
+``canonical_light0.exr`` .. beside ``canonical.exr``; a derived row is
+:func:`ccnord_usd.render.mixing.derive_mixed` of them with the row's ``lights`` colours (the
+``lights`` column of ``ground_truth.csv``, present only in multi-light datasets).
 
 Filters (arguments of :func:`open_dataset` and :meth:`CCNordDataset.filter`): ``setup``,
 ``family``, ``noise`` (``"clean"`` or ``"noisy"``), ``scenes`` (a scene-index range: a
@@ -76,6 +88,8 @@ class Entry:
     noise_variance: float
     noise_seed: int | None
     setup: str | None = None
+    #: Issue 14: every light's colour, key light first (``()`` for a single-light scene).
+    lights: tuple[tuple[float, float, float], ...] = ()
 
     @property
     def family(self) -> str:
@@ -184,11 +198,37 @@ def read_entries(dataset: Path, backend: str = "vtk") -> list[Entry]:
             if not seed_text.isdigit():
                 raise InputError(f"{where}: a noisy row needs a non-negative integer noise_seed (got {seed_text!r})")
             seed = int(seed_text)
-        entries.append(Entry(scene, variant, path, rgb, variance, seed, setups.get(scene)))  # type: ignore[arg-type]
+        lights = _parse_lights(row.get("lights"), where)
+        entries.append(Entry(scene, variant, path, rgb, variance, seed, setups.get(scene), lights))  # type: ignore[arg-type]
     for e in entries:
         if e.file is None and e.scene not in stored_canonical:
             raise InputError(f"{gt_path}: {e.scene} {e.variant} is derived but the scene stores no canonical image")
+        if e.lights:
+            for k in range(len(e.lights)):
+                light_file = render_dir / e.scene / f"{_light_render_name(k)}.exr"
+                if not light_file.is_file():
+                    raise InputError(f"{gt_path}: {e.scene} has {len(e.lights)} lights but no per-light render {light_file}")
     return entries
+
+
+def _light_render_name(k: int) -> str:
+    from ccnord_usd.render.mixing import light_render_name
+
+    return light_render_name(k)
+
+
+def _parse_lights(text: str | None, where: str) -> tuple[tuple[float, float, float], ...]:
+    """The ``lights`` column (``"r g b;r g b"``): every light's colour; ``()`` when empty or absent."""
+    text = (text or "").strip()
+    if not text:
+        return ()
+    out = []
+    for part in text.split(";"):
+        values = part.split()
+        if len(values) != 3:
+            raise InputError(f"{where}: column 'lights' needs three numbers per light, got {part!r}")
+        out.append(tuple(_parse_float32(v, where, "lights") for v in values))
+    return tuple(out)  # type: ignore[return-value]
 
 
 def _scene_setups(dataset: Path) -> dict[str, str]:
@@ -244,6 +284,7 @@ class CCNordDataset:
         self._index = {(e.scene, e.variant): i for i, e in enumerate(self.entries)}
         self._base = {e.scene: e for e in self._all if e.variant == CANONICAL}
         self._cache: tuple[str, np.ndarray | None] | None = None
+        self._light_cache: tuple[str, list[np.ndarray], np.ndarray, np.ndarray] | None = None
 
     @staticmethod
     def _select(entries: list[Entry], f: Filters) -> list[Entry]:
@@ -291,6 +332,37 @@ class CCNordDataset:
         self._cache = (scene, img)
         return img
 
+    def light_renders(self, scene: str, count: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+        """A multi-light scene's per-light white renders (read-only), their shares ``(K, H, W)`` and
+        the lit mask ``(H, W)`` (:func:`ccnord_usd.render.mixing.light_shares`; one scene cached)."""
+        if self._light_cache is not None and self._light_cache[0] == scene and len(self._light_cache[1]) == count:
+            return self._light_cache[1], self._light_cache[2], self._light_cache[3]
+        from ccnord_usd.exr import read_exr
+        from ccnord_usd.render.mixing import light_shares
+
+        folder = self.root / "renders" / self.backend / scene
+        renders = []
+        for k in range(count):
+            img = np.ascontiguousarray(read_exr(folder / f"{_light_render_name(k)}.exr")[0], dtype=np.float32)
+            img.setflags(write=False)
+            renders.append(img)
+        shares, lit = light_shares(renders)
+        shares.setflags(write=False)
+        lit.setflags(write=False)
+        self._light_cache = (scene, renders, shares, lit)
+        return renders, shares, lit
+
+    def illuminant_map(self, entry: Entry) -> np.ndarray:
+        """The row's per-pixel ground truth (float32 (H, W, 3); see the module docstring)."""
+        if entry.lights:
+            from ccnord_usd.render.mixing import illuminant_map
+
+            _renders, shares, _lit = self.light_renders(entry.scene, len(entry.lights))
+            return illuminant_map(shares, entry.lights)
+        can = self.canonical(entry.scene)
+        shape = can.shape[:2] if can is not None else self.image(entry).shape[:2]
+        return np.broadcast_to(np.asarray(entry.rgb, dtype=np.float32), (*shape, 3))
+
     def image(self, entry: Entry) -> np.ndarray:
         """The float32 image of one row: read when stored, derived from the canonical image otherwise."""
         if entry.file is not None:
@@ -301,6 +373,11 @@ class CCNordDataset:
             from ccnord_usd.exr import read_exr
 
             return np.ascontiguousarray(read_exr(entry.file)[0], dtype=np.float32)
+        if entry.lights:  # issue 14: mixed from the per-light renders
+            from ccnord_usd.render.mixing import derive_mixed
+
+            renders, _shares, _lit = self.light_renders(entry.scene, len(entry.lights))
+            return derive_mixed(renders, entry.lights, entry.noise_variance or None, entry.noise_seed)
         from ccnord_usd.render.relight import derive_variant
 
         base = self._base[entry.scene]
@@ -323,6 +400,9 @@ class CCNordDataset:
             "setup": entry.setup,
             "stored": entry.file is not None,
             "file": str(entry.file) if entry.file is not None else None,
+            "illuminant_map": self.illuminant_map(entry),
+            "lights": np.asarray(entry.lights or (entry.rgb,), dtype=np.float64),
+            "lit": self.light_renders(entry.scene, len(entry.lights))[2] if entry.lights else None,
         }
 
     # ------------------------------------------------------------------ sequence protocol
@@ -355,6 +435,7 @@ class CCNordDataset:
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_cache"] = None  # each process reads its own canonical images
+        state["_light_cache"] = None
         return state
 
     def __repr__(self) -> str:

@@ -88,6 +88,11 @@ class DatasetSpec:
         ``exposure_clip_fraction`` of the pixels would clip (a channel above 1) or the median luminance
         would exceed ``exposure_median_max``; then the intensity is lowered until neither does.  Not
         used by generator 0.1.0, and left out of its manifests.
+    lights
+        Lights per scene, 1 to :data:`MAX_LIGHTS` (issue 14; ``ccnord generate --lights K``): the key
+        light of the paper plus ``lights - 1`` extra lights placed by :mod:`ccnord_usd.scene.lights`.
+        1 (the paper's single light) is left out of the manifest, so single-light datasets keep their
+        bytes; more than one needs generator 0.2.0 or later.
     """
 
     seed: int
@@ -108,6 +113,7 @@ class DatasetSpec:
     exposure_target: float = DEFAULT_EXPOSURE["exposure_target"]
     exposure_clip_fraction: float = DEFAULT_EXPOSURE["exposure_clip_fraction"]
     exposure_median_max: float = DEFAULT_EXPOSURE["exposure_median_max"]
+    lights: int = 1
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -146,6 +152,10 @@ class DatasetSpec:
             raise ValueError(f"exposure_clip_fraction must be in (0, 1), got {self.exposure_clip_fraction}")
         if not 0.0 < self.exposure_median_max < 1.0:
             raise ValueError(f"exposure_median_max must be in (0, 1), got {self.exposure_median_max}")
+        if isinstance(self.lights, bool) or not isinstance(self.lights, int) or not 1 <= self.lights <= MAX_LIGHTS:
+            raise ValueError(f"lights must be an integer in [1, {MAX_LIGHTS}], got {self.lights!r}")
+        if self.lights > 1 and self.generator_version == LEGACY_GENERATOR_VERSION:
+            raise ValueError(f"lights > 1 needs generator 0.2.0 or later, not {LEGACY_GENERATOR_VERSION}")
         if self.generator_version == LEGACY_GENERATOR_VERSION:  # unused there: one canonical 0.1.0 spec
             for name, value in DEFAULT_EXPOSURE.items():
                 object.__setattr__(self, name, value)
@@ -161,6 +171,8 @@ class DatasetSpec:
         if self.generator_version == LEGACY_GENERATOR_VERSION:
             for name in _FIELDS_AFTER_0_1_0:  # the form of manifests written before these fields existed
                 del d[name]
+        if self.lights == 1:
+            del d["lights"]  # the form of manifests written before multi-light scenes (byte for byte)
         return d
 
     @classmethod
@@ -186,6 +198,7 @@ class DatasetSpec:
             exposure_target=float(d.get("exposure_target", DEFAULT_EXPOSURE["exposure_target"])),
             exposure_clip_fraction=float(d.get("exposure_clip_fraction", DEFAULT_EXPOSURE["exposure_clip_fraction"])),
             exposure_median_max=float(d.get("exposure_median_max", DEFAULT_EXPOSURE["exposure_median_max"])),
+            lights=int(d.get("lights", 1)),
         )
 
 
@@ -197,6 +210,8 @@ MAX_RESOLUTION = 16384
 MIN_TEXTURE_SIZE = 8
 MAX_TEXTURE_SIZE = 4096
 MAX_POOL_SIZE = 100_000
+#: Most lights per scene (issue 14).
+MAX_LIGHTS = 3
 
 
 def load_recipe(path: Path = DEFAULT_RECIPE) -> dict[str, Any]:

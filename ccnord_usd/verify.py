@@ -103,7 +103,6 @@ def verify_dataset(dataset_dir: Path, *, quiet: bool = True, workers: int | None
 def verify_renders(d: Path, backend: str, record: dict, report: VerifyReport) -> None:
     """Check one backend's stored files, ground truth and derived variants (module docstring)."""
     from ccnord_usd.reader import read_entries
-    from ccnord_usd.render.relight import derivation_probe
 
     bad_files: set[str] = set()
     for rel, digest in sorted(record.get("images", {}).items()):
@@ -148,11 +147,22 @@ def verify_renders(d: Path, backend: str, record: dict, report: VerifyReport) ->
                 report.missing.append(name)
             elif base_rel in bad_files or e.file is not None:
                 report.differing.append(name)
-            elif derivation_probe(base.rgb, e.rgb, e.noise_variance or None, e.noise_seed) != probe:
+            elif _probe(base, e) != probe:
                 report.differing.append(name)
     for e in entries:
         if e.file is None and (e.scene, e.variant) not in listed:
             report.differing.append(f"{gt_rel} ({e.scene} {e.variant}: derived row not in the manifest)")
+
+
+def _probe(base, e) -> str:
+    """The derivation probe of a derived row: relighting's, or mixing's for a multi-light row (issue 14)."""
+    if e.lights:
+        from ccnord_usd.render.mixing import mixing_probe
+
+        return mixing_probe(e.lights, e.noise_variance or None, e.noise_seed)
+    from ccnord_usd.render.relight import derivation_probe
+
+    return derivation_probe(base.rgb, e.rgb, e.noise_variance or None, e.noise_seed)
 
 
 def _check_rows_against_stages(d: Path, entries: list, gt_rel: str, report: VerifyReport) -> None:
@@ -180,5 +190,5 @@ def _check_rows_against_stages(d: Path, entries: list, gt_rel: str, report: Veri
             continue
         for e, spec in zip(rows, specs):
             want = (tuple(float(c) for c in spec.rgb), float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
-            if (tuple(e.rgb), e.noise_variance, e.noise_seed) != want:
+            if (tuple(e.rgb), e.noise_variance, e.noise_seed) != want or tuple(e.lights) != tuple(spec.lights_rgb):
                 report.differing.append(f"{gt_rel} ({scene} {e.variant}: colour or noise differs from the stage)")

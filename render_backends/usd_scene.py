@@ -208,6 +208,15 @@ class SceneData:
     resolution: tuple[int, int]
     meters_per_unit: float
     up_axis: str
+    #: Every SphereLight of the stage (issue 14), the key light ``<defaultPrim>/Light`` first, then
+    #: the others in namespace order; :attr:`light` is ``lights[0]``.  Empty only for a SceneData
+    #: built by hand with one light (then :attr:`all_lights` is ``(light,)``).
+    lights: tuple[LightData, ...] = ()
+
+    @property
+    def all_lights(self) -> tuple[LightData, ...]:
+        """Every light, the key light first."""
+        return self.lights if self.lights else (self.light,)
 
     @property
     def triangle_count(self) -> int:
@@ -568,7 +577,8 @@ def _read_camera(stage, settings_prim, stage_path) -> CameraData:
                       clipping_range=(near, far))
 
 
-def _read_light(stage, xf_cache, stage_path) -> LightData:
+def _read_lights(stage, xf_cache, stage_path) -> tuple[LightData, ...]:
+    """Every SphereLight of the composed stage, ``<defaultPrim>/Light`` first (see :attr:`SceneData.lights`)."""
     from pxr import UsdLux
 
     lights = []
@@ -580,9 +590,17 @@ def _read_light(stage, xf_cache, stage_path) -> LightData:
             others.append(p)
     if others:
         raise _fail(stage_path, f"only a SphereLight is supported, found {others[0].GetTypeName()} {others[0].GetPath()}")
-    if len(lights) != 1:
-        raise _fail(stage_path, f"expected exactly one SphereLight, found {len(lights)}")
-    prim = lights[0]
+    if not lights:
+        raise _fail(stage_path, "expected at least one SphereLight, found 0")
+    default = stage.GetDefaultPrim()
+    key = str(default.GetPath().AppendChild("Light")) if default else ""
+    lights.sort(key=lambda p: 0 if str(p.GetPath()) == key else 1)  # stable: the others keep namespace order
+    return tuple(_read_light(p, xf_cache, stage_path) for p in lights)
+
+
+def _read_light(prim, xf_cache, stage_path) -> LightData:
+    from pxr import UsdLux
+
     light = UsdLux.SphereLight(prim)
     color = light.GetColorAttr().Get()
     color = (1.0, 1.0, 1.0) if color is None else tuple(float(c) for c in color)
@@ -638,7 +656,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     ------
     ValueError
         With a one-line message naming ``stage_path``: unopenable stage, unknown variant,
-        no camera, not exactly one SphereLight, a non-UsdPreviewSurface material, a missing
+        no camera, no SphereLight, a non-UsdPreviewSurface material, a missing
         texture file, malformed mesh topology.
     """
     from pxr import Usd, UsdGeom
@@ -659,7 +677,8 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     settings = _settings_prim(stage)
     camera = _read_camera(stage, settings, stage_path)
-    light = _read_light(stage, xf_cache, stage_path)
+    lights = _read_lights(stage, xf_cache, stage_path)
+    light = lights[0]
     meshes = []
     it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
     for prim in it:
@@ -684,4 +703,4 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
         raise _fail(stage_path, f"bad resolution {width}x{height}")
     return SceneData(stage_path=stage_path, variant=variant, meshes=tuple(meshes), camera=camera, light=light,
                      resolution=(width, height), meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
-                     up_axis=str(UsdGeom.GetStageUpAxis(stage)))
+                     up_axis=str(UsdGeom.GetStageUpAxis(stage)), lights=lights)

@@ -26,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--user-textures", type=Path, default=None, help="folder of PNG/JPEG textures to add to the pool")
     g.add_argument("--generator-version", default=None, metavar="VERSION",
                    help="scene model to generate with (default: the newest; 0.1.0 reproduces the first datasets)")
+    g.add_argument("--lights", type=positive_int, default=None, metavar="K",
+                   help="lights per scene, 1 to 3 (default 1: the paper's single light, today's datasets byte for byte; "
+                        "see docs/multilight.md)")
     g.add_argument("--force", action="store_true", help="replace a dataset already in DIR")
     g.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="generate chunks of scenes in N processes (default 1, with --scheduler local the number "
@@ -77,6 +80,7 @@ def run_generate(args: argparse.Namespace) -> int:
             user_meshes=str(args.user_meshes) if args.user_meshes else None,
             user_textures=str(args.user_textures) if args.user_textures else None,
             generator_version=args.generator_version,
+            lights=getattr(args, "lights", None),
         )
     except (KeyError, ValueError, TypeError) as exc:
         raise InputError(f"{args.recipe or 'recipe'}: {exc}") from exc

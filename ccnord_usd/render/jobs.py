@@ -137,12 +137,16 @@ class VariantSpec:
         else None (a clean image).
     noise_seed
         ``ccnord:noise:seed`` likewise, else None.
+    lights_rgb
+        Issue 14: every light's colour in this variant, the key light first (``rgb`` is
+        ``lights_rgb[0]``); ``()`` for a single-light stage.
     """
 
     name: str
     rgb: tuple[float, float, float]
     noise_variance: float | None = None
     noise_seed: int | None = None
+    lights_rgb: tuple[tuple[float, float, float], ...] = ()
 
     @property
     def noisy(self) -> bool:
@@ -177,6 +181,8 @@ class SceneJob:
     materialize
         Write every variant's file.  Without it (``relight`` only) the scene stores the
         ``base`` image alone and every other variant is derived (:attr:`stored_names`).
+    passes
+        Intrinsic passes to write (``--passes``; :mod:`ccnord_usd.render.passes`); empty: none.
     """
 
     scene: str
@@ -189,6 +195,7 @@ class SceneJob:
     options: dict = field(default_factory=dict)
     stage_sha256: str = ""
     materialize: bool = False
+    passes: tuple[str, ...] = ()
 
     @property
     def out_path(self) -> Path:
@@ -277,6 +284,7 @@ def read_variant_specs(stage, names: tuple[str, ...] | list[str], where: str) ->
     """
     from pxr import Usd
 
+    from ccnord_usd.render.mixing import read_light_colours
     from ccnord_usd.render.noise import read_noise
     from ccnord_usd.render.relight import read_light_color
 
@@ -300,6 +308,7 @@ def read_variant_specs(stage, names: tuple[str, ...] | list[str], where: str) ->
                         rgb=rgb,
                         noise_variance=None if noise is None else noise.variance,
                         noise_seed=None if noise is None else noise.seed,
+                        lights_rgb=read_light_colours(stage, where),
                     )
                 )
         finally:

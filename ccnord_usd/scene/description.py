@@ -92,6 +92,16 @@ class SceneDescription:
     #: Generator 0.2.0: the composition facts of the ray-cast estimate (a
     #: :class:`ccnord_usd.scene.composition.CompositionReport`); None for 0.1.0.
     composition: object | None = None
+    #: Issue 14: every light of the scene, the key light (:attr:`light`) first; empty for the paper's
+    #: single light (then :attr:`all_lights` is ``(light,)``).  Extra lights become ``Light_1``, ``Light_2``.
+    lights: tuple[LightDescription, ...] = ()
+    #: Issue 14: per extra light (``lights[1:]``), its colour in each variant, in :attr:`illuminants`' order.
+    light_illuminants: tuple[tuple[Illuminant, ...], ...] = ()
+
+    @property
+    def all_lights(self) -> tuple[LightDescription, ...]:
+        """Every light, the key light first (``(light,)`` for a single-light scene)."""
+        return self.lights if self.lights else (self.light,)
 
     @property
     def name(self) -> str:

@@ -223,8 +223,13 @@ def _author_camera(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeat
 
 
 def _author_light(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatures) -> None:
-    light = Sdf.PrimSpec(s, "Light", Sdf.SpecifierDef, "SphereLight")
-    lt = scene.light
+    from ccnord_usd.scene.lights import light_prim_name
+
+    for k, lt in enumerate(scene.all_lights):  # issue 14: Light, then Light_1, Light_2 of a multi-light scene
+        _author_one_light(Sdf.PrimSpec(s, light_prim_name(k), Sdf.SpecifierDef, "SphereLight"), lt, features)
+
+
+def _author_one_light(light: Sdf.PrimSpec, lt, features: StageFeatures) -> None:
     if features.render_products:  # boundable: the sphere's extent
         r = float(lt.radius)
         add_attr(light, "extent", T.Float3Array, Vt.Vec3fArray([Gf.Vec3f(-r, -r, -r), Gf.Vec3f(r, r, r)]))
@@ -240,6 +245,7 @@ def _author_light(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatu
 def _author_illuminant_variants(s: Sdf.PrimSpec, scene: SceneDescription) -> None:
     vset = Sdf.VariantSetSpec(s, "illuminant")
     noise = dict(scene.noise)
+    variant_names: list[str] = []
     for ill in scene.illuminants:
         variant = Sdf.VariantSpec(vset, ill.name)
         vprim = variant.primSpec
@@ -250,6 +256,11 @@ def _author_illuminant_variants(s: Sdf.PrimSpec, scene: SceneDescription) -> Non
             add_attr(vprim, "ccnord:noise:seed", T.Int64, int(n.seed), uniform=True)
         light = Sdf.PrimSpec(vprim, "Light", Sdf.SpecifierOver)
         _author_illuminant(light, ill)
+        for k, colours in enumerate(scene.light_illuminants, start=1):  # issue 14: every extra light's colour
+            from ccnord_usd.scene.lights import light_prim_name
+
+            _author_illuminant(Sdf.PrimSpec(vprim, light_prim_name(k), Sdf.SpecifierOver), colours[len(variant_names)])
+        variant_names.append(ill.name)
     s.variantSetNameList.prependedItems.append("illuminant")
     s.variantSelections["illuminant"] = "canonical"
 

@@ -298,9 +298,10 @@ class VTKBackend:
             pd.GetPointData().SetTCoords(st)
         return pd
 
-    def _build(self, scene: SceneData, width: int, height: int):
-        """Actors, light and camera for ``scene`` at ``width`` x ``height``."""
-        from vtkmodules.vtkRenderingCore import vtkActor, vtkLight
+    def _build(self, scene: SceneData, width: int, height: int, light_data=None):
+        """Actors, light and camera for ``scene`` at ``width`` x ``height`` (``light_data``: the one light
+        to rasterise, default the key light ``scene.light``)."""
+        from vtkmodules.vtkRenderingCore import vtkActor
         from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 
         ren = self._renderer
@@ -322,22 +323,7 @@ class VTKBackend:
             if mesh.material.texture is not None:
                 actor.SetTexture(self._vtk_texture(mesh.material.texture))
             ren.AddActor(actor)
-        # light: VTK multiplies by intensity * colour; UsdLux radiometry needs the 1/pi of a Lambertian BSDF
-        radiant = scene.light.radiant_intensity / math.pi
-        peak = float(np.max(np.abs(radiant)))
-        light = vtkLight()
-        light.SetLightTypeToSceneLight()
-        light.SetPositional(True)
-        light.SetPosition(*scene.light.position)
-        light.SetFocalPoint(*(scene.light.position - np.array([0.0, 0.0, 1.0])))
-        light.SetConeAngle(180.0)
-        light.SetExponent(0.0)
-        light.SetAttenuationValues(0.0, 0.0, 1.0)
-        light.SetAmbientColor(0.0, 0.0, 0.0)
-        light.SetSpecularColor(0.0, 0.0, 0.0)
-        light.SetDiffuseColor(*((radiant / peak) if peak > 0 else np.zeros(3)))
-        light.SetIntensity(peak)
-        ren.AddLight(light)
+        self._set_light(scene.light if light_data is None else light_data)
         # camera
         cam = scene.camera
         vcam = ren.GetActiveCamera()
@@ -349,6 +335,29 @@ class VTKBackend:
         h_ap, v_ap = cam.conformed_apertures(width, height)
         vcam.SetWindowCenter(2.0 * cam.horizontal_aperture_offset_mm / h_ap, 2.0 * cam.vertical_aperture_offset_mm / v_ap)
         vcam.SetClippingRange(*cam.clipping_range)
+
+    def _set_light(self, light_data) -> None:
+        """Make ``light_data`` (a :class:`render_backends.usd_scene.LightData`) the renderer's only light."""
+        from vtkmodules.vtkRenderingCore import vtkLight
+
+        ren = self._renderer
+        ren.RemoveAllLights()
+        # light: VTK multiplies by intensity * colour; UsdLux radiometry needs the 1/pi of a Lambertian BSDF
+        radiant = light_data.radiant_intensity / math.pi
+        peak = float(np.max(np.abs(radiant)))
+        light = vtkLight()
+        light.SetLightTypeToSceneLight()
+        light.SetPositional(True)
+        light.SetPosition(*light_data.position)
+        light.SetFocalPoint(*(light_data.position - np.array([0.0, 0.0, 1.0])))
+        light.SetConeAngle(180.0)
+        light.SetExponent(0.0)
+        light.SetAttenuationValues(0.0, 0.0, 1.0)
+        light.SetAmbientColor(0.0, 0.0, 0.0)
+        light.SetSpecularColor(0.0, 0.0, 0.0)
+        light.SetDiffuseColor(*((radiant / peak) if peak > 0 else np.zeros(3)))
+        light.SetIntensity(peak)
+        ren.AddLight(light)
 
     # ------------------------------------------------------------------ public API
 
@@ -391,17 +400,21 @@ class VTKBackend:
         if sw > max_size or sh > max_size:
             raise BackendError(f"vtk backend: {sw}x{sh} supersampled image exceeds {max_size} pixels a side")
         self._attach_float_target(sw, sh)
-        self._build(scene, sw, sh)
-        lit, depth = self._grab(sw, sh)
-        self._renderer.RemoveAllViewProps()
-        vcam = self._renderer.GetActiveCamera()
-        unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
-                                     _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
-        t2 = time.perf_counter()
-        shade = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)  # lit values are >= 0
-        vis = self._visibility(scene, depth, unproject, shade, s, light_samples)
-        rgb = lit[..., :3]
-        rgb *= vis[..., None]
+        if len(scene.all_lights) > 1:  # issue 14: one rasterisation and one shadow pass per light, summed
+            rgb, shade, raster_s = self._render_lights(scene, sw, sh, s, light_samples)
+            t2 = t1 + raster_s  # timings: rasterising of all lights, then the rest as shadows
+        else:
+            self._build(scene, sw, sh)
+            lit, depth = self._grab(sw, sh)
+            self._renderer.RemoveAllViewProps()
+            vcam = self._renderer.GetActiveCamera()
+            unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
+                                         _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
+            t2 = time.perf_counter()
+            shade = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)  # lit values are >= 0
+            vis = self._visibility(scene, depth, unproject, shade, s, light_samples)
+            rgb = lit[..., :3]
+            rgb *= vis[..., None]
         t3 = time.perf_counter()
         out = box_filter(rgb, s)
         t4 = time.perf_counter()
@@ -409,9 +422,43 @@ class VTKBackend:
                              "shaded_fraction": float(shade.mean()), "triangles": scene.triangle_count}
         return out
 
+    def _render_lights(self, scene: SceneData, sw: int, sh: int, s: int, light_samples: int):
+        """Several lights: ``sum_k lit_k * visibility_k`` at the supersampled size (issue 14).
+
+        Each light with a non-zero radiant intensity is rasterised alone and shadowed alone (its own
+        soft shadows), and the products are summed in float32 in the lights' order; a light of
+        intensity 0 (or colour 0) adds nothing and is skipped.  Returns ``(rgb, shade, seconds rasterising)``
+        with ``shade`` the union of the lights' shaded sub-pixels.
+        """
+        rgb = np.zeros((sh, sw, 3), dtype=np.float32)
+        shade_any = np.zeros((sh, sw), dtype=bool)
+        built = False
+        t_raster = 0.0
+        for light_data in scene.all_lights:
+            if not np.any(light_data.radiant_intensity > 0.0):
+                continue
+            t = time.perf_counter()
+            if not built:
+                self._build(scene, sw, sh, light_data)
+                built = True
+            else:
+                self._set_light(light_data)
+            lit, depth = self._grab(sw, sh)
+            vcam = self._renderer.GetActiveCamera()
+            unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
+                                         _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
+            t_raster += time.perf_counter() - t
+            shade = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)
+            vis = self._visibility(scene, depth, unproject, shade, s, light_samples, light_data)
+            rgb += lit[..., :3] * vis[..., None]
+            shade_any |= shade
+        self._renderer.RemoveAllViewProps()
+        return rgb, shade_any, t_raster
+
     def _visibility(self, scene: SceneData, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray, s: int,
-                    light_samples: int) -> np.ndarray:
-        """(sh, sw) float32 visible fraction of the light (1 where not shaded)."""
+                    light_samples: int, light_data=None) -> np.ndarray:
+        """(sh, sw) float32 visible fraction of the light ``light_data`` (default the key light; 1 where not shaded)."""
+        light_data = scene.light if light_data is None else light_data
         if not scene.meshes or not shade.any():
             return np.ones(shade.shape, dtype=np.float32)
         if self._embree_device is None:
@@ -421,11 +468,11 @@ class VTKBackend:
         tris = np.concatenate([m.positions for m in scene.meshes]).astype(np.float32).reshape(-1, 3, 3)
         occ = OcclusionScene(self._embree_device, tris)
         lo, hi = scene.bounds()
-        lo, hi = np.minimum(lo, scene.light.position), np.maximum(hi, scene.light.position)
+        lo, hi = np.minimum(lo, light_data.position), np.maximum(hi, light_data.position)
         diag = max(float(np.linalg.norm(hi - lo)), 1e-6)
-        radius = float(scene.light.radius)
+        radius = float(light_data.radius)
         k = max(1, math.ceil(light_samples / (s * s)))
-        return light_visibility(occ, depth, unproject, shade, s, scene.light.position, radius, k, RAY_OFFSET_FRACTION * diag)
+        return light_visibility(occ, depth, unproject, shade, s, light_data.position, radius, k, RAY_OFFSET_FRACTION * diag)
 
     def versions(self) -> dict[str, str]:
         """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels)."""

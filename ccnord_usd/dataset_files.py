@@ -43,7 +43,7 @@ _GENERATED = (
     re.compile(r"^assets/layers/[^/]+\.usda$"),
     re.compile(r"^assets/meshes/[^/]+\.usdc$"),
     re.compile(r"^assets/textures/tex_[^/]+\.png$"),
-    re.compile(r"^renders/[^/]+/scene_\d+/([^/]+\.exr|record\.json)$"),
+    re.compile(r"^renders/[^/]+/scene_\d+/([^/]+\.exr|record\.json|passes\.usda)$"),  # passes.usda: --passes
     re.compile(r"^renders/[^/]+/(ground_truth\.csv|images\.json)$"),
     re.compile(r"^reports/(" + "|".join(re.escape(n) for n in REPORT_FILES) + ")$"),
 )

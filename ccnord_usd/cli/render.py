@@ -57,6 +57,7 @@ def _run_render(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             quiet=quiet,
             materialize=args.materialize,
+            passes=args.passes,
         )
     except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
         raise InputError(str(exc)) from exc
@@ -110,6 +111,9 @@ def register(subparsers) -> None:
     p.add_argument("--variants", default="all", help="all | canonical | cluster | offctc | NAME, comma-separated (default all)")
     p.add_argument("--strategy", choices=("relight", "render"), default="relight", help="relight: render canonical once and derive every variant (default); render: render each variant")
     p.add_argument("--materialize", action="store_true", help="also write every derived variant's EXR file (relight; bit-identical to what the reader derives)")
+    p.add_argument("--passes", default=None, metavar="LIST",
+                   help="intrinsic passes per scene: all, none or any of albedo,shading,depth,normals,instance,class "
+                        "(EXR files beside the images, declared in passes.usda; docs/passes.md); default none")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
     add_scheduler_argument(p)
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")

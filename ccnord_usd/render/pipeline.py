@@ -250,8 +250,10 @@ def plan_scene(
     backend: str,
     options: dict,
     materialize: bool = False,
+    passes: tuple[str, ...] = (),
 ) -> SceneJob:
-    """The job of one scene: its selected variants with colours and noise read from the stage."""
+    """The job of one scene: its selected variants with colours and noise read from the stage
+    (``passes``: intrinsic passes to write, :mod:`ccnord_usd.render.passes`)."""
     where = str(stage_path)
     composed_sha256 = checked_stage_sha256(stage_path)  # every layer and asset resolves and reads (issue 10)
     stage = open_stage_for_reading(stage_path)
@@ -284,6 +286,7 @@ def plan_scene(
         options=options,
         stage_sha256=composed_sha256,
         materialize=bool(materialize) or strategy != "relight",
+        passes=tuple(passes),
     )
 
 
@@ -447,6 +450,10 @@ def run_scene_job(job: SceneJob) -> SceneResult:
     seconds["derive"] += time.perf_counter() - t0
 
     record = _scene_record(job, out_dir, entries)
+    if job.passes or prior.get("passes"):  # intrinsic passes (issue 14; ccnord_usd.render.passes)
+        from ccnord_usd.render.passes import finish_scene_passes
+
+        record = finish_scene_passes(job, backend, versions, prior, record, seconds, base_image)
     if record != prior:
         atomic_write_text(out_dir / RECORD_NAME, _json(record))
     result.record = record
@@ -564,6 +571,7 @@ def render_dataset(
     on_scene: Callable[[SceneResult], None] | None = None,
     materialize: bool = False,
     scheduler: str | None = None,
+    passes: str | tuple[str, ...] | None = None,
 ) -> RenderSummary:
     """Render every scene stage of a dataset and write images, ground truth and hashes.
 
@@ -595,6 +603,9 @@ def render_dataset(
         Run the scene jobs on Dask: ``"local"`` (a ``LocalCluster`` of ``workers`` processes) or a
         scheduler address ``tcp://HOST:PORT`` (see :func:`ccnord_usd.render.executor.make_executor`).
         Ignored when ``executor`` is given.
+    passes
+        Intrinsic passes to write per scene (``--passes``: names, ``all`` or None for none;
+        :mod:`ccnord_usd.render.passes`).  None writes exactly what a render wrote before.
 
     Raises
     ------
@@ -619,7 +630,10 @@ def render_dataset(
         raise InputError(f"backend {backend!r} has an unusable name {backend_name!r}")
     opts = options_to_dict(options or RenderOptions())
     folder = dataset / "renders" / backend_name
-    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts, materialize) for scene, path in stages]
+    from ccnord_usd.render.passes import parse_passes_option, pass_files
+
+    pass_names = parse_passes_option(passes) if isinstance(passes, str) or passes is None else parse_passes_option(",".join(passes))
+    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts, materialize, pass_names) for scene, path in stages]
 
     removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
     own_executor = executor is None
@@ -653,6 +667,10 @@ def render_dataset(
         "images": dict(sorted(images.items())),
         "derived": derived_section(records, backend_name),
     }
+    if pass_names:  # issue 14: pass files and their declaration layers, hashed like the images
+        images.update(pass_files(records))
+        record["images"] = dict(sorted(images.items()))
+        record["passes"] = list(pass_names)
     images_path = folder / "images.json"
     atomic_write_text(images_path, _json(record))
     manifest_updated = _record_in_manifest(dataset, backend_name, record)

@@ -62,6 +62,7 @@ from ccnord_usd.constancy.metrics import (
     reference_for,
     reproduction_angular_error,
 )
+from ccnord_usd.constancy import pixelwise
 from ccnord_usd.constancy.registry import MethodSpec, checked_estimate, resolve_methods
 from ccnord_usd.constancy.statistics import summarize
 from ccnord_usd.errors import InputError
@@ -156,6 +157,10 @@ class MethodResult:
     estimates: list[np.ndarray] = field(default_factory=list)
     training_s: float = 0.0
     note: str = ""
+    #: Issue 14: per multi-light image (its index in BenchmarkResult.images) the per-pixel metrics
+    #: (:data:`ccnord_usd.constancy.pixelwise.PIXEL_METRICS`) and whether the estimate was per-pixel.
+    pixel_errors: dict[int, dict[str, float]] = field(default_factory=dict)
+    pixel_kind: dict[int, str] = field(default_factory=dict)
 
     @property
     def runtime_s(self) -> float:
@@ -233,7 +238,7 @@ def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Pa
         if e.variant == "canonical":
             canonical[e.scene] = e.file
             continue
-        images.append(ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup))
+        images.append(ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup, e.lights))
     if not images:
         raise InputError(f"{gt_path}: no non-canonical images to evaluate")
     images.sort(key=lambda r: (r.scene, r.variant))
@@ -269,6 +274,8 @@ class _ImageMeasurement:
 
     direct: dict[str, tuple[np.ndarray, float, dict[str, float]]]
     features: dict[str, tuple[np.ndarray, float]]
+    #: Issue 14: per method, (per-pixel metrics, "per-pixel" or "global") on a multi-light image.
+    pixel: dict[str, tuple[dict[str, float], str]] = field(default_factory=dict)
 
 
 class _SharedImage:
@@ -337,6 +344,7 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
         img.setflags(write=False)  # one method cannot change the pixels the next one sees (issue 10)
         shared = _SharedImage(rec, img, can)
         m = _ImageMeasurement({}, {})
+        truth = pixelwise.scene_truth(_reader(job.root, job.backend, job.ground_truth_sha256), rec.scene, rec.variant) if rec.lights else None
         for sp in direct:
             assert sp.estimate is not None
             t0 = time.perf_counter()
@@ -349,9 +357,12 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
                     raise
                 raise InputError(f"estimator {sp.name!r} failed on {rec.path or (rec.scene + ' ' + rec.variant)}: {exc}") from exc
             dt = time.perf_counter() - t0
-            est = checked_estimate(sp.name, raw)
+            pix = pixelwise.pixel_estimate(sp.name, raw, img.shape)  # None: a global estimate
+            est = checked_estimate(sp.name, raw if pix is None else pixelwise.global_from_pixels(pix, truth[1] if truth else None))
             est = est / np.linalg.norm(est)
             m.direct[sp.name] = (est, dt, shared.errors(est))
+            if truth is not None:
+                m.pixel[sp.name] = (pixelwise.pixel_metrics(est if pix is None else pix, *truth), "global" if pix is None else "per-pixel")
         for name, reg in regressors.items():
             t0 = time.perf_counter()
             vec = reg.features(img)
@@ -427,9 +438,11 @@ def run_benchmark(
     finally:
         if executor is None:
             ex.close()
-    for m in measured:
+    for i_img, m in enumerate(measured):
         assert m is not None
         for mr in direct:
+            if mr.spec.name in m.pixel:
+                mr.pixel_errors[i_img], mr.pixel_kind[i_img] = m.pixel[mr.spec.name]
             est, dt, errors = m.direct[mr.spec.name]
             mr.estimates.append(est)
             mr.seconds.append(dt)
@@ -483,8 +496,11 @@ def run_benchmark(
         for i, rec in enumerate(progress(images, total=len(images), desc="learned", quiet=quiet)):
             img, can = _load(root_s, backend, rec, gt_version)
             shared = _SharedImage(rec, img, can)
+            truth = pixelwise.scene_truth(_reader(root_s, backend, gt_version), rec.scene, rec.variant) if rec.lights else None
             for mr in learned:
                 _evaluate(mr, rec, shared, predictions[mr.spec.name][i])
+                if truth is not None:
+                    mr.pixel_errors[i], mr.pixel_kind[i] = pixelwise.pixel_metrics(predictions[mr.spec.name][i], *truth), "global"
 
     result = BenchmarkResult(root, backend, images, results, sample=sample_info)
     if write:
@@ -588,6 +604,7 @@ def benchmark_markdown(result: BenchmarkResult) -> str:
     }
     for subset in SUBSETS:
         lines += _table(result, subset, titles[subset])
+    lines += pixelwise.pixelwise_markdown(result)  # issue 14: multi-light images (nothing for one light)
     notes = [f"- {mr.spec.label}: {mr.note}; training {mr.training_s:.3f} s in all" for mr in result.methods if mr.note]
     if notes:
         lines += ["### Learning-based baselines", "", *notes, ""]
@@ -642,6 +659,9 @@ def write_reports(result: BenchmarkResult) -> dict[str, Path]:
     atomic_write_text(paths["csv"], benchmark_csv(result))
     atomic_write_text(paths["per_image"], per_image_csv(result))
     atomic_write_text(paths["markdown"], benchmark_markdown(result))
+    if any(mr.pixel_errors for mr in result.methods):  # issue 14: multi-light datasets only
+        paths["per_pixel"] = out / "per_pixel.csv"
+        atomic_write_text(paths["per_pixel"], pixelwise.pixelwise_csv(result))
     write_plot(result, paths["plot"])
     result.reports = paths
     return paths

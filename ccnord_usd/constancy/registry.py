@@ -16,6 +16,13 @@ A plug-in object is either a callable ``f(image) -> 3 numbers`` (``image`` is a
 NaN; negatives from noise possible) or a class whose no-argument instance is such
 a callable.  Its result is checked (:func:`checked_estimate`): 3 finite,
 non-negative numbers, not all 0, else :class:`ccnord_usd.errors.InputError`.
+
+Per-pixel estimates (issue 14): a method may instead return an (H, W, 3) array of the image's
+shape, one colour per pixel (checked by :func:`ccnord_usd.constancy.pixelwise.pixel_estimate`:
+finite, non-negative).  The benchmark scores it against the per-pixel ground truth of multi-light
+images, and uses the mean of its unit vectors over the lit pixels as its global estimate.  The
+built-in per-pixel baseline ``local_gray_world`` (:data:`PIXELWISE_METHODS`) is not in
+:data:`DEFAULT_METHODS`; name it with ``--methods``.
 """
 
 from __future__ import annotations
@@ -92,6 +99,20 @@ BUILTIN_METHODS: dict[str, MethodSpec] = {m.name: m for m in _BUILTIN}
 DEFAULT_METHODS: tuple[str, ...] = tuple(BUILTIN_METHODS)
 
 
+def _local_gray_world(image: np.ndarray, mask: object = None) -> np.ndarray:
+    from ccnord_usd.constancy.pixelwise import local_gray_world
+
+    return local_gray_world(image)
+
+
+#: Built-in per-pixel methods (issue 14): named with ``--methods``; not in DEFAULT_METHODS nor in
+#: BUILTIN_METHODS (whose estimators all return 3 numbers).
+PIXELWISE_METHODS: dict[str, MethodSpec] = {
+    "local_gray_world": MethodSpec("local_gray_world", "Local GW", "traditional", _local_gray_world, None, None,
+                                   "ours: Gray World in 63 px windows at 1400 px width (per-pixel baseline, issue 14)"),
+}
+
+
 def checked_estimate(name: str, value: object) -> np.ndarray:
     """An estimator's result as a float64 (3,) vector, or InputError naming the method."""
     try:
@@ -137,6 +158,8 @@ def resolve_method(name: str) -> MethodSpec:
     key = name.strip()
     if key in BUILTIN_METHODS:
         return BUILTIN_METHODS[key]
+    if key in PIXELWISE_METHODS:
+        return PIXELWISE_METHODS[key]
     eps = entry_point_methods()
     if key in eps:
         try:
@@ -156,7 +179,7 @@ def resolve_method(name: str) -> MethodSpec:
                 raise InputError(f"estimator {key!r}: module {module_name!r} has no attribute {attr!r}")
             obj = getattr(obj, part)
         return _plugin(key, obj, key)
-    known = ", ".join([*BUILTIN_METHODS, *eps])
+    known = ", ".join([*BUILTIN_METHODS, *PIXELWISE_METHODS, *eps])
     raise InputError(f"unknown method {key!r} (known: {known}; or give module:function)")
 
 

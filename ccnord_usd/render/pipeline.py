@@ -329,10 +329,65 @@ def resume_key(job: SceneJob, spec: VariantSpec, versions: dict[str, str]) -> st
         "options": job.options,
         "strategy": job.strategy,
         "stage_sha256": job.stage_sha256,
-        "variant": dataclasses.asdict(spec),
-        "base": dataclasses.asdict(job.base) if job.base is not None else None,
+        "variant": _spec_dict(spec),
+        "base": _spec_dict(job.base) if job.base is not None else None,
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def _spec_dict(spec: VariantSpec) -> dict:
+    """``asdict(spec)`` without an empty ``lights_rgb`` (single-light keys keep their bytes, issue 14)."""
+    d = dataclasses.asdict(spec)
+    if not d.get("lights_rgb"):
+        d.pop("lights_rgb", None)
+    return d
+
+
+def _multi_light(job: SceneJob) -> bool:
+    """True for a ``relight`` job of a multi-light stage (issue 14: per-light renders, then mixing)."""
+    return job.strategy == "relight" and job.base is not None and len(job.base.lights_rgb) > 1
+
+
+def _light_renders(backend: Any, job: SceneJob, options: RenderOptions, out_dir: Path, versions: dict[str, str],
+                   prior: dict, backend_label: str, seconds: dict[str, float]) -> tuple[list[np.ndarray], dict[str, dict]]:
+    """The white render of each light alone (issue 14), read back when its record entry and file
+    match, else rendered through a solo layer (:func:`ccnord_usd.render.mixing.write_solo_layer`)
+    and written as ``canonical_light<k>.exr``.  Returns the images and their record entries."""
+    import tempfile
+
+    from ccnord_usd.exr import read_exr, write_exr
+    from ccnord_usd.render.jobs import open_stage_for_reading
+    from ccnord_usd.render.mixing import light_render_name, scene_light_paths, write_solo_layer
+
+    assert job.base is not None
+    paths = scene_light_paths(open_stage_for_reading(job.stage_path))
+    white = VariantSpec(name=job.base.name, rgb=(1.0, 1.0, 1.0))
+    images: list[np.ndarray] = []
+    entries: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="ccnord-solo-") as tmp:
+        for k in range(len(paths)):
+            name = light_render_name(k)
+            path = out_dir / f"{name}.exr"
+            key = hashlib.sha256(f"{resume_key(job, job.base, versions)}:light:{k}".encode()).hexdigest()
+            entry = dict(prior.get(name, {}))
+            t0 = time.perf_counter()
+            if entry.get("key") == key and path.is_file() and sha256_file(path) == entry.get("sha256"):
+                images.append(np.ascontiguousarray(read_exr(path)[0], dtype=np.float32))
+                seconds["check"] += time.perf_counter() - t0
+            else:
+                solo = write_solo_layer(job.stage_path, paths, k, Path(tmp) / f"{job.scene}_light{k}.usda")
+                image = _render(backend, dataclasses.replace(job, stage_path=str(solo)), job.base.name, options)
+                seconds["render"] += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                spec = dataclasses.replace(white, name=name)
+                write_exr(path, image, image_attributes(job.scene, spec, backend_label, job.strategy, job.options),
+                          compression=STORED_COMPRESSION)
+                entry = {"file": f"renders/{backend_label}/{job.scene}/{name}.exr", "sha256": sha256_file(path),
+                         "key": key, "light": paths[k]}
+                seconds["write"] += time.perf_counter() - t0
+                images.append(image)
+            entries[name] = entry
+    return images, entries
 
 
 def read_record(out_dir: Path) -> dict:
@@ -399,9 +454,24 @@ def run_scene_job(job: SceneJob) -> SceneResult:
     seconds["check"] += time.perf_counter() - t0
 
     base_image: np.ndarray | None = None
+    multi = _multi_light(job)
+    lights: dict[str, dict] = dict(prior.get("light_renders", {})) if multi else {}
+    light_images: list[np.ndarray] | None = None
+    if multi:
+        from ccnord_usd.render.mixing import derive_mixed, light_render_name
+
+        names = [light_render_name(k) for k in range(len(job.base.lights_rgb))]
+        if any(not (out_dir / f"{n}.exr").is_file() or n not in lights for n in names):
+            todo = [(spec, resume_key(job, spec, versions)) for spec in job.stored_specs]  # re-derive from new renders
+            result.skipped.clear()
     for spec, key in todo:
         t0 = time.perf_counter()
-        if job.strategy == "relight":
+        if multi:
+            if light_images is None:
+                light_images, lights = _light_renders(backend, job, options, out_dir, versions, lights, backend_label, seconds)
+                t0 = time.perf_counter()
+            image = derive_mixed(light_images, spec.lights_rgb, spec.noise_variance if spec.noisy else None, spec.noise_seed)
+        elif job.strategy == "relight":
             assert job.base is not None
             if base_image is None:
                 base_image = _render(backend, job, job.base.name, options)
@@ -424,7 +494,7 @@ def run_scene_job(job: SceneJob) -> SceneResult:
             "strategy": job.strategy,
         }
         # The record follows every image, so a run killed mid-scene keeps what it finished.
-        record = _scene_record(job, out_dir, entries)
+        record = _scene_record(job, out_dir, entries, lights)
         atomic_write_text(out_dir / RECORD_NAME, _json(record))
         seconds["write"] += time.perf_counter() - t0
         result.written.append(spec.name)
@@ -442,14 +512,14 @@ def run_scene_job(job: SceneJob) -> SceneResult:
                 "file": "",
                 "derived_from": job.base.name,
                 "base_sha256": base_entry["sha256"],
-                "probe_sha256": derivation_probe(job.base.rgb, spec.rgb, spec.noise_variance if spec.noisy else None, spec.noise_seed),
+                "probe_sha256": _probe(job, spec),
                 "key": resume_key(job, spec, versions),
                 **_spec_fields(spec),
                 "strategy": job.strategy,
             }
     seconds["derive"] += time.perf_counter() - t0
 
-    record = _scene_record(job, out_dir, entries)
+    record = _scene_record(job, out_dir, entries, lights)
     if job.passes or prior.get("passes"):  # intrinsic passes (issue 14; ccnord_usd.render.passes)
         from ccnord_usd.render.passes import finish_scene_passes
 
@@ -460,15 +530,31 @@ def run_scene_job(job: SceneJob) -> SceneResult:
     return result
 
 
+def _probe(job: SceneJob, spec: VariantSpec) -> str:
+    """The derivation probe of a derived variant: relighting's, or mixing's for a multi-light job."""
+    noise = spec.noise_variance if spec.noisy else None
+    if _multi_light(job):
+        from ccnord_usd.render.mixing import mixing_probe
+
+        return mixing_probe(spec.lights_rgb, noise, spec.noise_seed)
+    from ccnord_usd.render.relight import derivation_probe
+
+    assert job.base is not None
+    return derivation_probe(job.base.rgb, spec.rgb, noise, spec.noise_seed)
+
+
 def _spec_fields(spec: VariantSpec) -> dict[str, Any]:
-    return {
+    fields = {
         "rgb": [format_float32(c) for c in spec.rgb],
         "noise_variance": repr(float(spec.noise_variance)) if spec.noisy else "0",
         "noise_seed": str(int(spec.noise_seed)) if spec.noisy else "",
     }
+    if spec.lights_rgb:  # issue 14; absent for one light (records keep their bytes)
+        fields["lights_rgb"] = [[format_float32(c) for c in rgb] for rgb in spec.lights_rgb]
+    return fields
 
 
-def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict]) -> dict:
+def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict], lights: dict[str, dict] | None = None) -> dict:
     """A scene's record.
 
     Stored entries of variants not in this run are kept only while their files exist; derived
@@ -484,7 +570,10 @@ def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict]) -> dic
             base = kept.get(str(e.get("derived_from")))
             if base is not None and base.get("sha256") == e.get("base_sha256"):
                 kept[n] = e
-    return {"format": RECORD_FORMAT, "scene": job.scene, "images": dict(sorted(kept.items()))}
+    record = {"format": RECORD_FORMAT, "scene": job.scene, "images": dict(sorted(kept.items()))}
+    if lights:  # issue 14: the per-light white renders the images derive from
+        record["light_renders"] = {n: e for n, e in sorted(lights.items()) if (out_dir / f"{n}.exr").is_file()}
+    return record
 
 
 # --------------------------------------------------------------------------- dataset outputs
@@ -493,13 +582,17 @@ def _scene_record(job: SceneJob, out_dir: Path, entries: dict[str, dict]) -> dic
 def ground_truth_csv(records: Iterable[dict]) -> str:
     """``ground_truth.csv`` text from scene records: one row per image, sorted by (scene, variant)."""
     rows = []
+    multi = any(e.get("lights_rgb") for record in records for e in record["images"].values())
     for record in records:
         for variant, e in record["images"].items():
-            rows.append((record["scene"], variant, e["file"], *e["rgb"], e["noise_variance"], e["noise_seed"]))
+            row = (record["scene"], variant, e["file"], *e["rgb"], e["noise_variance"], e["noise_seed"])
+            if multi:  # issue 14: every light's colour, "r g b;r g b" (the column only in multi-light datasets)
+                row += (";".join(" ".join(rgb) for rgb in e.get("lights_rgb", [e["rgb"]])),)
+            rows.append(row)
     rows.sort(key=lambda r: (r[0], r[1]))
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
+    writer.writerow(CSV_COLUMNS + (("lights",) if multi else ()))
     writer.writerows(rows)
     return buf.getvalue()
 
@@ -657,6 +750,7 @@ def render_dataset(
     gt_path = folder / "ground_truth.csv"
     atomic_write_text(gt_path, gt_text)
     images = {e["file"]: e["sha256"] for rec in records for e in rec["images"].values() if e.get("file")}
+    images.update({e["file"]: e["sha256"] for rec in records for e in rec.get("light_renders", {}).values()})
     record = {
         "format": RECORD_FORMAT,
         "storage_format": STORAGE_FORMAT,

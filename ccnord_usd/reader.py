@@ -30,6 +30,11 @@ Records are dicts with the keys
                     (then a read-only broadcast view, no memory per record)
 ``lights``          float64 (K, 3) every light's colour, the key light first ((1, 3) for one light)
 ``lit``             bool (H, W): some light reaches the pixel (multi-light scenes), else None
+``albedo``, ``shading``, ``depth``, ``normals``, ``instance_id``, ``class_id``
+                    the scene's intrinsic passes, present only when rendered (``ccnord render
+                    --passes``; :mod:`ccnord_usd.render.passes`, docs/passes.md): float32 (H, W, 3),
+                    (H, W), (H, W), (H, W, 3) and uint32 (H, W), (H, W); read-only, shared by the
+                    records of one scene
 
 Multi-light scenes (``ccnord generate --lights K``) store one white render per light,
 ``canonical_light0.exr`` .. beside ``canonical.exr``; a derived row is
@@ -388,7 +393,7 @@ class CCNordDataset:
     def record(self, entry: Entry) -> dict[str, Any]:
         """The record (dict) of one row."""
         image = self.image(entry)
-        return {
+        rec = {
             "image": image,
             "canonical": self.canonical(entry.scene),
             "illuminant": np.asarray(entry.rgb, dtype=np.float64),
@@ -404,6 +409,21 @@ class CCNordDataset:
             "lights": np.asarray(entry.lights or (entry.rgb,), dtype=np.float64),
             "lit": self.light_renders(entry.scene, len(entry.lights))[2] if entry.lights else None,
         }
+        rec.update(self.scene_passes(entry.scene))
+        return rec
+
+    def scene_passes(self, scene: str) -> dict[str, np.ndarray]:
+        """The scene's stored intrinsic passes under their record keys (read-only; one scene cached)."""
+        cached = self.__dict__.get("_passes_cache")
+        if cached is not None and cached[0] == scene:
+            return cached[1]
+        from ccnord_usd.render.passes import read_scene_passes
+
+        passes = read_scene_passes(self.root / "renders" / self.backend / scene)
+        for arr in passes.values():
+            arr.setflags(write=False)
+        self._passes_cache = (scene, passes)
+        return passes
 
     # ------------------------------------------------------------------ sequence protocol
 
@@ -436,6 +456,7 @@ class CCNordDataset:
         state = dict(self.__dict__)
         state["_cache"] = None  # each process reads its own canonical images
         state["_light_cache"] = None
+        state.pop("_passes_cache", None)
         return state
 
     def __repr__(self) -> str:

@@ -110,6 +110,7 @@ def export_dataset(
     backend: str = "vtk",
     force: bool = False,
     quiet: bool = False,
+    passes: str | None = None,
 ) -> dict:
     """Write the selected images to ``out/<scene>/<variant>.<ext>`` (see the module docstring).
 
@@ -165,6 +166,10 @@ def export_dataset(
     from ccnord_usd.exr import write_exr
     from ccnord_usd.render.pipeline import image_attributes
 
+    if passes:  # every requested pass file exists before anything is written
+        from ccnord_usd.render.passes import check_passes_rendered, parse_passes_option
+
+        check_passes_rendered(ds.root / "renders" / backend, ds.scenes(), parse_passes_option(passes))
     for entry in progress(ds.entries, total=len(ds), desc=f"export {fmt}", quiet=quiet):
         rel = f"{entry.scene}/{entry.variant}{ext}"
         path = out_dir / rel
@@ -183,6 +188,12 @@ def export_dataset(
         written += 1
         if written % 64 == 0:  # resume record every 64 files (files not in it are rewritten)
             atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
+    if passes:  # intrinsic passes, as EXR whatever the format (ccnord_usd.render.passes.export_passes)
+        from ccnord_usd.render.passes import export_passes, parse_passes_option
+
+        for scene in ds.scenes():
+            w, s = export_passes(ds.root / "renders" / backend / scene, out_dir, scene, parse_passes_option(passes), files, force)
+            written, skipped = written + w, skipped + s
     atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
     return {"out": str(out_dir), "format": fmt, "images": len(ds), "written": written, "skipped": skipped,
             "temporaries_removed": removed, "seconds": round(time.perf_counter() - t0, 3)}
@@ -190,7 +201,8 @@ def export_dataset(
 
 def run(args: argparse.Namespace) -> int:
     info = export_dataset(args.dataset, args.out, variants=args.variants, fmt=args.format, scenes=args.scenes,
-                          backend=args.backend, force=args.force, quiet=args.quiet or (args.json and not sys.stderr.isatty()))
+                          backend=args.backend, force=args.force, quiet=args.quiet or (args.json and not sys.stderr.isatty()),
+                          passes=args.passes)
     if args.json:
         print(json.dumps(info, sort_keys=True, indent=1))
     else:
@@ -215,6 +227,9 @@ def register(subparsers) -> None:
     p.add_argument("--format", choices=tuple(FORMATS), default="exr", help="exr (default) or png16")
     p.add_argument("--scenes", default=None, metavar="A:B", help="scene indices A (inclusive) to B (exclusive); either may be empty")
     p.add_argument("--backend", default="vtk", help="which renders (default vtk)")
+    p.add_argument("--passes", default=None, metavar="LIST",
+                   help="also write these rendered intrinsic passes per scene (all or albedo,shading,depth,normals,instance,class) "
+                        "as OUT/<scene>/<pass>.exr (always EXR)")
     p.add_argument("--force", action="store_true", help="rewrite existing files / write into a folder holding another export")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -135,6 +135,13 @@ def write_pass_exr(path: str | os.PathLike[str], data: np.ndarray, spec: PassSpe
             f.write(str(tmp))
 
 
+class _Plane:
+    """One channel's pixels, shaped like the OpenEXR binding's channel objects."""
+
+    def __init__(self, pixels: np.ndarray):
+        self.pixels = pixels
+
+
 def read_pass_exr(path: str | os.PathLike[str], name: str | None = None) -> np.ndarray:
     """Read a pass file written by :func:`write_pass_exr`.
 
@@ -161,6 +168,8 @@ def read_pass_exr(path: str | os.PathLike[str], name: str | None = None) -> np.n
         with OpenEXR.File(str(p)) as f:
             chans = f.channels()
             planes = []
+            if spec.channels == ("R", "G", "B") and "RGB" in chans:  # the binding groups R, G, B
+                chans = {c: _Plane(np.asarray(chans["RGB"].pixels)[..., i]) for i, c in enumerate("RGB")}
             for c in spec.channels:
                 if c not in chans:
                     raise InputError(f"{p}: pass file has no channel {c!r} (has {sorted(chans)})")
@@ -180,7 +189,11 @@ def exr_channel_types(path: str | os.PathLike[str]) -> dict[str, str]:
     import OpenEXR
 
     with OpenEXR.File(str(path)) as f:
-        return {c: np.asarray(ch.pixels).dtype.name for c, ch in f.channels().items()}
+        out = {}
+        for c, ch in f.channels().items():
+            for name in ("R", "G", "B") if c == "RGB" else (c,):  # the binding groups R, G, B
+                out[name] = np.asarray(ch.pixels).dtype.name
+        return out
 
 
 # --------------------------------------------------------------------------- declaration
@@ -489,3 +502,47 @@ def finish_scene_passes(job: Any, backend: Any, versions: dict[str, str], prior:
             return total.astype(np.float32), (1.0, 1.0, 1.0), sha
     section = render_scene_passes(job, backend, versions, prior, seconds, supplier)
     return {**record, "passes": section}
+
+
+def check_passes_rendered(render_dir: Path, scenes: list[str], names: tuple[str, ...]) -> None:
+    """Raise InputError naming the first scene pass file of ``names`` that is missing (before an export writes)."""
+    for scene in scenes:
+        for n in names:
+            src = Path(render_dir) / scene / PASS_SPECS[n].file_name
+            if not src.is_file():
+                raise InputError(f"{src}: pass {n!r} was not rendered for {scene} (ccnord render --passes {n})")
+
+
+def export_passes(scene_dir: Path, out_dir: Path, scene: str, names: tuple[str, ...], files: dict[str, str],
+                  force: bool = False) -> tuple[int, int]:
+    """Copy a scene's pass files into an export (``ccnord export --passes``): ``OUT/<scene>/<pass>.exr``.
+
+    Passes are always written as OpenEXR (float32 / UINT, ZIP: readable by every OpenEXR version),
+    whatever the export's image format: PNG cannot hold negative normals or 32-bit ids.  A file
+    already there with the hash in ``files`` is kept (resume).  Returns ``(written, skipped)``.
+
+    Raises
+    ------
+    InputError
+        When a requested pass was not rendered for the scene (names the missing file).
+    """
+    import OpenEXR
+
+    from ccnord_usd.hashing import sha256_file
+
+    written = skipped = 0
+    for n in names:
+        src = Path(scene_dir) / PASS_SPECS[n].file_name
+        if not src.is_file():
+            raise InputError(f"{src}: pass {n!r} was not rendered for {scene} (ccnord render --passes {n})")
+        rel = f"{scene}/{PASS_SPECS[n].file_name}"
+        dst = Path(out_dir) / rel
+        if not force and dst.is_file() and files.get(rel) == sha256_file(dst):
+            skipped += 1
+            continue
+        with OpenEXR.File(str(src)) as f:
+            header = {k: v for k, v in f.header().items() if isinstance(k, str) and k.startswith("ccnord:")}
+        write_pass_exr(dst, read_pass_exr(src, n), PASS_SPECS[n], header, compression="zip")
+        files[rel] = sha256_file(dst)
+        written += 1
+    return written, skipped

@@ -19,6 +19,9 @@ so replies never go there).  Requests:
     prepare the scene exactly as for ``render``, pack the textures into it, record the
     stage facts as custom properties of the scene (``ccnord_*``) and save it as the
     ``.blend`` file ``blend`` (``ccnord export-blend``); reply ``{"ok": true}``.
+``{"op": "passes", ...}`` (the render request's fields and more)
+    the intrinsic passes (albedo, depth, normals, instance ids) as multilayer EXR files;
+    see :mod:`worker_passes`.
 ``{"op": "quit"}``
     exit.
 
@@ -330,6 +333,11 @@ def main(argv: list[str]) -> int:
                 reply = render(req)
             elif op == "save_blend":
                 reply = save_blend(req)
+            elif op == "passes":  # intrinsic passes (issue 14): worker_passes.py beside this file
+                sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+                from worker_passes import render_passes
+
+                reply = render_passes(req, prepare_scene)
             else:
                 reply = {"ok": False, "error": f"unknown op {op!r}"}
         except Exception as exc:  # reported to the parent, the worker stays usable

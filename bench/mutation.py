@@ -74,7 +74,14 @@ MODULE_TESTS: dict[str, list[str]] = {
                  "pca", "lsrs", "bb_cc", "docc")},
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py"]
        for m in ("grayness_index", "msgp", "_grayness")},
-    "ccnord_usd/constancy/benchmark.py": ["tests/test_constancy_benchmark.py"],
+    # the in-process tests (the CLI ones run in subprocesses, which mutmut's per-test selection cannot see)
+    "ccnord_usd/constancy/benchmark.py": [f"tests/test_constancy_benchmark.py::test_{t}" for t in (
+        "exact_methods_on_scaled_canonical_images", "learning_baselines_are_cross_fitted_on_cluster_images",
+        "plugin_by_module_function_string", "image_with_nan_is_an_input_error",
+        "shared_per_image_work_gives_the_numbers_of_the_metric_functions",
+        "learning_baselines_are_fit_on_other_scenes_cluster_lights_only", "reports_in_process_every_column_by_hand",
+        "learned_baselines_folds_and_notes", "sample_quotas_by_largest_remainder_and_its_description",
+        "ground_truth_and_dataset_errors_in_process", "a_failing_plugin_is_an_input_error_and_images_are_read_only")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (

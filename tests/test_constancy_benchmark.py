@@ -388,3 +388,214 @@ def test_learning_baselines_are_fit_on_other_scenes_cluster_lights_only(dataset,
         want = sorted(tuple(np.round(r.rgb, 12)) for r in res.images if r.family == "cluster" and r.scene != missing)
         assert sorted(tuple(np.round(t, 12)) for t in truths) == want
     assert sorted(held_out) == scenes
+
+
+# --- in process, for mutation testing (issue 16): the reports recomputed by hand, the learned baselines'
+# folds and notes, the sample's quotas, the errors; small synthetic datasets, milliseconds to seconds each.
+
+
+def _gw_errors_by_hand(ds: Path) -> tuple[list[dict[str, str]], dict[tuple[str, str], dict[str, float]]]:
+    """Per test image (scene, variant): Gray World's unit estimate and its three errors, from the files."""
+    from ccnord_usd.constancy.methods import gray_world
+    from ccnord_usd.constancy.metrics import delta_e_corrected
+    from ccnord_usd.exr import read_exr
+
+    gt = _read_csv(ds / "renders" / "vtk" / "ground_truth.csv")
+    canon = {g["scene"]: read_exr(ds / g["file"])[0] for g in gt if g["variant"] == "canonical"}
+    out = {}
+    for g in gt:
+        if g["variant"] == "canonical":
+            continue
+        img, _ = read_exr(ds / g["file"])
+        truth = np.array([float(g["r"]), float(g["g"]), float(g["b"])])
+        est = np.asarray(gray_world(img), float)
+        est = est / np.linalg.norm(est)
+        out[(g["scene"], g["variant"])] = {
+            "est": est, "recovery": _angle(est, truth), "reproduction": _angle(truth / est, np.ones(3)),
+            "ciede2000": delta_e_corrected(img, est, truth, canon[g["scene"]]),
+            "noisy": float(g["noise_variance"]) > 0, "family": g["variant"].split("_")[0]}
+    return gt, out
+
+
+def test_reports_in_process_every_column_by_hand(dataset, tmp_path):
+    """benchmark.csv, per_image.csv and benchmark.md of an in-process run, each number recomputed from the
+    files (Gray World by its definition, the errors by their formulas, the statistics by hand)."""
+    import shutil
+
+    ds = tmp_path / "ds"
+    shutil.copytree(dataset, ds, ignore=shutil.ignore_patterns("reports"))
+    res = run_benchmark(ds, methods="gray_world,lch_ridge", workers=1)
+    assert set(res.reports) == {"csv", "markdown", "plot", "per_image"}
+    assert all(p.parent == ds / "reports" and p.is_file() for p in res.reports.values())
+    _, by_hand = _gw_errors_by_hand(ds)
+    keys = sorted(by_hand)
+    assert [(r.scene, r.variant) for r in res.images] == keys  # sorted by scene, then variant
+    per = [r for r in _read_csv(ds / "reports" / "per_image.csv") if r["method"] == "gray_world"]
+    assert [(r["scene"], r["variant"]) for r in per] == keys
+    # per_image.csv: estimate and errors with 6 decimals (rounding <= 5e-7; a few ulps of the float32 sums: 5e-6)
+    for row, key in zip(per, keys):
+        h = by_hand[key]
+        assert [float(row[c]) for c in ("est_r", "est_g", "est_b")] == pytest.approx(h["est"], abs=5e-6)
+        assert float(row["recovery"]) == pytest.approx(h["recovery"], abs=5e-6)
+        assert float(row["reproduction"]) == pytest.approx(h["reproduction"], abs=5e-6)
+        assert float(row["ciede2000"]) == pytest.approx(h["ciede2000"], abs=1e-4 + 1e-6)  # float32 bound
+        assert (float(row["noise_variance"]) > 0) == h["noisy"]
+    seconds = [float(r["seconds"]) for r in per]
+    rows = {(r["method"], r["metric"], r["subset"]): r for r in _read_csv(ds / "reports" / "benchmark.csv")}
+    assert len(rows) == 2 * 3 * 5
+    for metric in ("recovery", "reproduction", "ciede2000"):
+        for subset in SUBSETS:
+            vals = [by_hand[k][metric] for k in keys if subset in ("all", by_hand[k]["family"],
+                                                                    "noisy" if by_hand[k]["noisy"] else "clean")]
+            row = rows[("gray_world", metric, subset)]
+            tol = 5e-6 if metric != "ciede2000" else 1e-4 + 1e-6
+            for col, v in _stats(vals).items():
+                assert float(row[col]) == pytest.approx(v, abs=tol), (metric, subset, col)
+            # runtime: the mean of the per-image seconds (each rounded to 1e-6)
+            assert float(row["runtime_s"]) == pytest.approx(np.mean(seconds), abs=1e-6)
+    n_subset = {s: sum(1 for k in keys if s in ("all", by_hand[k]["family"], "noisy" if by_hand[k]["noisy"] else "clean"))
+                for s in SUBSETS}
+    assert [r["n"] for r in res.rows() if r["method"] == "gray_world" and r["metric"] == "recovery"] == \
+        [n_subset[s] for s in SUBSETS]
+    md = (ds / "reports" / "benchmark.md").read_text()
+    assert md.startswith(f"# Colour-constancy benchmark: ds (vtk renders)\n\n{len(keys)} test images from 3 scene(s): "
+                         + ", ".join(f"{s} {n_subset[s]}" for s in SUBSETS) + ". AE = recovery angular error")
+    for title in ("All test images", "Cluster illuminants (the 18 standard lights)",
+                  "Off-CTC illuminants (the 7 out-of-ordinary lights)", "Noise-free images", "Noisy images"):
+        assert f"\n### {title}\n\n| Method | AE mean |" in md
+    gw_lines = [ln for ln in md.splitlines() if ln.startswith("| GW |")]
+    assert len(gw_lines) == 5
+    for ln, subset in zip(gw_lines, SUBSETS):
+        cells = [c.strip() for c in ln.strip("|").split("|")][1:]
+        want = [rows[("gray_world", m, subset)][c] for m, cs in (
+            ("recovery", ("mean", "median", "trimean", "best25", "worst25")), ("reproduction", ("mean", "median")),
+            ("ciede2000", ("mean", "median", "best25", "worst25"))) for c in cs]
+        assert [float(c) for c in cells[:11]] == pytest.approx([float(w) for w in want], abs=5e-4 + 1e-6)
+        assert float(cells[11]) == pytest.approx(np.mean(seconds), abs=5e-4 + 1e-6)
+        assert cells[12] == "0.125"  # Table I's run time of Gray World
+    lch_line = next(ln for ln in md.splitlines() if ln.startswith("| LCH-Ridge |"))
+    assert lch_line.endswith("| \u2013 |")  # no Table I run time for our baseline
+    assert "\n### Learning-based baselines\n\n- LCH-Ridge: trained on cluster images only, 3-fold by scene; training " in md
+    assert "\n### Methods\n\n- GW (`gray_world`, traditional): Buchsbaum 1980; general_cc(0,1,0)\n- LCH-Ridge (`lch_ridge`, learning): " in md
+    assert "**Sample:**" not in md
+
+
+def test_learned_baselines_folds_and_notes(tmp_path):
+    """The learned baselines' k-fold by scene (k = min(5, scenes), scene i in fold i mod k) and what their
+    note says for one scene, for no cluster image, and when a fold has no cluster image elsewhere."""
+    from ccnord_usd.constancy import benchmark as B
+
+    assert B._folds(["s2", "s0", "s1", "s0"]) == {"s0": 0, "s1": 1, "s2": 2}
+    assert B._folds([f"s{i}" for i in range(7)]) == {f"s{i}": i % 5 for i in range(7)}
+    ds = write_synthetic_dataset(tmp_path / "seven", scenes=7, h=10, w=12)
+    res = run_benchmark(ds, methods="lch_ridge", write=False)
+    assert res.methods[0].note == "trained on cluster images only, 5-fold by scene"
+    one = write_synthetic_dataset(tmp_path / "one", scenes=1, h=10, w=12)
+    res = run_benchmark(one, methods="lch_ridge", write=False)
+    assert res.methods[0].note == "trained on this scene's cluster images (in-sample: only one scene)"
+    assert len(res.methods[0].errors["recovery"]) == len(VARIANTS)
+
+    def keep(ds: Path, rule) -> Path:
+        path = ds / "renders" / "vtk" / "ground_truth.csv"
+        rows = [r for r in _read_csv(path) if r["variant"] == "canonical" or rule(r)]
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        return ds
+
+    off = keep(write_synthetic_dataset(tmp_path / "off", scenes=2, h=10, w=12), lambda r: r["variant"].startswith("offctc"))
+    res = run_benchmark(off, methods="lch_ridge", write=False)
+    assert res.methods[0].note == "no cluster images in the dataset: trained on all images (in-sample)"
+    assert all(math.isfinite(x) for x in res.methods[0].errors["recovery"])
+    part = keep(write_synthetic_dataset(tmp_path / "part", scenes=2, h=10, w=12),
+                lambda r: r["scene"] == "scene_00001" or r["variant"].startswith("offctc"))
+    res = run_benchmark(part, methods="lch_ridge", write=False)
+    assert res.methods[0].note == ("trained on cluster images only, 2-fold by scene; 1 fold(s) had no cluster image "
+                                   "elsewhere and used all cluster images (partly in-sample)")
+    assert res.methods[0].training_s > 0 and len(res.methods[0].seconds) == len(res.images)
+
+
+def test_sample_quotas_by_largest_remainder_and_its_description(dataset):
+    from ccnord_usd.constancy.benchmark import read_ground_truth, stratified_sample
+
+    images, canonical = read_ground_truth(dataset / "renders" / "vtk")
+    assert sorted(canonical) == ["scene_00000", "scene_00001", "scene_00002"]
+    assert all(p is not None and p.name == "canonical.exr" for p in canonical.values())
+    # strata sizes 9, 3, 3, 3 (cluster clean/noisy, offctc clean/noisy) of 18; n = 4: quotas 2, 2/3, 2/3, 2/3
+    # -> floors 2, 0, 0, 0, the two largest remainders (tie: the strata that sort first) get one each
+    keep, info = stratified_sample(images, 4, seed=3)
+    got = {}
+    for i in keep:
+        got[images[i].stratum] = got.get(images[i].stratum, 0) + 1
+    assert got == {("-", "cluster", "clean"): 2, ("-", "cluster", "noisy"): 1, ("-", "offctc", "clean"): 1}
+    assert (info.n, info.total, info.seed) == (4, 18, 3)
+    assert info.strata == {("-", "cluster", "clean"): (2, 9), ("-", "cluster", "noisy"): (1, 3),
+                           ("-", "offctc", "clean"): (1, 3), ("-", "offctc", "noisy"): (0, 3)}
+    assert info.describe() == ("stratified sample of 4 of 18 test images (seed 3; strata setup/family/noise: "
+                               "-/cluster/clean 2 of 9, -/cluster/noisy 1 of 3, -/offctc/clean 1 of 3, "
+                               "-/offctc/noisy 0 of 3)")
+    all_, info = stratified_sample(images, 18)
+    assert all_ == list(range(18)) and info.strata[("-", "offctc", "noisy")] == (3, 3) and info.n == 18
+    for bad in (0, -2):
+        with pytest.raises(InputError, match=rf"--sample {bad}: must be >= 1"):
+            stratified_sample(images, bad)
+    res = run_benchmark(dataset, methods="gray_world", write=False, sample=4, sample_seed=3)
+    assert [(r.scene, r.variant) for r in res.images] == [(images[i].scene, images[i].variant) for i in keep]
+    assert res.sample == stratified_sample(images, 4, seed=3)[1]
+    assert run_benchmark(dataset, methods="gray_world", write=False).sample is None
+
+
+def test_ground_truth_and_dataset_errors_in_process(tmp_path, dataset):
+    from ccnord_usd.constancy.benchmark import read_ground_truth
+
+    with pytest.raises(InputError) as info:
+        run_benchmark(tmp_path / "missing", methods="gray_world", write=False)
+    assert str(info.value) == f"{tmp_path / 'missing'}: no such dataset folder"
+    with pytest.raises(InputError) as info:
+        run_benchmark(dataset, backend="blender", methods="gray_world", write=False)
+    assert str(info.value) == f"{dataset / 'renders' / 'blender'}: no renders for backend 'blender'"
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=10, w=12)
+    gt = ds / "renders" / "vtk" / "ground_truth.csv"
+    text = gt.read_text()
+    row = "scene_00000,cluster_09,"  # the variant cell only (the file name stays)
+    gt.write_text(text.replace(row, "scene_00000,cluster_18,"))
+    with pytest.raises(InputError) as info:
+        read_ground_truth(ds / "renders" / "vtk")
+    assert str(info.value) == f"{gt}: scene_00000: unknown variant 'cluster_18'"
+    for good in ("cluster_05", "cluster_10", "cluster_15", "offctc_03", "offctc_05"):
+        gt.write_text(text.replace(row, f"scene_00000,{good},"))
+        assert good in {r.variant for r in read_ground_truth(ds / "renders" / "vtk")[0]}
+    for bad in ("offctc_07", "cluster_1", "cluster_20", "xcluster_00", "cluster_00x"):
+        gt.write_text(text.replace(row, f"scene_00000,{bad},"))
+        with pytest.raises(InputError, match="unknown variant"):
+            read_ground_truth(ds / "renders" / "vtk")
+    gt.write_text("\n".join(text.splitlines()[:2]) + "\n")  # the canonical row only
+    with pytest.raises(InputError) as info:
+        read_ground_truth(ds / "renders" / "vtk")
+    assert str(info.value) == f"{gt}: no non-canonical images to evaluate"
+
+
+def test_a_failing_plugin_is_an_input_error_and_images_are_read_only(tmp_path, dataset, monkeypatch):
+    """A plug-in that raises (or writes into the image it is given) gets a one-line InputError naming it and
+    the image; a built-in that raises is a bug and propagates as it is."""
+    mod = tmp_path / "plug_mod_issue16.py"
+    mod.write_text(textwrap.dedent("""
+        import numpy as np
+        def boom(img, mask=None):
+            raise RuntimeError("kaputt")
+        def scribble(img, mask=None):
+            img[0, 0, 0] = 1.0
+            return np.ones(3)
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = sorted(_read_csv(dataset / "renders" / "vtk" / "ground_truth.csv"), key=lambda r: (r["scene"], r["variant"]))
+    first = next(r for r in first if r["variant"] != "canonical")
+    for fn in ("boom", "scribble"):
+        with pytest.raises(InputError) as info:
+            run_benchmark(dataset, methods=f"plug_mod_issue16:{fn}", write=False)
+        msg = str(info.value)
+        assert msg.startswith(f"estimator 'plug_mod_issue16:{fn}' failed on {dataset.resolve() / first['file']}: ")
+        assert "\n" not in msg
+    assert "kaputt" in str(pytest.raises(InputError, run_benchmark, dataset, methods="plug_mod_issue16:boom",
+                                         write=False).value)

@@ -377,3 +377,27 @@ def test_delta_e_float32_is_deterministic_and_independent_of_other_calls():
     first = delta_e_from_reference(ref, est)
     delta_e_from_reference(ref, np.array([0.2, 0.3, 1.0]))
     assert delta_e_from_reference(ref, est) == first == delta_e_corrected(img, est, LIGHT, can)
+
+
+def test_delta_e_without_a_canonical_is_the_plain_formula_over_the_lit_pixels():
+    """No canonical (issue 16): the truth-corrected image is the reference, so the score is the plain
+    formula (both corrections at the truth-corrected mean luminance); pixels darker than LUMINANCE_FLOOR of
+    the brightest truth-corrected pixel are left out (here 1e-6 of it: far below the floor)."""
+    _, img = _strip()
+    est = np.array([1.0, 0.8, 0.6])
+    for truth in (LIGHT, np.array([0.3, 1.0, 0.45])):
+        img_t = under(truth, _strip()[0]).astype(np.float64)
+        # float64 CIELAB/CIEDE2000 against the same formula in float64: round-off only (1e-12 relative)
+        assert delta_e_corrected(img_t, est, truth, dtype=np.float64) == pytest.approx(
+            _plain_delta_e(img_t, est, truth), rel=1e-12)
+        dark = img_t.copy()
+        dark[:, :10] *= 1e-6
+        assert delta_e_corrected(dark, est, truth, dtype=np.float64) == pytest.approx(
+            _plain_delta_e(dark[:, 10:], est, truth), rel=1e-12)
+    from ccnord_usd.constancy.metrics import reference_for
+    from ccnord_usd.constancy.ciede2000 import rec709_luminance
+
+    ref = reference_for(dark, truth, dtype=np.float64)
+    assert ref.idx.tolist() == list(range(10, dark.shape[1]))
+    t = truth / truth.max()
+    assert ref.target_y == pytest.approx(float(rec709_luminance(dark[0, 10:] / t).mean()), rel=1e-12)

@@ -91,18 +91,19 @@ def global_from_pixels(estimate: np.ndarray, lit: np.ndarray | None = None) -> n
 def angular_error_map(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Angle in degrees between ``estimate`` and ``truth`` at every pixel, float32 (H, W).
 
-    Either may be (3,) (the same colour everywhere) or (H, W, 3).  A pixel where either has norm 0
+    Either may be (3,) (the same colour everywhere) or (H, W, 3).  Computed in float64 (float32's
+    ``arccos`` just below 1 resolves only about 0.02 degrees).  A pixel where either has norm 0
     gets 90 degrees; the cosine is clipped to [-1, 1] before ``arccos``.
     """
-    e = np.asarray(estimate, dtype=np.float32)
-    t = np.asarray(truth, dtype=np.float32)
+    e = np.asarray(estimate, dtype=np.float64)  # float64: float32's arccos near 1 is 0.02 degrees coarse
+    t = np.asarray(truth, dtype=np.float64)
     if e.ndim == 1 and t.ndim == 1:
         raise ValueError("at least one of estimate and truth must be an (H, W, 3) map")
     dot = np.einsum("...c,...c->...", np.broadcast_to(e, np.broadcast_shapes(e.shape, t.shape)), t)
     ne = np.sqrt(np.einsum("...c,...c->...", e, e))
     nt = np.sqrt(np.einsum("...c,...c->...", t, t))
     denom = ne * nt
-    cos = np.divide(dot, denom, out=np.zeros(np.broadcast_shapes(np.shape(dot), np.shape(denom)), dtype=np.float32),
+    cos = np.divide(dot, denom, out=np.zeros(np.broadcast_shapes(np.shape(dot), np.shape(denom)), dtype=np.float64),
                     where=denom > 0)
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).astype(np.float32)
 

@@ -19,6 +19,10 @@ Every file is written atomically (temporary name, then rename); a rerun skips fi
 (resume after an interruption), and ``--force`` rewrites them.  ``OUT/export.json`` records what
 was exported (format, variants, scenes, and the SHA-256 of every file); an export into a folder
 whose ``export.json`` says another format or selection is refused without ``--force``.
+
+``--illuminant-map`` (issue 14) also writes each image's per-pixel ground truth (the reader's
+``illuminant_map``, :mod:`ccnord_usd.render.mixing`) as ``OUT/<scene>/<variant>_illuminant_map.exr``
+(float32 RGB EXR whatever the format; for a single-light image the constant light colour).
 """
 
 from __future__ import annotations
@@ -111,6 +115,7 @@ def export_dataset(
     force: bool = False,
     quiet: bool = False,
     passes: str | None = None,
+    illuminant_map: bool = False,
 ) -> dict:
     """Write the selected images to ``out/<scene>/<variant>.<ext>`` (see the module docstring).
 
@@ -148,6 +153,8 @@ def export_dataset(
         raise InputError(f"{out_dir}: export into the dataset folder or its renders/ is refused (choose another OUT)")
     ext = FORMATS[fmt]
     wanted = {"format": fmt, "variants": variants, "scenes": scenes or ":", "backend": backend, "dataset": str(ds.root)}
+    if illuminant_map:  # issue 14 (the key only when asked: other exports keep their record's bytes)
+        wanted["illuminant_map"] = True
     record_path = out_dir / EXPORT_RECORD
     prior: dict = {}
     if record_path.is_file():
@@ -188,6 +195,21 @@ def export_dataset(
         written += 1
         if written % 64 == 0:  # resume record every 64 files (files not in it are rewritten)
             atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
+    if illuminant_map:  # issue 14: the per-pixel ground truth of every image, float32 EXR
+        import numpy as np
+
+        for entry in ds.entries:
+            rel = f"{entry.scene}/{entry.variant}_illuminant_map.exr"
+            path = out_dir / rel
+            if not force and path.is_file() and files.get(rel) == sha256_file(path):
+                skipped += 1
+                continue
+            spec = VariantSpec(entry.variant, entry.rgb, entry.noise_variance or None, entry.noise_seed)
+            attrs = image_attributes(entry.scene, spec, backend, "illuminant_map", {})
+            attrs.pop("ccnord:options")
+            write_exr(path, np.ascontiguousarray(ds.illuminant_map(entry), dtype=np.float32), attrs)
+            files[rel] = sha256_file(path)
+            written += 1
     if passes:  # intrinsic passes, as EXR whatever the format (ccnord_usd.render.passes.export_passes)
         from ccnord_usd.render.passes import export_passes, parse_passes_option
 
@@ -202,7 +224,7 @@ def export_dataset(
 def run(args: argparse.Namespace) -> int:
     info = export_dataset(args.dataset, args.out, variants=args.variants, fmt=args.format, scenes=args.scenes,
                           backend=args.backend, force=args.force, quiet=args.quiet or (args.json and not sys.stderr.isatty()),
-                          passes=args.passes)
+                          passes=args.passes, illuminant_map=getattr(args, "illuminant_map", False))
     if args.json:
         print(json.dumps(info, sort_keys=True, indent=1))
     else:
@@ -230,6 +252,9 @@ def register(subparsers) -> None:
     p.add_argument("--passes", default=None, metavar="LIST",
                    help="also write these rendered intrinsic passes per scene (all or albedo,shading,depth,normals,instance,class) "
                         "as OUT/<scene>/<pass>.exr (always EXR)")
+    p.add_argument("--illuminant-map", action="store_true",
+                   help="also write each image's per-pixel ground-truth illuminant as OUT/<scene>/<variant>_illuminant_map.exr "
+                        "(float32; multi-light datasets, docs/multilight.md)")
     p.add_argument("--force", action="store_true", help="rewrite existing files / write into a folder holding another export")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -89,7 +89,7 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
     else:
         support, camera, light, composition = _compose(spec, pool, rng, layout, vertical_aperture)
 
-    return SceneDescription(
+    scene = SceneDescription(
         dataset_seed=spec.seed,
         index=index,
         setup=setup,
@@ -102,6 +102,11 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         generator_version=spec.generator_version,
         composition=composition,
     )
+    if getattr(spec, "lights", 1) > 1:  # issue 14: extra lights, their colours, exposure of the sum
+        from ccnord_usd.scene.lights import add_extra_lights
+
+        scene = add_extra_lights(spec, pool, scene)
+    return scene
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,9 @@ from ccnord_usd.spectral.grid import BAND_COUNT
 
 __all__ = ["weighted_sensitivities", "camera_response", "white_response"]
 
+#: Pixels per block of the band-by-band accumulation.
+_CHUNK = 16384
+
 
 def weighted_sensitivities(sensitivities: np.ndarray, spd: np.ndarray) -> np.ndarray:
     """``(31, 3)`` float64 ``S_c(lambda) E(lambda)``.
@@ -60,8 +63,11 @@ def camera_response(sensitivities: np.ndarray, spd: np.ndarray, reflectance: np.
         raise ValueError(f"reflectance must end in {BAND_COUNT} bands, got shape {r.shape}")
     flat = r.reshape(-1, BAND_COUNT)
     acc = np.zeros((flat.shape[0], 3), dtype=np.float64)
-    for k in range(BAND_COUNT):  # fixed order: bit-identical across runs and thread counts
-        acc += flat[:, k : k + 1].astype(np.float64, copy=False) * w[k]
+    for start in range(0, flat.shape[0], _CHUNK):  # chunks that stay in cache
+        part = flat[start : start + _CHUNK].astype(np.float64, copy=False)
+        out = acc[start : start + _CHUNK]
+        for k in range(BAND_COUNT):  # fixed order: bit-identical across runs and thread counts
+            out += part[:, k : k + 1] * w[k]
     return acc.reshape(*r.shape[:-1], 3).astype(dtype, copy=False)
 
 

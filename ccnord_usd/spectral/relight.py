@@ -14,7 +14,7 @@ Two ways to give ``R_x``:
 - palette indices and weights per pixel (``(H, W, K)`` each; a texel that mixes palette entries, as the
   texture generator does): the responses of the ``P`` palette spectra are computed once per (camera, SPD)
   (:class:`PaletteResponses`, ``P x 31 x 3`` multiply-adds) and each pixel is ``K`` gathers and
-  multiply-adds, in float64, in a fixed order;
+  multiply-adds per channel, in float64, in a fixed order;
 - spectra per pixel (``(H, W, 31)``): :func:`ccnord_usd.spectral.integrate.camera_response`.
 
 Both return float32 ``(H, W, 3)``; black shading gives 0, NaN shading propagates.  bench/bench_spectral.py
@@ -104,12 +104,20 @@ def relight_palette(shading: np.ndarray, indices: np.ndarray, weights: np.ndarra
     p = responses.responses.shape[0]
     if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= p):
         raise ValueError(f"palette index outside [0, {p})")
-    resp = responses.responses
-    acc = np.zeros((*s.shape, 3), dtype=np.float64)
-    for k in range(idx.shape[2]):  # K gathers, fixed order
-        acc += resp[idx[..., k]] * w[..., k, None].astype(np.float64, copy=False)
-    acc *= s[..., None].astype(np.float64, copy=False)
-    return acc.astype(np.float32)
+    shade = s.astype(np.float64, copy=False)
+    scaled = [np.multiply(w[..., k], shade, dtype=np.float64) for k in range(idx.shape[2])]  # shading folded in
+    picks = [np.ascontiguousarray(idx[..., k]) for k in range(idx.shape[2])]
+    out = np.empty((*s.shape, 3), dtype=np.float32)
+    for c in range(3):  # one channel at a time: 1-D gathers from the (P,) column are the fast path
+        column = np.ascontiguousarray(responses.responses[:, c])
+        acc = column.take(picks[0])
+        acc *= scaled[0]
+        for k in range(1, len(picks)):  # K gathers, fixed order
+            part = column.take(picks[k])
+            part *= scaled[k]
+            acc += part
+        out[..., c] = acc
+    return out
 
 
 def relight_spectra(shading: np.ndarray, spectra: np.ndarray, sensitivities: np.ndarray, spd: np.ndarray) -> np.ndarray:

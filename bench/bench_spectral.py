@@ -1,0 +1,88 @@
+"""Spectral relight cost at 1400x965 with 31 bands (issue 15 target: <= 0.2 s per image per core).
+
+Measures, single-threaded (OMP/OPENBLAS/MKL threads 1, set before numpy is imported):
+
+* ``palette_responses``: the per-(camera, SPD) precomputation over the whole palette (1,636 spectra);
+* ``relight_palette`` with K = 1, 2 and 3 palette entries per pixel (the per-image cost);
+* ``relight_spectra`` with a per-pixel (H, W, 31) spectrum (the general route, for comparison);
+
+on a synthetic frame (palette indices and weights from ``rng_for(0, 0, "bench-spectral")``, a shading ramp).
+Reports median, min and max wall and process-CPU seconds over ``--repeats`` and the machine (with its load average: the machine is shared).
+
+Run::
+
+    nice -n 5 .venv/bin/python bench/bench_spectral.py [--resolution 1400x965] [--repeats 7] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from bench._machine import machine_info  # noqa: E402
+
+
+def _time(fn, repeats: int) -> dict[str, float]:
+    fn()  # warm-up
+    ts, cpu = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        ts.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return {"median_s": round(statistics.median(ts), 4), "min_s": round(min(ts), 4), "max_s": round(max(ts), 4),
+            "cpu_median_s": round(statistics.median(cpu), 4), "cpu_min_s": round(min(cpu), 4), "cpu_max_s": round(max(cpu), 4)}
+
+
+def main(argv=None) -> int:
+    from ccnord_usd.rng import rng_for
+    from ccnord_usd.spectral import cameras, lights
+    from ccnord_usd.spectral.reflectances import load_palette_spectra
+    from ccnord_usd.spectral.relight import palette_responses, relight_palette, relight_spectra
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--resolution", default="1400x965")
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--camera", default="nikon-5100")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    w, h = (int(v) for v in args.resolution.lower().split("x"))
+    ps = load_palette_spectra()
+    cam = cameras.load_camera(args.camera)
+    spd = lights.measured_spd("FL11").values
+    rng = rng_for(0, 0, "bench-spectral")
+    shading = np.linspace(0.0, 1.0, w, dtype=np.float32)[None, :].repeat(h, axis=0)
+    results: dict[str, object] = {"resolution": [w, h], "bands": int(ps.spectra.shape[1]), "palette": int(ps.spectra.shape[0]),
+                                  "camera": cam.name, "spd": "FL11", "threads": 1}
+    results["palette_responses"] = _time(lambda: palette_responses(cam.sensitivities, spd, ps.spectra), args.repeats)
+    resp = palette_responses(cam.sensitivities, spd, ps.spectra)
+    for k in (1, 2, 3):
+        idx = rng.integers(0, ps.spectra.shape[0], size=(h, w, k)).astype(np.int32)
+        wts = (rng.random((h, w, k)) / k).astype(np.float32)
+        results[f"relight_palette_k{k}"] = _time(lambda: relight_palette(shading, idx, wts, resp), args.repeats)
+    spectra = ps.spectra[rng.integers(0, ps.spectra.shape[0], size=(h, w))].astype(np.float32)
+    results["relight_spectra_float32_input"] = _time(lambda: relight_spectra(shading, spectra, cam.sensitivities, spd), max(1, args.repeats // 2))
+    results["machine"] = machine_info()
+    text = json.dumps(results, indent=1)
+    print(text)
+    if args.json:
+        args.json.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -27,7 +27,8 @@ Records are dicts with the keys
                     :func:`ccnord_usd.render.mixing.illuminant_map`): ``sum_k w_k(x) L_k`` with ``w_k``
                     light ``k``'s share of the pixel's white-light luminance (equal shares where no
                     light reaches the pixel); for a single-light scene the constant ``illuminant``
-                    (then a read-only broadcast view, no memory per record)
+                    (then a read-only broadcast view, no memory per record); None for a multi-light
+                    scene rendered with ``--strategy render`` (no per-light renders)
 ``lights``          float64 (K, 3) every light's colour, the key light first ((1, 3) for one light)
 ``lit``             bool (H, W): some light reaches the pixel (multi-light scenes), else None
 ``albedo``, ``shading``, ``depth``, ``normals``, ``instance_id``, ``class_id``
@@ -208,7 +209,7 @@ def read_entries(dataset: Path, backend: str = "vtk") -> list[Entry]:
     for e in entries:
         if e.file is None and e.scene not in stored_canonical:
             raise InputError(f"{gt_path}: {e.scene} {e.variant} is derived but the scene stores no canonical image")
-        if e.lights:
+        if e.lights and e.file is None:  # a derived multi-light row needs every per-light render
             for k in range(len(e.lights)):
                 light_file = render_dir / e.scene / f"{_light_render_name(k)}.exr"
                 if not light_file.is_file():
@@ -357,8 +358,19 @@ class CCNordDataset:
         self._light_cache = (scene, renders, shares, lit)
         return renders, shares, lit
 
-    def illuminant_map(self, entry: Entry) -> np.ndarray:
-        """The row's per-pixel ground truth (float32 (H, W, 3); see the module docstring)."""
+    def has_light_renders(self, scene: str, count: int) -> bool:
+        """True when the scene's ``count`` per-light renders exist (strategy ``render`` stores none)."""
+        folder = self.root / "renders" / self.backend / scene
+        return all((folder / f"{_light_render_name(k)}.exr").is_file() for k in range(count))
+
+    def illuminant_map(self, entry: Entry) -> np.ndarray | None:
+        """The row's per-pixel ground truth (float32 (H, W, 3); see the module docstring).
+
+        None for a multi-light row whose scene has no per-light renders (rendered with
+        ``--strategy render``: each variant rendered whole, the lights' shares unknown).
+        """
+        if entry.lights and not self.has_light_renders(entry.scene, len(entry.lights)):
+            return None
         if entry.lights:
             from ccnord_usd.render.mixing import illuminant_map
 
@@ -407,7 +419,8 @@ class CCNordDataset:
             "file": str(entry.file) if entry.file is not None else None,
             "illuminant_map": self.illuminant_map(entry),
             "lights": np.asarray(entry.lights or (entry.rgb,), dtype=np.float64),
-            "lit": self.light_renders(entry.scene, len(entry.lights))[2] if entry.lights else None,
+            "lit": self.light_renders(entry.scene, len(entry.lights))[2]
+            if entry.lights and self.has_light_renders(entry.scene, len(entry.lights)) else None,
         }
         rec.update(self.scene_passes(entry.scene))
         return rec

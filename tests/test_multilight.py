@@ -286,3 +286,12 @@ def test_blender_mixes_two_lights_within_sampling_noise(tmp_path: Path) -> None:
     shares, _lit = light_shares(renders)
     w0, _white = _closed_form_map(48, 32, 15, np.arange(48))
     assert np.median(np.abs(shares[0, 15] - w0)) < 0.05
+
+
+def test_strategy_render_of_a_multi_light_dataset_has_no_per_pixel_truth(tmp_path: Path) -> None:
+    d = _generate(tmp_path / "d", 2, res="32x22")
+    assert main(["render", str(d), "--workers", "1", "--strategy", "render", "--variants", "canonical,cluster_01", "--json"]) == 0
+    assert not list((d / "renders" / "vtk").rglob("canonical_light*"))
+    rec = open_dataset(d)["scene_00000", "cluster_01"]
+    assert rec["stored"] and rec["illuminant_map"] is None and rec["lit"] is None
+    assert rec["lights"].shape == (2, 3)

@@ -162,9 +162,10 @@ def local_gray_world(image: np.ndarray, window: int | None = None) -> np.ndarray
 
 
 def scene_truth(ds, scene: str, variant: str) -> tuple[np.ndarray, np.ndarray] | None:
-    """The per-pixel ground truth and lit mask of one multi-light image of reader ``ds``; None for one light."""
+    """The per-pixel ground truth and lit mask of one multi-light image of reader ``ds``; None for one
+    light, or for a multi-light scene without per-light renders (``--strategy render``)."""
     entry = ds.entries[ds._index[(scene, variant)]]
-    if not entry.lights:
+    if not entry.lights or not ds.has_light_renders(scene, len(entry.lights)):
         return None
     _renders, _shares, lit = ds.light_renders(scene, len(entry.lights))
     return ds.illuminant_map(entry), lit

@@ -32,11 +32,21 @@ Conventions (every estimator in :mod:`ccnord_usd.constancy.methods` follows them
   A single channel may be 0 (a strongly coloured light really has a zero
   channel); :func:`ccnord_usd.constancy.metrics.von_kries_correct` guards the
   division.
+* Shared work (:func:`shared_image_work`): inside ``with shared_image_work(img):``
+  the intermediates that several estimators compute from the same read-only
+  image (float64 planes, saturation masks, Gaussian derivatives) are computed
+  once and reused (:func:`shared`); outside it every call computes its own.
+  The values are the same either way (the same functions on the same input):
+  sharing changes run time, never an estimate.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+from collections.abc import Callable, Hashable, Iterator
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -89,6 +99,96 @@ def _validated_and_peak(image: np.ndarray) -> tuple[np.ndarray, float]:
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
         raise InvalidImageError(f"image must hold real numbers, got dtype {arr.dtype}")
     return arr, _check_finite(arr)
+
+
+class SharedWork:
+    """The estimators' shared intermediates of one image (:func:`shared_image_work`).
+
+    A re-usable context manager: each ``with work:`` block makes it the active cache of
+    this thread / task; the values stay between blocks, so a caller can time every method
+    in its own block and still share.  ``values[key]`` holds what :func:`shared` computed.
+    """
+
+    __slots__ = ("image", "values", "_tokens")
+
+    def __init__(self, image: np.ndarray | None) -> None:
+        self.image = image
+        self.values: dict[Hashable, Any] = {}
+        self._tokens: list[contextvars.Token] = []
+
+    def __enter__(self) -> "SharedWork":
+        self._tokens.append(_ACTIVE.set(self if self.image is not None else None))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        _ACTIVE.reset(self._tokens.pop())
+
+    def clear(self) -> None:
+        """Drop the cached values (memory: about 200 MB for a 1400x965 image)."""
+        self.values.clear()
+
+
+_ACTIVE: contextvars.ContextVar[SharedWork | None] = contextvars.ContextVar("ccnord_shared_image_work", default=None)
+
+
+def shared_image_work(image: np.ndarray) -> SharedWork:
+    """Share the estimators' common intermediates of ``image``: ``with shared_image_work(img): ...``.
+
+    ``image`` must be a read-only ndarray (``image.flags.writeable`` False: the benchmark
+    makes its images read-only), so that what was computed from it stays true; a writeable
+    array shares nothing.  Only calls that receive this very object share (identity, not
+    equality).  Cached arrays are read-only.  The returned :class:`SharedWork` can be
+    entered again (``with work:``) and keeps its values until it is dropped or cleared.
+    """
+    arr = image if isinstance(image, np.ndarray) and not image.flags.writeable else None
+    return SharedWork(arr)
+
+
+def shared(image: object, key: Hashable, compute: Callable[[], Any]) -> Any:
+    """``compute()``, or its value cached for ``(image, key)`` inside :func:`shared_image_work`.
+
+    ``compute`` must be a pure function of ``image`` (and of the parameters in ``key``).
+    Arrays in the value (an array or a tuple holding arrays) are made read-only when cached;
+    callers must not modify what they get (copy first).
+    """
+    work = _ACTIVE.get()
+    if work is None or work.image is not image:
+        return compute()
+    if key not in work.values:
+        value = compute()
+        for v in value if isinstance(value, tuple) else (value,):
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+        work.values[key] = value
+    return work.values[key]
+
+
+def abs_planes64(image: np.ndarray) -> np.ndarray:
+    """Read-only :func:`as_linear_image` ``(image, planes=True)``: validated (3, H, W) float64 ``|I|``.
+
+    Shared within :func:`shared_image_work` (Gray World, Shades of Gray, BB-CC, GI and MSGP
+    use the same planes).  Do not modify the result.
+    """
+    return shared(image, "abs_planes64", lambda: as_linear_image(image, planes=True, negative="abs"))
+
+
+def signed_planes64(image: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Read-only :func:`as_planes64` ``(image, negative="keep")``: signed planes / 2**k, 2**k, the input.
+
+    Shared within :func:`shared_image_work` (the Gray-Edge family, Weighted Gray-Edge, LSRS).
+    Do not modify the planes.
+    """
+    return shared(image, "signed_planes64", lambda: as_planes64(image, negative="keep"))
+
+
+def saturated_input_pixels(image: np.ndarray, level: float | None, *, dilate: bool = False) -> np.ndarray:
+    """Read-only :func:`saturated_pixels` of the validated input at ``level`` (``dilate``: :func:`dilate33` of it).
+
+    Shared within :func:`shared_image_work`.  Do not modify the result.
+    """
+    if dilate:
+        return shared(image, ("saturated_dilated", level), lambda: dilate33(saturated_input_pixels(image, level).copy()))
+    return shared(image, ("saturated", level), lambda: saturated_pixels(validated_image(image), level))
 
 
 def apply_negative_policy(arr: np.ndarray, negative: str = NEGATIVE_POLICY) -> np.ndarray:

@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from ccnord_usd.atomic import atomic_path, atomic_write_text
+from ccnord_usd.constancy._image import shared_image_work
 from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.metrics import (
     delta_e_from_reference,
@@ -343,13 +344,15 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
         img, can = _load(job.root, job.backend, rec, job.ground_truth_sha256)
         img.setflags(write=False)  # one method cannot change the pixels the next one sees (issue 10)
         shared = _SharedImage(rec, img, can)
+        work = shared_image_work(img)  # intermediates common to several methods, computed once (issue 9)
         m = _ImageMeasurement({}, {})
         truth = pixelwise.scene_truth(_reader(job.root, job.backend, job.ground_truth_sha256), rec.scene, rec.variant) if rec.lights else None
         for sp in direct:
             assert sp.estimate is not None
             t0 = time.perf_counter()
             try:
-                raw = sp.estimate(img)
+                with work:
+                    raw = sp.estimate(img)
             except InputError:
                 raise
             except Exception as exc:

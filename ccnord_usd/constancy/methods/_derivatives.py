@@ -99,3 +99,41 @@ def second_order_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
     gxx += gyy
     gxx += gxy
     return np.sqrt(gxx, out=gxx)
+
+
+def _x_pass(image: np.ndarray, sigma: float, order: int) -> np.ndarray:
+    """gDer's first (along-row, x) correlation of every signed float64 plane of ``image`` (shared)."""
+    from ccnord_usd.constancy._image import shared, signed_planes64
+
+    def compute() -> np.ndarray:
+        planes = signed_planes64(image)[0]
+        return ndimage.correlate1d(planes, gder_kernel(sigma, order), axis=2, mode="nearest")
+
+    return shared(image, ("gder_x", float(sigma), int(order)), compute)
+
+
+def derivative_planes(image: np.ndarray, sigma: float, dx: int, dy: int, *, share: bool = True) -> np.ndarray:
+    """The (dy, dx)-th gDer derivative of every channel of ``image``: (3, H, W) float64.
+
+    The channels are those of :func:`ccnord_usd.constancy._image.signed_planes64` (signed,
+    divided by the power of two that puts the peak in [1, 2): exact), so a channel's
+    derivative is :func:`gaussian_derivative` of that plane, bit for bit (the same
+    correlations, one line at a time).  Inside
+    :func:`ccnord_usd.constancy._image.shared_image_work` the x-passes, and with ``share``
+    the result, are computed once per image: the 1st-order Gray-Edge, the 2nd-order
+    Gray-Edge and Weighted Gray-Edge use the same ones at sigma 2.  The result may be
+    read-only; do not modify it.  ``sigma > 0``; ``sigma = 0`` falls back to
+    :func:`gaussian_derivative` per channel (central differences), unshared.
+    """
+    from ccnord_usd.constancy._image import shared, signed_planes64
+
+    if not sigma > 0:
+        planes = signed_planes64(image)[0]
+        return np.stack([gaussian_derivative(planes[c], sigma, dx, dy) for c in range(planes.shape[0])])
+
+    def compute() -> np.ndarray:
+        return ndimage.correlate1d(_x_pass(image, sigma, dx), gder_kernel(sigma, dy), axis=1, mode="nearest")
+
+    if not share:
+        return compute()
+    return shared(image, ("gder", float(sigma), int(dx), int(dy)), compute)

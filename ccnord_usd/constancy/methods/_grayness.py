@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from ccnord_usd.constancy._image import as_linear_image
+from ccnord_usd.constancy._image import abs_planes64
 
 #: Replaces exact zeros before logarithms and in angle computations (MATLAB ``eps``).
 EPS = float(np.finfo(np.float64).eps)
@@ -45,9 +45,10 @@ def gray_pixel_planes(image: np.ndarray) -> np.ndarray:
     ``"abs"`` of :func:`~ccnord_usd.constancy._image.apply_negative_policy`,
     as van de Weijer's ``general_cc.m``); the reference gray-pixel code takes
     their logarithm and fails.  NaN / Inf raise
-    :class:`~ccnord_usd.constancy._image.InvalidImageError`.
+    :class:`~ccnord_usd.constancy._image.InvalidImageError`.  Inside
+    :func:`~ccnord_usd.constancy._image.shared_image_work` the planes are shared (read-only).
     """
-    return as_linear_image(image, planes=True, negative="abs")
+    return abs_planes64(image)
 
 
 def derivative_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:

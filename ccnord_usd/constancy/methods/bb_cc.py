@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_linear_image, as_mask, finish, saturation_keep
+from ccnord_usd.constancy._image import abs_planes64, as_mask, finish, saturation_keep
 
 
 def bb_cc(
@@ -39,14 +39,14 @@ def bb_cc(
     """BB-CC estimate (unit-norm RGB)."""
     if block_size < 1:
         raise ValueError(f"block_size must be >= 1, got {block_size}")
-    img = as_linear_image(image, planes=True)
+    img = abs_planes64(image)  # float64 |I|, read-only (shared)
     keep = as_mask(mask, img.shape[1:]) & saturation_keep(img, saturation_level, dilate=False)
     if not keep.any():
         keep[:] = True
     peak = float(img.max())
     if not peak > 0.0:
         return finish(np.zeros(3))
-    img *= 1.0 / peak
+    img = img * (1.0 / peak)
     b = int(block_size)
     h, w = keep.shape
     ph, pw = -h % b, -w % b

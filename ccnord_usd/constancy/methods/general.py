@@ -34,20 +34,17 @@ import math
 import numpy as np
 
 from ccnord_usd.constancy._image import (
-    apply_negative_policy,
-    as_linear_image,
-    as_scaled_planes,
+    abs_planes64,
     as_mask,
-    dilate33,
     finish,
     minkowski_mean,
     or_all,
     remove_border,
-    saturated_pixels,
+    saturated_input_pixels,
     saturation_keep,
-    validated_image,
+    validated_image_and_peak,
 )
-from ccnord_usd.constancy.methods._derivatives import gaussian_derivative, gradient_magnitude, second_order_magnitude
+from ccnord_usd.constancy.methods._derivatives import derivative_planes
 
 
 #: What the filtering path does with negative values before filtering: "keep" (signed), as general_cc.m.
@@ -100,10 +97,13 @@ def general_cc(
 
     Notes
     -----
-    With derivatives or smoothing (``njet > 0`` or ``sigma > 0``) the image is
-    filtered in float32 after division by its peak (statistics in float64;
-    about 1e-5 degrees from float64 filtering); Gray World / Shades of Gray /
-    White Patch work in float64.  Negative values: see the module docstring.
+    Everything runs in float64.  With derivatives or smoothing (``njet > 0`` or
+    ``sigma > 0``) the signed image divided by a power of two (exact) is filtered
+    (:func:`~ccnord_usd.constancy.methods._derivatives.derivative_planes`; shared with
+    the other Gray-Edge orders and Weighted Gray-Edge inside
+    :func:`~ccnord_usd.constancy._image.shared_image_work`; before 2026-12-16 this was
+    float32 planes divided by the peak, about 1e-5 degrees away).  Negative values:
+    see the module docstring.
 
     Returns
     -------
@@ -115,32 +115,38 @@ def general_cc(
         raise ValueError(f"Minkowski norm p must be > 0, got {p}")
     if sigma < 0:
         raise ValueError(f"sigma must be >= 0, got {sigma}")
-    if njet == 0 and sigma == 0:
-        # plain statistics: float64; the saturation test on the signed input, then |I| (general_cc's abs)
-        img = as_linear_image(image, planes=True, negative="keep")
-        sat = saturated_pixels(img.transpose(1, 2, 0), saturation_level)
-        apply_negative_policy(img, "abs")
-    else:
-        # Filtering: float32 planes divided by the peak (derivative squares cannot overflow),
-        # signed as in general_cc.m, which takes abs() of the filter output.
-        arr = validated_image(image)
-        sat = saturated_pixels(arr, saturation_level)  # on the input values, before any scaling
-        img, _ = as_scaled_planes(arr, negative=FILTER_NEGATIVE)
-    keep = as_mask(mask, img.shape[1:])
-    keep &= ~dilate33(sat)
+    arr, peak = validated_image_and_peak(image)
+    # The saturation test on the input values (signed, before any scaling), 3x3 dilated.
+    keep = as_mask(mask, arr.shape[:2])
+    keep &= ~saturated_input_pixels(image, saturation_level, dilate=True)
     keep = or_all(remove_border(keep, int(math.floor(sigma)) + 1))
-    if not (float(img.max()) > 0.0 or float(img.min()) < 0.0):
+    if not peak > 0.0:
         return finish(np.zeros(3))  # black image
     everything = bool(keep.all())
+    if njet == 0 and sigma == 0:
+        planes = abs_planes64(image)  # plain statistics of |I| (general_cc's abs)
+    elif njet == 0:
+        planes = derivative_planes(image, sigma, 0, 0, share=False)  # smoothed, signed; abs below
+    elif njet == 1:
+        gx, gy = derivative_planes(image, sigma, 1, 0), derivative_planes(image, sigma, 0, 1)
+    else:  # Lxx, Lyy, Lxy (the x-passes of Lyy and Lxy are the 1st order's, shared)
+        gxx = derivative_planes(image, sigma, 2, 0, share=False)
+        gyy = derivative_planes(image, sigma, 0, 2, share=False)
+        gxy = derivative_planes(image, sigma, 1, 1, share=False)
     est = np.empty(3)
     for c in range(3):
-        ch = img[c]
         if njet == 0:
-            data = gaussian_derivative(ch, sigma, 0, 0) if sigma > 0 else ch
-            data = np.abs(data)
-        elif njet == 1:
-            data = gradient_magnitude(ch, sigma)
-        else:
-            data = second_order_magnitude(ch, sigma)
+            data = planes[c] if sigma == 0 else np.abs(planes[c])
+        elif njet == 1:  # sqrt(Lx^2 + Ly^2)
+            data = gx[c] * gx[c]
+            data += gy[c] * gy[c]
+            np.sqrt(data, out=data)
+        else:  # sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2) (norm_derivative.m)
+            data = gxx[c] * gxx[c]
+            data += gyy[c] * gyy[c]
+            xy = gxy[c] * gxy[c]
+            xy *= 4.0
+            data += xy
+            np.sqrt(data, out=data)
         est[c] = minkowski_mean(data.ravel() if everything else data[keep], p)
     return finish(est)

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccnord_usd.constancy._image import as_mask, as_planes64, finish, saturated_pixels
+from ccnord_usd.constancy._image import as_mask, finish, saturated_pixels, signed_planes64
 
 
 def block_size(patch_size: int) -> int:
@@ -82,7 +82,7 @@ def lsrs(
     """
     if patch_size < 1:
         raise ValueError(f"patch_size must be >= 1, got {patch_size}")
-    img, _, arr = as_planes64(image, negative="keep")  # float64 / 2**k (exact), signed
+    img, _, arr = signed_planes64(image)  # float64 / 2**k (exact), signed; read-only (shared)
     if not float(img.max()) > 0.0:
         return finish(np.zeros(3))  # black (or everywhere negative) image
     if mask is not None or saturation_level is not None:
@@ -90,7 +90,7 @@ def lsrs(
         if saturation_level is not None:
             keep &= ~saturated_pixels(arr, saturation_level)
         if keep.any() and not keep.all():
-            img *= keep  # removed pixels count in neither the sums nor the block maxima
+            img = img * keep  # removed pixels count in neither the sums nor the block maxima
     s = block_size(patch_size)
     _, h, w = img.shape
     if s > min(h, w):

@@ -47,14 +47,15 @@ import numpy as np
 
 from ccnord_usd.constancy._image import (
     as_mask,
-    as_planes64,
     dilate33,
     finish,
     integer_power,
     or_all,
     remove_border,
+    shared,
+    signed_planes64,
 )
-from ccnord_usd.constancy.methods._derivatives import gaussian_derivative
+from ccnord_usd.constancy.methods._derivatives import derivative_planes
 
 _SQRT3 = math.sqrt(3.0)
 _INV_SQRT3 = 1.0 / math.sqrt(3.0)
@@ -69,9 +70,11 @@ class _ReferenceSaturation:
     and is then divided in place each iteration, as the reference does.
     """
 
-    def __init__(self, arr: np.ndarray, level: float, where: np.ndarray) -> None:
+    def __init__(self, arr: np.ndarray, level: float, where: np.ndarray, xmax: np.ndarray | None = None) -> None:
         self.arr, self.level, self.where = arr, float(level), where
-        self.xmax = arr.reshape(-1, 3).max(axis=0).astype(np.float64)  # per channel maximum of the input
+        if xmax is None:  # per channel maximum of the input (given by the caller when it has it)
+            xmax = arr.reshape(-1, 3).max(axis=0)
+        self.xmax = np.asarray(xmax, dtype=np.float64)
         self.divisors: list[np.ndarray] = []
         self.image: np.ndarray | None = None
 
@@ -95,6 +98,56 @@ class _ReferenceSaturation:
             return None
         out = dilate33(sat).ravel()[self.where]
         return None if out.all() else out
+
+
+#: Pixels per chunk of :func:`_edge_weights` (its temporaries, 128 kB each, stay in the L2 cache).
+WEIGHT_CHUNK = 16384
+
+
+def _edge_weights(
+    inv: np.ndarray, dx: np.ndarray, dy: np.ndarray, mag2: np.ndarray, wexp: float | None, out: np.ndarray
+) -> np.ndarray:
+    """One iteration's specular weights ``min(S^2 / |grad|^2, 1)^wexp`` of the image corrected by ``inv``.
+
+    Parameters
+    ----------
+    inv
+        (3,) float64 per-channel factors of the correction (1 / the cumulative estimate).
+    dx, dy, mag2
+        (3, N) float64 derivatives of the candidate pixels and their squared magnitudes
+        (``dx^2 + dy^2``, every pixel with some channel > 0).
+    wexp
+        Exponent of the squared ratio (``kappa p / 2``, or ``kappa / 2`` for ``p = inf``);
+        None: ``kappa = 0``, every weight 1.
+    out
+        (N,) float64 array the weights are written to (returned).
+
+    Notes
+    -----
+    ``S^2 = ((inv . dx)^2 + (inv . dy)^2) / 3`` and ``|grad|^2 = inv^2 . mag2`` per pixel
+    (``S <= |grad|`` by Cauchy-Schwarz; the cap at 1 only removes round-off).  Computed per
+    chunk of :data:`WEIGHT_CHUNK` pixels with the same element-wise operations as on whole
+    rows, so the chain of temporaries stays in cache instead of streaming ~15 full-size
+    arrays through memory per iteration (about 3x faster at 1400x965).
+    """
+    if wexp is None:
+        out.fill(1.0)
+        return out
+    inv2 = inv * inv
+    n = out.shape[0]
+    for a in range(0, n, WEIGHT_CHUNK):
+        b = min(a + WEIGHT_CHUNK, n)
+        s2 = inv @ dx[:, a:b]  # sum_c of the corrected derivatives (sqrt(3) S)
+        s2 *= s2
+        sy = inv @ dy[:, a:b]
+        sy *= sy
+        s2 += sy
+        s2 *= 1.0 / 3.0  # S^2 of the corrected image
+        grad2 = inv2 @ mag2[:, a:b]  # |grad|^2 of the corrected image
+        np.divide(s2, grad2, out=s2)  # grad2 > 0: zero gradients were dropped
+        np.minimum(s2, 1.0, out=s2)  # the weight is capped at 1
+        out[a:b] = integer_power(s2, wexp)
+    return out
 
 
 def weighted_gray_edge(
@@ -130,52 +183,69 @@ def weighted_gray_edge(
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
     if not p > 0:
         raise ValueError(f"Minkowski norm p must be > 0, got {p}")
-    img, _, arr = as_planes64(image, negative="keep")  # float64 / 2**k (exact), signed
+    img, scale, arr = signed_planes64(image)  # float64 / 2**k (exact), signed; read-only, shared
     h, w = arr.shape[:2]
-    base = or_all(remove_border(as_mask(mask, (h, w)), int(math.floor(sigma)) + 1))
-    # Derivatives of the candidate pixels (1-D float64 arrays), computed once.
+    border = int(math.floor(sigma)) + 1
+    base = or_all(remove_border(as_mask(mask, (h, w)), border))
+    # Derivatives of the candidate pixels (1-D float64 arrays), computed once.  Without a user
+    # mask the candidates are the rectangle inside the border: sliced, not boolean-indexed
+    # (the same pixels in the same order).
+    rect = mask is None and h > 2 * border and w > 2 * border
     dx = np.empty((3, int(base.sum())))
     dy = np.empty_like(dx)
-    for c in range(3):
-        dx[c] = gaussian_derivative(img[c], sigma, 1, 0)[base]
-        dy[c] = gaussian_derivative(img[c], sigma, 0, 1)[base]
+    for out, order in ((dx, (1, 0)), (dy, (0, 1))):
+        planes = derivative_planes(image, sigma, *order)  # shared with the 1st-order Gray-Edge
+        for c in range(3):
+            d = planes[c]
+            if rect:
+                out[c].reshape(h - 2 * border, w - 2 * border)[...] = d[border : h - border, border : w - border]
+            else:
+                out[c] = d[base]
+    # the input's channel maxima (exact: the planes are float64 / 2**k)
+    xmax = shared(image, "signed_planes64_max", lambda: img.reshape(3, -1).max(axis=1) * scale)
     del img
-    mag2 = dx * dx + dy * dy  # per channel squared edge strength
-    moving = mag2.max(axis=0) > 0.0  # zero gradients add nothing (the reference masks them: no 0/0)
+    # Per chunk of WEIGHT_CHUNK pixels (the temporaries stay in cache): squared edge strengths,
+    # then (scaled so that the strongest edge is 1: squares and powers cannot overflow) |grad I_c|^p.
+    n = dx.shape[1]
+    chunks = [slice(a, min(a + WEIGHT_CHUNK, n)) for a in range(0, n, WEIGHT_CHUNK)]
+    mag2 = np.empty_like(dx)  # per channel squared edge strength
+    for sl in chunks:
+        np.multiply(dx[:, sl], dx[:, sl], out=mag2[:, sl])
+        mag2[:, sl] += dy[:, sl] * dy[:, sl]
+    peak2 = np.maximum(np.maximum(mag2[0], mag2[1]), mag2[2])
+    moving = peak2 > 0.0  # zero gradients add nothing (the reference masks them: no 0/0)
     if not moving.any():
         return finish(np.zeros(3))  # no edges at all: nothing to weigh
+    top = float(peak2.max())
+    del peak2
     if not moving.all():
         dx, dy, mag2 = dx[:, moving], dy[:, moving], mag2[:, moving]
-    top = float(mag2.max())
-    dx *= 1.0 / math.sqrt(top)  # strongest edge 1: squares and powers cannot overflow
-    dy *= 1.0 / math.sqrt(top)
-    mag2 *= 1.0 / top
-    mag = np.sqrt(mag2)
+        n = dx.shape[1]
+        chunks = [slice(a, min(a + WEIGHT_CHUNK, n)) for a in range(0, n, WEIGHT_CHUNK)]
+    inv_top_sqrt, inv_top = 1.0 / math.sqrt(top), 1.0 / top
+    magp = np.empty_like(mag2)
+    for sl in chunks:
+        dx[:, sl] *= inv_top_sqrt
+        dy[:, sl] *= inv_top_sqrt
+        mag2[:, sl] *= inv_top
+        mag = np.sqrt(mag2[:, sl])
+        magp[:, sl] = mag if math.isinf(p) else integer_power(mag, p)
     if math.isinf(p):
-        magp, wexp = mag, kappa / 2.0  # the maximum of w |grad I_c|
+        wexp = kappa / 2.0  # the maximum of w |grad I_c|
     else:
-        magp = integer_power(mag, p)
         wexp = kappa * p / 2.0  # (w |grad I_c|)^p = min(S^2 / |grad|^2, 1)^(kappa p / 2) |grad I_c|^p
     # Where base pixels sit in the image, for the reference's saturation test (max == level, dilated).
     where = np.flatnonzero(base.ravel())
     if not moving.all():
         where = where[moving]
-    saturation = None if saturation_level is None else _ReferenceSaturation(arr, saturation_level, where)
+    saturation = None if saturation_level is None else _ReferenceSaturation(arr, saturation_level, where, xmax)
     ill = np.full(3, _INV_SQRT3)  # the previous iteration's estimate (white to start)
     total = np.ones(3)  # cumulative illuminant (product of the iterations' estimates)
     cos_tol = math.cos(math.radians(tolerance_deg))
+    wp = np.empty(dx.shape[1])  # the weights (w |grad I_c|)^p / |grad I_c|^p of one iteration, reused
     for _ in range(int(max_iterations)):
         inv = 1.0 / np.maximum(total, 1e-12)  # a zero channel of the estimate must not give inf
-        s2 = inv @ dx  # sum_c of the corrected derivatives (sqrt(3) S), one pass over the three rows
-        s2 *= s2
-        sy = inv @ dy
-        sy *= sy
-        s2 += sy
-        s2 *= 1.0 / 3.0  # S^2 of the corrected image
-        grad2 = (inv * inv) @ mag2  # |grad|^2 of the corrected image
-        np.divide(s2, grad2, out=s2)  # grad2 > 0: zero gradients were dropped
-        np.minimum(s2, 1.0, out=s2)  # the weight is capped at 1
-        wp = integer_power(s2, wexp) if kappa > 0 else np.ones_like(s2)
+        wp = _edge_weights(inv, dx, dy, mag2, wexp if kappa > 0 else None, wp)
         if saturation is not None:
             drop = saturation.drop(ill)
             if drop is not None:

@@ -195,12 +195,6 @@ def export_dataset(
         written += 1
         if written % 64 == 0:  # resume record every 64 files (files not in it are rewritten)
             atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
-    if passes:  # intrinsic passes, as EXR whatever the format (ccnord_usd.render.passes.export_passes)
-        from ccnord_usd.render.passes import export_passes, parse_passes_option
-
-        for scene in ds.scenes():
-            w, s = export_passes(ds.root / "renders" / backend / scene, out_dir, scene, parse_passes_option(passes), files, force)
-            written, skipped = written + w, skipped + s
     if illuminant_map:  # issue 14: the per-pixel ground truth of every image, float32 EXR
         import numpy as np
 

@@ -394,8 +394,12 @@ def test_backend_switch_on_an_existing_dataset(tmp_path):
     v, _ = read_exr(ds / "renders" / "vtk" / "scene_00000" / "canonical.exr")
     b, hdr = read_exr(ds / "renders" / "blender" / "scene_00000" / "canonical.exr")
     assert hdr["ccnord:backend"] == "blender" and b.shape == v.shape == (28, 40, 3)
-    # Same physics at bounces 0: the image means agree closely (per-pixel statistics: bench/bench_cross_backend.py).
-    assert abs(float(b.mean()) / float(v.mean()) - 1.0) < 0.05
+    # Same physics at bounces 0: the image means agree closely; per pixel (the README's 2 % promise):
+    # test_vtk_and_blender_agree_per_pixel_on_generated_scenes.  Tolerance 1 % per channel: the means of
+    # 1120 pixels average Cycles' per-pixel noise at 16 samples (~0.6 % mean abs, docs/blender_backend.md) and
+    # the two anti-aliasings of edges; measured -0.24 to -0.26 % here (a missing pi or falloff would be >> 1 %).
+    ratio = b.reshape(-1, 3).mean(axis=0) / v.reshape(-1, 3).mean(axis=0) - 1.0
+    assert np.all(np.abs(ratio) < 0.01), ratio
 
 
 def test_folders_of_killed_backends_are_removed(tmp_path):
@@ -415,3 +419,48 @@ def test_folders_of_killed_backends_are_removed(tmp_path):
         assert alive.exists()  # its process (our parent) still runs
     finally:
         alive.rmdir()
+
+
+def test_vtk_and_blender_agree_per_pixel_on_generated_scenes(tmp_path, monkeypatch):
+    """The README's cross-backend promise, per pixel (issue 16): VTK and Cycles at bounces 0 on generated
+    scenes, compared where ``bench/bench_cross_backend.py`` compares (lit in both, away from shadow and
+    silhouette edges found on a grey-material VTK render), relative difference ``blender / vtk - 1`` per pixel.
+
+    Tolerances (96x66, Cycles 64 samples, VTK supersampling 4; measured on two scenes of seed 3 at load ~7:
+    mean abs 0.77 / 1.35 %, median abs 0.33 / 0.72 %, mean signed -0.03 / -0.43 %, 78-82 % of pixels compared):
+
+    * mean abs <= 2 %: the README's promise itself (there measured at 350x241: 0.02-0.22 %; at this small
+      size each pixel integrates more texels, and the two renderers filter textures differently);
+    * median abs <= 1.5 %: Cycles noise at 64 samples is ~0.2 % mean abs (docs/blender_backend.md), texture
+      filtering adds up to ~0.7 % at 96x66; 1.5 % is 2x the worst measured;
+    * |mean signed| <= 1 %: no systematic offset (a wrong light normalisation, falloff or colour space
+      would shift every pixel by far more: pi is 214 %, a 10 % radius error ~20 %);
+    * compared >= 50 % of the pixels: the comparison cannot pass by masking most of the image out.
+    """
+    monkeypatch.syspath_prepend(str(REPO / "bench"))  # the benchmark's own definitions of "lit" and "edge"
+    from bench_cross_backend import edge_mask, lit, write_grey_override
+
+    from ccnord_usd.dataset import generate_dataset
+    from ccnord_usd.spec import spec_from_recipe
+
+    size = (96, 66)
+    generate_dataset(tmp_path / "ds", spec_from_recipe(3, 2, resolution=size), quiet=True)
+    vtk = get_backend("vtk")()
+    blender = get_backend("blender")()
+    try:
+        for stage in sorted((tmp_path / "ds" / "stages").glob("scene_*.usda")):
+            grey = write_grey_override(stage, tmp_path / f"{stage.stem}_grey.usda")
+            vopt = RenderOptions(supersampling=4, resolution=size)
+            v = vtk.render(stage, "canonical", vopt).astype(np.float64)
+            shading = vtk.render(grey, "canonical", vopt)
+            b = blender.render(stage, "canonical", RenderOptions(samples=64, bounces=0, resolution=size)).astype(np.float64)
+            keep = lit(v) & lit(b) & ~edge_mask(shading)
+            rel = b[keep] / v[keep] - 1.0  # per pixel and channel; lit(v) keeps v well above 0
+            where = f"{stage.name}: compared {keep.mean():.1%}, mean {rel.mean():.3%}, mean abs {np.abs(rel).mean():.3%}"
+            assert keep.mean() >= 0.5, where
+            assert np.abs(rel).mean() <= 0.02, where
+            assert np.median(np.abs(rel)) <= 0.015, where
+            assert abs(rel.mean()) <= 0.01, where
+    finally:
+        vtk.close()
+        blender.close()

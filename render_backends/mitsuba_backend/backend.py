@@ -27,6 +27,15 @@ How a render is made:
    repeat bit for bit, also across thread counts); integrator ``path`` with ``max_depth = options.bounces + 2`` (bounces 0: direct light).
 
 Aperture offsets other than 0 are refused (BackendError).
+
+Spectral stages (``mitsuba-spectral`` only; docs/spectral.md, "Spectral attributes"): a ``Material`` prim with
+``float[] ccnord:spectral:wavelengths`` (nm, increasing) and ``float[] ccnord:spectral:reflectance`` (in [0, 1])
+gets that reflectance spectrum instead of its RGB colour (constant-colour materials only), and the
+``SphereLight`` with ``ccnord:spectral:wavelengths`` and ``float[] ccnord:spectral:spd`` emits that SPD, scaled
+so that Mitsuba's own linear Rec.709 colour of it has largest channel 1 (as ``inputs:color``), times
+``I 2^e``.  Both are piecewise linear between the samples and 0 outside them.  RGB backends ignore the
+attributes (they render ``inputs:color`` and ``diffuseColor``, which a spectral stage should set to the
+spectra's colours).
 """
 
 from __future__ import annotations
@@ -59,6 +68,50 @@ def _import_mitsuba(variant: str):
     return mi, dr
 
 
+ATTR_WAVELENGTHS = "ccnord:spectral:wavelengths"
+ATTR_REFLECTANCE = "ccnord:spectral:reflectance"
+ATTR_SPD = "ccnord:spectral:spd"
+
+
+def _spectral_pairs(prim, values_attr: str, stage_path, upper: float | None) -> list[tuple[float, float]] | None:
+    """``[(nm, value), ...]`` from a prim's spectral attributes, or None when it has none."""
+    a_wl, a_v = prim.GetAttribute(ATTR_WAVELENGTHS), prim.GetAttribute(values_attr)
+    if not (a_v and a_v.HasAuthoredValue()):
+        return None
+    wl = np.asarray(a_wl.Get() if a_wl and a_wl.HasAuthoredValue() else [], dtype=np.float64)
+    v = np.asarray(a_v.Get(), dtype=np.float64)
+    where = f"{stage_path}: {prim.GetPath()}"
+    if wl.ndim != 1 or wl.size < 2 or wl.shape != v.shape:
+        raise BackendError(f"mitsuba backend: {where}: {values_attr} needs {ATTR_WAVELENGTHS} of the same length (>= 2)")
+    if not (np.all(np.isfinite(wl)) and np.all(np.isfinite(v)) and np.all(np.diff(wl) > 0) and v.min() >= 0):
+        raise BackendError(f"mitsuba backend: {where}: spectral samples must be finite, wavelengths increasing, values >= 0")
+    if upper is not None and v.max() > upper:
+        raise BackendError(f"mitsuba backend: {where}: {values_attr} above {upper:g}")
+    return [(float(a), float(b)) for a, b in zip(wl, v)]
+
+
+def read_spectral_attributes(stage_path, variant: str | None, scene: SceneData) -> tuple[dict[str, list], list | None]:
+    """(material path -> reflectance pairs, light SPD pairs or None) of a spectral stage (module docstring)."""
+    from render_backends.base import open_stage_with_variant
+
+    try:
+        stage = open_stage_with_variant(Path(stage_path), variant)
+    except ValueError as exc:
+        raise BackendError(str(exc)) from exc
+    materials: dict[str, list] = {}
+    for mesh in scene.meshes:
+        path = mesh.material.path
+        if not path or path in materials:
+            continue
+        pairs = _spectral_pairs(stage.GetPrimAtPath(path), ATTR_REFLECTANCE, stage_path, 1.0)
+        if pairs is not None:
+            if mesh.material.texture is not None:
+                raise BackendError(f"mitsuba backend: {stage_path}: {path}: a spectral reflectance on a textured material")
+            materials[path] = pairs
+    spd = _spectral_pairs(stage.GetPrimAtPath(scene.light.path), ATTR_SPD, stage_path, None)
+    return materials, spd
+
+
 class MitsubaBackend:
     """Mitsuba 3, variant ``scalar_rgb`` (see the module docstring)."""
 
@@ -67,12 +120,16 @@ class MitsubaBackend:
 
     def __init__(self) -> None:
         self._closed = False
+        self._spectral_materials: dict[str, list] = {}
+        self._spectral_light: list | None = None
         self.last_timings: dict[str, float] = {}
 
     # ------------------------------------------------------------------ scene translation
 
     def _bsdf(self, mi, mesh: MeshData) -> dict:
         mat = mesh.material
+        if mat.path in self._spectral_materials:
+            return {"type": "diffuse", "reflectance": {"type": "spectrum", "value": self._spectral_materials[mat.path]}}
         if mat.texture is None:
             colour = [float(c) for c in mat.diffuse_color]
             return {"type": "diffuse", "reflectance": {"type": "rgb", "value": colour}}
@@ -108,12 +165,22 @@ class MitsubaBackend:
         if not np.all(np.isfinite(intensity)) or intensity.min() < 0:
             raise BackendError(f"mitsuba backend: {scene.stage_path}: light intensity {intensity.tolist()} not finite and >= 0")
         as_point = light.radius <= 0.0 or (options.extra or {}).get("light") == "point"
+        power = 1.0 if as_point else 1.0 / (math.pi * light.radius**2)  # intensity -> radiance of the sphere
+        if self._spectral_light is not None:
+            import mitsuba as mi
+
+            wl, v = zip(*self._spectral_light)
+            peak = float(max(mi.spectrum_list_to_srgb(list(wl), list(v), bounded=False)))
+            if not peak > 0:
+                raise BackendError(f"mitsuba backend: {scene.stage_path}: light SPD has no visible power")
+            gain = float(light.intensity) * 2.0 ** float(light.exposure) * power / peak
+            value = {"type": "spectrum", "value": [(a, b * gain) for a, b in self._spectral_light]}
+        else:
+            value = {"type": "rgb", "value": [float(c) * power for c in intensity]}
         if as_point:
-            return {"type": "point", "position": [float(v) for v in light.position],
-                    "intensity": {"type": "rgb", "value": [float(v) for v in intensity]}}
-        radiance = intensity / (math.pi * light.radius**2)
+            return {"type": "point", "position": [float(v) for v in light.position], "intensity": value}
         return {"type": "sphere", "center": [float(v) for v in light.position], "radius": float(light.radius),
-                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [float(v) for v in radiance]}}}
+                "emitter": {"type": "area", "radiance": value}}
 
     def _sensor(self, mi, scene: SceneData, width: int, height: int, samples: int) -> dict:
         cam = scene.camera
@@ -151,6 +218,10 @@ class MitsubaBackend:
         except ValueError as exc:
             raise BackendError(str(exc)) from exc
         mi, dr = _import_mitsuba(self.variant)
+        if "spectral" in self.variant:
+            self._spectral_materials, self._spectral_light = read_spectral_attributes(stage_path, variant, scene)
+        else:
+            self._spectral_materials, self._spectral_light = {}, None
         t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:

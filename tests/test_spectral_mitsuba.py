@@ -1,0 +1,61 @@
+"""Spectral relight against Mitsuba's spectral transport on a chart stage of palette spectra (issue 15)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mitsuba")
+
+from ccnord_usd.spectral import cameras, lights  # noqa: E402
+from ccnord_usd.spectral.chart import ChartLayout, tile_index_image, write_chart_stage  # noqa: E402
+from ccnord_usd.spectral.reflectances import load_palette_spectra  # noqa: E402
+from ccnord_usd.spectral.relight import palette_responses, relight_palette  # noqa: E402
+from render_backends.base import BackendError, RenderOptions, get_backend  # noqa: E402
+
+RES = (48, 32)
+
+
+@pytest.fixture(scope="module")
+def chart(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("chart")
+    ps = load_palette_spectra()
+    layout = ChartLayout()
+    entries = (np.arange(12).reshape(3, 4) * 7 + 3) % len(ps.names)
+    spd = lights.measured_spd("FL11")
+    spectral, white = folder / "chart.usda", folder / "white.usda"
+    write_chart_stage(spectral, entries, ps.rgb[entries], ps.spectra[entries], spd.rgb, spd.values, RES, layout)
+    write_chart_stage(white, entries, np.ones((3, 4, 3)), None, (1.0, 1.0, 1.0), None, RES, layout)
+    shading = get_backend("mitsuba")().render(white, None, RenderOptions(samples=8))[..., 1]
+    reference = get_backend("mitsuba-spectral")().render(spectral, None, RenderOptions(samples=128))
+    index, clear = tile_index_image(layout, *RES)
+    return ps, entries, spd, shading, reference, index, clear, spectral
+
+
+def _predict(ps, entries, spd_values, shading, index):
+    resp = palette_responses(cameras.builtin_camera("cie1931-rec709").sensitivities, spd_values, ps.spectra)
+    on = index >= 0
+    return relight_palette(shading, np.where(on, entries.ravel()[np.maximum(index, 0)], 0), on.astype(np.float64), resp)
+
+
+def test_relight_matches_mitsuba_spectral_under_fl11(chart):
+    ps, entries, spd, shading, reference, index, clear, _ = chart
+    pred = _predict(ps, entries, spd.values, shading, index)
+    lit = clear & (pred.min(axis=-1) > 1e-4)
+    assert lit.sum() > 200
+    rel = (reference[lit] - pred[lit]) / pred[lit]
+    assert np.all(np.abs(rel.mean(axis=0)) < 0.03)  # bias (1024 samples, bench: <= 1.8 % per channel)
+    # the wrong light (CIE A instead of FL11) is far off: the comparison can fail
+    wrong = _predict(ps, entries, lights.measured_spd("A").values, shading, index)
+    bad = (reference[lit] - wrong[lit]) / wrong[lit]
+    assert np.abs(bad.mean(axis=0)).max() > 0.1
+
+
+def test_rgb_backends_ignore_spectral_attributes_and_spectral_one_uses_them(chart, tmp_path):
+    ps, entries, spd, _, reference, _, _, spectral = chart
+    rgb = get_backend("mitsuba")().render(spectral, None, RenderOptions(samples=8))
+    assert rgb.shape == reference.shape and np.abs(rgb.mean() / reference.mean() - 1) < 0.2
+    broken = tmp_path / "broken.usda"
+    broken.write_text(spectral.read_text().replace("float[] ccnord:spectral:spd = [", "float[] ccnord:spectral:spd = [-1, ", 1))
+    with pytest.raises(BackendError, match=str(broken)):
+        get_backend("mitsuba-spectral")().render(broken, None, RenderOptions(samples=1))

@@ -304,3 +304,92 @@ def test_mean_delta_e_rgb_shape_errors_are_named():
         mean_delta_e_rgb(np.ones((4, 3)), RGB_TO_XYZ_WHITE, np.ones((4, 3)))
     with pytest.raises(ValueError, match=r"^reference Lab shape \(3, 4\) differs from the pixels' \(3, 5\)$"):
         mean_delta_e_rgb(np.ones((3, 5)), RGB_TO_XYZ_WHITE, np.ones((3, 4)))
+
+
+def _sharma(lab1, lab2, k_l=1.0, k_c=1.0, k_h=1.0, h_bar=None):
+    """CIEDE2000 written out from Sharma, Wu & Dalal (2005), eqs. 2-22, in float64, for chromatic pairs
+    whose hues are not exactly opposite; ``h_bar`` (degrees) replaces the mean hue when it is known exactly."""
+    L1, a1, b1 = np.asarray(lab1, float).T
+    L2, a2, b2 = np.asarray(lab2, float).T
+    cab = 0.5 * (np.hypot(a1, b1) + np.hypot(a2, b2))
+    G = 0.5 * (1 - np.sqrt(cab**7 / (cab**7 + 25.0**7)))
+    ap1, ap2 = (1 + G) * a1, (1 + G) * a2
+    C1, C2 = np.hypot(ap1, b1), np.hypot(ap2, b2)
+    h1 = np.degrees(np.arctan2(b1, ap1)) % 360
+    h2 = np.degrees(np.arctan2(b2, ap2)) % 360
+    dh = h2 - h1
+    dh = np.where(dh > 180, dh - 360, np.where(dh < -180, dh + 360, dh))
+    hs = h1 + h2
+    hb = np.where(np.abs(h1 - h2) <= 180, hs / 2, np.where(hs < 360, (hs + 360) / 2, (hs - 360) / 2))
+    if h_bar is not None:
+        hb = np.full_like(hb, h_bar)
+    dL, dC = L2 - L1, C2 - C1
+    dH = 2 * np.sqrt(C1 * C2) * np.sin(np.radians(dh / 2))
+    Lb, Cb = 0.5 * (L1 + L2), 0.5 * (C1 + C2)
+    T = (1 - 0.17 * np.cos(np.radians(hb - 30)) + 0.24 * np.cos(np.radians(2 * hb))
+         + 0.32 * np.cos(np.radians(3 * hb + 6)) - 0.20 * np.cos(np.radians(4 * hb - 63)))
+    SL = 1 + 0.015 * (Lb - 50) ** 2 / np.sqrt(20 + (Lb - 50) ** 2)
+    SC = 1 + 0.045 * Cb
+    SH = 1 + 0.015 * Cb * T
+    RT = -np.sin(np.radians(2 * 30 * np.exp(-(((hb - 275) / 25) ** 2)))) * 2 * np.sqrt(Cb**7 / (Cb**7 + 25.0**7))
+    tl, tc, th = dL / (k_l * SL), dC / (k_c * SC), dH / (k_h * SH)
+    return np.sqrt(tl**2 + tc**2 + th**2 + RT * tc * th)
+
+
+def test_pure_hue_difference_is_divided_by_k_h():
+    """Mirror pairs (L, a, b) / (L, a, -b): a' (common G) and C' are equal, so dL = dC = 0 exactly and
+    CIEDE2000 = |dH'| / (k_H S_H) (the rotation term multiplies dC = 0): k_H = 2 halves it, k_L, k_C do nothing."""
+    x = np.array([[50.0, 10.0, 30.0], [40.0, -20.0, 15.0], [70.0, 35.0, -5.0]])
+    y = x * np.array([1.0, 1.0, -1.0])
+    one = delta_e_ciede2000(x, y)
+    assert (one > 1.0).all()
+    np.testing.assert_allclose(delta_e_ciede2000(x, y, k_h=2.0), one / 2, rtol=1e-14)
+    np.testing.assert_allclose(delta_e_ciede2000(x, y, k_h=0.5), one * 2, rtol=1e-14)
+    for kw in ("k_l", "k_c"):
+        np.testing.assert_allclose(delta_e_ciede2000(x, y, **{kw: 3.0}), one, rtol=1e-14)
+    np.testing.assert_allclose(one, _sharma(x, y), rtol=1e-12)
+
+
+def test_general_pairs_match_the_written_out_equations_to_round_off():
+    """Random chromatic pairs against Sharma's equations written out (float64, same order of magnitude of
+    round-off: 1e-12 relative; the module's rearranged T and dH' differ from them by ~1e-15 relative).
+    Mean hues far from 275 deg make the rotation term R_T tiny (exp(-z^2) with z^2 > 25): clamping z^2
+    there at float32's 25 instead of float64's 80 would move Delta E by ~1e-11 relative, which this sees."""
+    g = np.random.default_rng(21)
+    n = 3000
+    x = np.column_stack([g.uniform(20, 80, n), g.uniform(-60, 60, n), g.uniform(-60, 60, n)])
+    y = x + g.normal(0, 6, x.shape)
+    for k in ((1.0, 1.0, 1.0), (1.0, 1.0, 2.0), (2.0, 1.5, 0.7)):
+        ours = delta_e_ciede2000(x, y, k_l=k[0], k_c=k[1], k_h=k[2])
+        np.testing.assert_allclose(ours, _sharma(x, y, *k), rtol=1e-12)
+
+
+def test_mean_hue_exactly_zero_is_zero_not_360():
+    """(L, a, b) and (L', 2a, -2b): the a'b' vectors mirror each other about the a' axis, so h1' + h2' = 360
+    exactly and Sharma's rule gives h_bar' = (360 - 360) / 2 = 0.  At 0 the rotation term is exp(-(11)^2):
+    nothing; at 360 it would be exp(-(3.4)^2) (CIEDE2000 is not periodic there), a visible change."""
+    x = np.array([[50.0, 30.0, 40.0], [60.0, 12.0, 9.0]])
+    y = np.array([[55.0, 60.0, -80.0], [52.0, 24.0, -18.0]])
+    at0 = _sharma(x, y, h_bar=0.0)
+    at360 = _sharma(x, y, h_bar=360.0)
+    assert (np.abs(at360 - at0) > 1e-7).all()  # the two sides differ far beyond round-off
+    np.testing.assert_allclose(delta_e_ciede2000(x, y), at0, rtol=1e-12)
+    np.testing.assert_allclose(delta_e_ciede2000(y, x), at0, rtol=1e-12)
+
+
+def test_lab_planes_and_mean_delta_e_rgb_edge_sizes_and_messages():
+    from ccnord_usd.constancy.ciede2000 import RGB_TO_XYZ_WHITE, lab_planes, mean_delta_e_rgb
+
+    with pytest.raises(ValueError, match=r"^expected a 3x3 matrix, got shape \(2, 2\)$"):
+        lab_planes(np.ones((3, 4)), np.eye(2))
+    with pytest.raises(ValueError, match=r"^expected a 3x3 matrix, got shape \(3, 4\)$"):
+        mean_delta_e_rgb(np.ones((3, 4)), np.ones((3, 4)), np.ones((3, 4)))
+    # no pixels: NaN (a mean of nothing), without warnings
+    with np.errstate(all="raise"):
+        assert np.isnan(mean_delta_e_rgb(np.ones((3, 0)), RGB_TO_XYZ_WHITE, np.ones((3, 0))))
+    # one pixel: its own CIEDE2000
+    px = np.array([[0.4], [0.2], [0.1]])
+    ref = linear_rec709_to_lab(np.array([[0.3, 0.25, 0.2]])).T
+    one = mean_delta_e_rgb(px, RGB_TO_XYZ_WHITE, ref, dtype=np.float64)
+    assert one == pytest.approx(float(delta_e_ciede2000(linear_rec709_to_lab(px.T), ref.T)[0]), rel=1e-12)
+    assert one > 1.0

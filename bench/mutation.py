@@ -270,6 +270,64 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
         "positive weights on parallel a'b' hue vectors leave the direction of their sum (all that is used) unchanged; an achromatic colour's vector is 0 whatever its weight"),
 }
 
+# Judged on commit 54cfa981f0dd (ciede2000.py and metrics.py after the fused float32 CIEDE2000, issue 9).
+_C = "ccnord_usd.constancy.ciede2000.x_"
+_M = "ccnord_usd.constancy.metrics.x_"
+_WEIGHT = ("u1/u2 weight each unit a'b' hue vector in this branch (cross = 0: parallel hues or an achromatic colour; "
+           "exactly opposite ones are overwritten by _opposite_fix): any positive weight leaves the direction of "
+           "their sum (all that is used) unchanged, and an achromatic colour's vector is 0 whatever its weight")
+_PERIOD = "hb enters only through cos/sin: (hs + 360)/2 and (hs - 360)/2 differ by exactly 360 deg (same mean hue to round-off)"
+_FILL = "the fill value lands only on non-finite pixels, which `finite` then excludes from top, counted and everything after"
+EQUIVALENT.update({
+    **{f"{_C}_check_pixels__mutmut_{k}": ("m = np.asarray(matrix", "the matrix is cast to dtype on return: the "
+                                           "intermediate dtype (float64 or the caller's) holds the same values")
+       for k in (12, 14)},
+    **{f"{_C}_check_pixels__mutmut_{k}": ("px.astype(dtype", "the pixels are only read (every chunk's Lab is a new "
+                                           "array): a copy or a view give the same values") for k in (20, 22, 23)},
+    f"{_C}_ciede2000_planes__mutmut_51": ("(dot >= 0.0).astype(None)", "m is 0 or 1 exactly: products with it and the "
+                                          "float32 subtraction computed in float64 round to the same float32 values"),
+    f"{_C}_ciede2000_planes__mutmut_52": ("(dot > 0.0)", "at d = 0 both forms equal 2P (x^2 = P^2 - d^2 = P^2), to round-off"),
+    f"{_C}_ciede2000_planes__mutmut_65": ("np.finfo(None).tiny", "the floor only acts where P + |d| = 0 (an achromatic "
+                                          "colour), where cross = 0 makes the product 0 with any positive floor"),
+    **{f"{_C}_ciede2000_planes__mutmut_{k}": ("u1 = np.where", _WEIGHT) for k in (118, 120, 121, 122, 129, 130, 131)},
+    **{f"{_C}_ciede2000_planes__mutmut_{k}": ("u2 = np.where", _WEIGHT) for k in (139, 141, 142, 143, 150, 151, 152)},
+    f"{_C}_ciede2000_planes__mutmut_162": ("(c1 == 0.0) | (c2 == 0.0)", "with one colour achromatic dH' = 0, so h_bar "
+                                           "only enters S_H (divides 0) and R_T (multiplies dH' = 0)"),
+    f"{_C}_ciede2000_planes__mutmut_168": ("mc[grey] = 2.0", "only the direction of (mc, ms) is used: (2, 0) and (1, 0) "
+                                           "both give h_bar = 0"),
+    f"{_C}_ciede2000_planes__mutmut_172": ("(prod >= 0.0)", "prod = 0 means an achromatic colour, whose a'b' vector is 0, "
+                                           "so dot = 0 is not < 0"),
+    f"{_C}_ciede2000_planes__mutmut_174": ("(dot <= 0.0)", "cross = 0 and dot = 0 together need a zero a'b' vector, i.e. prod = 0"),
+    f"{_C}_ciede2000_planes__mutmut_175": ("(dot < 1.0)", "parallel same-direction hues with P < 1 then take the opposite-hue "
+                                           "path, which gives them dh' = 0 and h_bar' = h' too (|h1 - h2| = 0), to round-off"),
+    **{f"{_C}_ciede2000_planes__mutmut_{k}": ("np.minimum(z", "the clamp only keeps exp(-z^2) off subnormals (speed): "
+                                              "unclamped, or at 80/81 in float32, R_T changes by < 2e-11 of Delta E in "
+                                              "float32 (below its rounding) and < 1e-34 in float64")
+       for k in (289, 292, 293, 296)},
+    **{f"{_C}_ciede2000_planes__mutmut_{k}": ("and False", "k * s with k = 1.0 is s exactly") for k in (319, 328, 335)},
+    **{f"{_C}_ciede2000_planes__mutmut_{k}": ("np.sqrt(out", "a new array of the same values instead of in place (out "
+                                              "is not used afterwards)") for k in (355, 357)},
+    f"{_C}_lab_chunk__mutmut_3": ("f < _EPSILON", "CIE's f is continuous at epsilon: both branches give 6/29 there (to round-off)"),
+    **{f"{_C}_opposite_fix__mutmut_{k}": ("hb = np.where", _PERIOD) for k in (35, 41, 42, 44, 48)},
+    f"{_C}lab_planes__mutmut_23": ("stop = None", "each chunk then runs to the end and the next chunk overwrites the "
+                                   "overlap with the same values: only slower"),
+    **{f"{_C}mean_delta_e_rgb__mutmut_{k}": ("ref = np.asarray(reference_lab)", "the reference is only read: a copy or "
+                                             "a view give the same values") for k in (10, 12, 14)},
+    f"{_C}mean_delta_e_rgb__mutmut_23": ('float("NAN")', 'float() parses "NAN" as NaN too'),
+    **{f"{_M}reference_for__mutmut_{k}": ("reshape(-2, 3)", "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)")
+       for k in (16, 29)},
+    **{f"{_M}reference_for__mutmut_{k}": ("np.where(finite[:, None]", _FILL) for k in (53, 57, 63, 67)},
+    **{f"{_M}reference_for__mutmut_{k}": ("top", "top = 0 (a black reference): ref_y > 0 then counts nothing and the "
+                                          "fallback right after counts every finite pixel, as the else branch does")
+       for k in (72, 76)},
+    f"{_M}reference_for__mutmut_79": ("counted = None", "unreachable for finite luminances: with top > 0 the brightest "
+                                      "pixel always exceeds 1e-3 of top (only a float64 image whose luminance overflows "
+                                      "to Inf could get there)"),
+    f"{_M}reference_for__mutmut_85": ("astype(None)", "astype(None) is astype(float64)"),
+    f"{_M}reference_for__mutmut_107": ("y >= 0", "y = 0 with target_y > 0 means black counted test pixels: every "
+                                       "correction of them is unscaled (y = 0 in _correction_matrix) whatever target_y"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

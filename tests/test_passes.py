@@ -173,6 +173,15 @@ def test_class_table_covers_every_generator_kind_and_is_stable():
     assert len(set(CLASS_LABELS)) == len(CLASS_LABELS)
 
 
+def test_docs_class_table_is_the_code_table():
+    import re
+
+    text = (REPO / "docs" / "passes.md").read_text(encoding="utf-8")
+    table = text[text.index("| id | label |"):].split("\n\n", 1)[0]
+    pairs = re.findall(r"\| (\d+) \| ([a-z_]+)", table)
+    assert {int(i): label for i, label in pairs} == dict(enumerate(CLASS_LABELS))
+
+
 def test_instance_table_follows_the_stage_and_its_labels(dataset):
     from pxr import Usd, UsdGeom, UsdSemantics
 

@@ -199,3 +199,34 @@ def test_relight_is_deterministic_and_checks_input():
         relight_palette(shading, idx + len(ps.names), wts, resp)
     with pytest.raises(ValueError):
         relight_palette(shading[:5], idx, wts, resp)
+
+
+def test_chart_rendered_by_vtk_matches_spectral_relight_under_d65(tmp_path):
+    """Consistency target on a rendered scene: VTK's RGB canonical of a chart of palette entries against the
+    spectral relight of VTK's white shading render (observer -> Rec.709, D65): mean CIEDE2000 <= 0.5."""
+    from ccnord_usd.spectral.chart import ChartLayout, tile_index_image, write_chart_stage
+    from render_backends.base import RenderOptions, get_backend
+
+    ps = load_palette_spectra()
+    layout = ChartLayout()
+    entries = (np.arange(12).reshape(3, 4) * 131 + 5) % len(ps.names)
+    d65 = lights.measured_spd("D65")
+    w, h = 72, 48
+    write_chart_stage(tmp_path / "c.usda", entries, ps.rgb[entries], ps.spectra[entries], d65.rgb, d65.values, (w, h), layout)
+    write_chart_stage(tmp_path / "w.usda", entries, np.ones((3, 4, 3)), None, (1.0, 1.0, 1.0), None, (w, h), layout)
+    vtk = get_backend("vtk")()
+    canonical = vtk.render(tmp_path / "c.usda", None, RenderOptions(supersampling=1))
+    shading = vtk.render(tmp_path / "w.usda", None, RenderOptions(supersampling=1))[..., 1]
+    index, clear = tile_index_image(layout, w, h)
+    on = index >= 0
+    obs = cameras.builtin_camera("cie1931-rec709")
+    pred = relight_palette(shading, np.where(on, entries.ravel()[np.maximum(index, 0)], 0), on.astype(np.float64),
+                           palette_responses(obs.sensitivities, d65.values, ps.spectra))
+    sel = clear & (canonical.max(axis=-1) > 1e-3)
+    assert sel.sum() > 500
+    de = delta_e_ciede2000(linear_rec709_to_lab(pred[sel]), linear_rec709_to_lab(canonical[sel]))
+    assert de.mean() <= 0.5
+    # a camera is not the observer: Nikon raw differs from the canonical image by far more
+    nikon = relight_palette(shading, np.where(on, entries.ravel()[np.maximum(index, 0)], 0), on.astype(np.float64),
+                            palette_responses(cameras.builtin_camera("nikon-5100").sensitivities, d65.values, ps.spectra))
+    assert delta_e_ciede2000(linear_rec709_to_lab(nikon[sel]), linear_rec709_to_lab(canonical[sel])).mean() > 2.0

@@ -9,8 +9,9 @@
    (target: ratio <= about sqrt(2), i.e. within the noise).
 3. Per-pixel ground truth cost at 1400x965 (``--gt-resolution``): per image the map
    ``sum_k w_k L_k`` from the scene's cached shares (what the reader does per record), and per
-   scene the shares themselves (read once per scene); median, min, max over ``--repeats``
-   (target <= 0.05 s per image).
+   scene the shares themselves (read once per scene); median, min, max over ``--repeats`` of wall
+   and process CPU seconds (target <= 0.05 s per image; on a shared machine the CPU seconds are the
+   fairer number).
 
 Run: ``nice -n 5 .venv/bin/python bench/bench_multilight.py [--blender] [--json OUT]``.
 """
@@ -123,20 +124,23 @@ def bench_gt_cost(root: Path, res: str, repeats: int, generator: str) -> dict:
         ds = open_dataset(d)
         entry = next(e for e in ds.entries if e.variant == "cluster_03")
         renders, _s, _l = ds.light_renders(entry.scene, lights)
-        per_scene, per_image = [], []
+        per_scene, per_image, per_image_cpu = [], [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
             shares, lit = light_shares(renders)
             per_scene.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             m = illuminant_map(shares, entry.lights)
             per_image.append(time.perf_counter() - t0)
+            per_image_cpu.append(time.process_time() - c0)
         assert m.shape == (*renders[0].shape[:2], 3)
         out[f"{lights}_lights"] = {
             "resolution": res,
             "map_per_image_s": {"median": statistics.median(per_image), "min": min(per_image), "max": max(per_image)},
+            "map_per_image_cpu_s": {"median": statistics.median(per_image_cpu), "min": min(per_image_cpu), "max": max(per_image_cpu)},
             "shares_per_scene_s": {"median": statistics.median(per_scene), "min": min(per_scene), "max": max(per_scene)},
-            "target_met": statistics.median(per_image) <= 0.05,
+            "target_met_wall": statistics.median(per_image) <= 0.05,
+            "target_met_cpu": statistics.median(per_image_cpu) <= 0.05,
         }
     return out
 

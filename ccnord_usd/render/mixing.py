@@ -215,16 +215,26 @@ def illuminant_map(shares: np.ndarray, colours) -> np.ndarray:
     """``sum_k shares[k] * L_k``: the per-pixel ground-truth illuminant, float32 (H, W, 3).
 
     ``shares`` from :func:`light_shares` (K, H, W); ``colours`` K linear RGB colours.  With K = 1
-    (shares all 1) it is the constant ``L_0``.
+    (shares all 1) it is the constant ``L_0``.  Computed per channel on whole planes, written into the
+    interleaved output (float32, the lights summed in their order: elementwise IEEE operations, so
+    the same bits on every machine); inner loops over three channels are what made a naive
+    broadcast four times slower.
     """
     c = np.asarray(colours, dtype=np.float32).reshape(-1, 3)
     s = np.asarray(shares, dtype=np.float32)
-    if s.shape[0] != c.shape[0]:
-        raise ValueError(f"{s.shape[0]} shares for {c.shape[0]} colours")
-    out = np.zeros((*s.shape[1:], 3), dtype=np.float32)
-    for k in range(c.shape[0]):
-        out += s[k][..., None] * c[k]
-    return out
+    if s.ndim != 3 or s.shape[0] != c.shape[0]:
+        raise ValueError(f"shares of shape {s.shape} for {c.shape[0]} colours (need (K, H, W))")
+    k, h, w = s.shape
+    flat = s.reshape(k, h * w)
+    out = np.empty((h * w, 3), dtype=np.float32)
+    tmp = np.empty(h * w, dtype=np.float32) if k > 1 else None
+    for ch in range(3):
+        col = out[:, ch]
+        np.multiply(flat[0], c[0, ch], out=col)
+        for j in range(1, k):
+            np.multiply(flat[j], c[j, ch], out=tmp)
+            np.add(col, tmp, out=col)
+    return out.reshape(h, w, 3)
 
 
 def read_light_colours(stage, where: str = "") -> tuple[tuple[float, float, float], ...]:

@@ -17,6 +17,9 @@ instance   .exr      id     UINT      1 + index of the gprim in :func:`instance_
                                       order; 0 background
 class      .exr      id     UINT      :data:`CLASS_LABELS` index of the gprim's
                                       ``SemanticsLabelsAPI:class`` label; 0 background
+direct     .exr      R G B  float32   opt-in: the canonical image's direct light
+indirect   .exr      R G B  float32   opt-in: its indirect light (direct + indirect =
+                                      canonical; 0 in VTK, which renders direct light only)
 =========  ========  ===============  ==================================================
 
 A backend renders ``albedo``, ``depth``, ``normals`` and ``instance`` (:data:`BACKEND_PASSES`);
@@ -35,11 +38,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The passes ``--passes all`` writes (the interface of issue 14), in the order they are written.
+ALL_PASSES: tuple[str, ...] = ("albedo", "shading", "depth", "normals", "instance", "class")
+
+#: Opt-in passes (named explicitly, not in ``all``: each costs a full lit render): the canonical image
+#: split into direct and indirect light (Cycles' diffuse direct / indirect passes; VTK renders direct
+#: light only, so its indirect pass is 0).
+SPLIT_PASSES: tuple[str, ...] = ("direct", "indirect")
+
 #: Every pass, in the order they are written and declared.
-PASS_NAMES: tuple[str, ...] = ("albedo", "shading", "depth", "normals", "instance", "class")
+PASS_NAMES: tuple[str, ...] = ALL_PASSES + SPLIT_PASSES
 
 #: The passes a backend itself renders (the others are derived from them).
-BACKEND_PASSES: tuple[str, ...] = ("albedo", "depth", "normals", "instance")
+BACKEND_PASSES: tuple[str, ...] = ("albedo", "depth", "normals", "instance", "direct", "indirect")
 
 
 @dataclass(frozen=True)
@@ -57,9 +68,11 @@ class PassSpec:
     data_type
         The ``UsdRenderVar.dataType`` token declaring it.
     source_name
-        The ``UsdRenderVar.sourceName`` (an AOV name, ``sourceType = "raw"``).
+        The ``UsdRenderVar.sourceName``: an AOV name, or a light path expression.
     description
         One line for the declaration's documentation.
+    source_type
+        The ``UsdRenderVar.sourceType``: ``raw`` (an AOV) or ``lpe``.
     """
 
     name: str
@@ -68,6 +81,7 @@ class PassSpec:
     data_type: str
     source_name: str
     description: str
+    source_type: str = "raw"
 
     @property
     def file_name(self) -> str:
@@ -87,6 +101,10 @@ PASS_SPECS: dict[str, PassSpec] = {
                          "1 + gprim index in stage traversal order (0: no geometry)"),
     "class": PassSpec("class", ("id",), "uint32", "uint", "class_id",
                       "index of the gprim's SemanticsLabelsAPI:class label in the class table (0: no geometry)"),
+    "direct": PassSpec("direct", ("R", "G", "B"), "float32", "color3f", "C<RD>L",
+                       "canonical image, light reflected once (diffuse) straight from the lights", "lpe"),
+    "indirect": PassSpec("indirect", ("R", "G", "B"), "float32", "color3f", "C<RD>.+L",
+                         "canonical image, light after more than one bounce (0 without bounces)", "lpe"),
 }
 
 #: The class-id table: index = id.  0 is the background (no geometry), 1 a gprim whose label is
@@ -117,7 +135,8 @@ def class_id(label: str | None) -> int:
 def parse_passes(text: str | Iterable[str] | None, where: str = "--passes") -> tuple[str, ...]:
     """The passes a ``--passes`` value asks for, in :data:`PASS_NAMES` order.
 
-    ``None``, ``""`` and ``"none"`` ask for none; ``"all"`` for every pass.
+    ``None``, ``""`` and ``"none"`` ask for none; ``"all"`` for :data:`ALL_PASSES` (plus any
+    :data:`SPLIT_PASSES` also named, e.g. ``"all,direct,indirect"``).
 
     Raises
     ------
@@ -130,12 +149,10 @@ def parse_passes(text: str | Iterable[str] | None, where: str = "--passes") -> t
     tokens = [t for t in tokens if t]
     if not tokens or tokens == ["none"]:
         return ()
-    if "all" in tokens:
-        return PASS_NAMES
-    bad = [t for t in tokens if t not in PASS_NAMES]
+    bad = [t for t in tokens if t not in PASS_NAMES and t != "all"]
     if bad:
         raise ValueError(f"{where}: unknown pass {bad[0]!r} (use all, none or any of {', '.join(PASS_NAMES)})")
-    return tuple(p for p in PASS_NAMES if p in tokens)
+    return tuple(p for p in PASS_NAMES if p in tokens or ("all" in tokens and p in ALL_PASSES))
 
 
 def backend_passes_for(passes: Iterable[str]) -> tuple[str, ...]:

@@ -28,6 +28,7 @@ import pytest
 from ccnord_usd.errors import InputError
 from render_backends.base import RenderOptions
 from render_backends.passes import (
+    ALL_PASSES,
     CLASS_LABELS,
     PASS_NAMES,
     PASS_SPECS,
@@ -145,7 +146,7 @@ def _plane_depth_closed_form(m: np.ndarray, width: int, height: int, h_ap: float
 
 
 def test_parse_passes_names_all_none_and_errors():
-    assert parse_passes("all") == PASS_NAMES
+    assert parse_passes("all") == ALL_PASSES and parse_passes("direct,all") == (*ALL_PASSES, "direct")
     assert parse_passes(None) == () and parse_passes("none") == () and parse_passes("") == ()
     assert parse_passes("class,depth,albedo") == ("albedo", "depth", "class")
     with pytest.raises(ValueError, match=r"--passes: unknown pass 'colour'"):
@@ -314,6 +315,30 @@ def test_blender_and_vtk_passes_agree_on_a_generated_scene(dataset, vtk, blender
     assert rel.mean() <= 0.02 and np.median(rel) <= 0.01 and np.abs(ratio - 1).max() <= 0.01
 
 
+@needs_blender
+def test_blender_direct_plus_indirect_is_the_canonical_image(dataset, blender):
+    from render_backends.blender_backend.passes import render_passes
+
+    opts = RenderOptions(resolution=(48, 34), samples=8, bounces=2)
+    p = render_passes(blender, _stage(dataset), "canonical", opts, ("direct", "indirect"))
+    canonical = blender.render(_stage(dataset), "canonical", opts)
+    assert np.array_equal(blender.last_split_combined, canonical)  # the split's render is the colour render
+    total = p["direct"].astype(np.float64) + p["indirect"]
+    lit = canonical > 1e-4
+    assert np.abs(total - canonical)[lit].max() <= 1e-5 * canonical[lit].max()
+    assert np.all(p["direct"] >= 0) and np.all(p["indirect"] >= 0)
+    assert 0.0 < p["indirect"].sum() / total.sum() < 0.5  # two bounces add light, less than the direct
+
+
+def test_vtk_split_is_direct_light_only(dataset, vtk):
+    from render_backends.vtk_backend.passes import render_passes
+
+    opts = RenderOptions(resolution=(40, 28), supersampling=1)
+    p = render_passes(vtk, _stage(dataset), "canonical", opts, ("direct", "indirect", "depth"))
+    assert np.array_equal(p["direct"], vtk.render(_stage(dataset), "canonical", opts))
+    assert not p["indirect"].any() and p["indirect"].shape == p["direct"].shape and p["depth"].shape == (28, 40)
+
+
 # --------------------------------------------------------------------------- the pipeline
 
 
@@ -337,16 +362,16 @@ def test_render_passes_files_declared_typed_hashed_and_read(dataset, tmp_path):
     assert "passes" not in plain_images and not any((plain / "renders/vtk/scene_00000").glob("albedo.exr"))
     # declared and typed as the declaration says
     declared = declared_passes(scene / "passes.usda")
-    assert sorted(declared) == sorted(PASS_NAMES)
+    assert sorted(declared) == sorted(ALL_PASSES)
     for name, decl in declared.items():
         spec = PASS_SPECS[name]
         path = scene / decl["file"]
-        assert path.is_file() and decl["dataType"] == spec.data_type and decl["sourceType"] == "raw"
+        assert path.is_file() and decl["dataType"] == spec.data_type and decl["sourceType"] == spec.source_type
         types = exr_channel_types(path)
         assert sorted(types) == sorted(decl["channels"]) and set(types.values()) == {decl["pixelType"]}
     images = json.loads((with_passes / "renders/vtk/images.json").read_text())
-    assert images["passes"] == list(PASS_NAMES)
-    for name in PASS_NAMES:
+    assert images["passes"] == list(ALL_PASSES)
+    for name in ALL_PASSES:
         assert f"renders/vtk/scene_00000/{name}.exr" in images["images"]
     assert "renders/vtk/scene_00000/passes.usda" in images["images"]
     manifest = json.loads((with_passes / "manifest.json").read_text())

@@ -50,7 +50,7 @@ PASSES_FORMAT = 1
 
 #: Prim names of the pass RenderProducts / RenderVars under /Render/Products and /Render/Vars.
 PRIM_NAMES = {"albedo": "Albedo", "shading": "Shading", "depth": "Depth", "normals": "Normals",
-              "instance": "InstanceId", "class": "ClassId"}
+              "instance": "InstanceId", "class": "ClassId", "direct": "DiffuseDirect", "indirect": "DiffuseIndirect"}
 
 #: Backends' pass renderers, ``module:function(backend, stage_path, variant, options, names)``.
 #: A third-party backend may instead have a ``render_passes(stage_path, variant, options, names)`` method.
@@ -204,7 +204,7 @@ def write_passes_layer(layer_path: Path, stage_path: Path, passes: tuple[str, ..
 
     One ``RenderProduct`` per pass under ``/Render/Products`` (``productName`` = the pass file,
     relative to the layer's folder) ordering one ``RenderVar`` under ``/Render/Vars`` with the
-    pass's ``dataType``, ``sourceName`` and ``sourceType = "raw"``, plus ``ccnord:pass:channels``
+    pass's ``dataType``, ``sourceName`` and ``sourceType`` (``raw``; ``lpe`` for the direct/indirect split), plus ``ccnord:pass:channels``
     (the EXR channel names) and ``ccnord:pass:pixelType`` (``float32`` or ``uint32``).  The
     products are appended to ``/Render/Settings.products``.  The sublayer path is relative, so a
     dataset folder stays relocatable.  Written atomically; same inputs give the same bytes.
@@ -243,7 +243,7 @@ def write_passes_layer(layer_path: Path, stage_path: Path, passes: tuple[str, ..
         var = Sdf.PrimSpec(rvars, prim_name, Sdf.SpecifierDef, "RenderVar")
         var.documentation = spec.description
         for attr_name, type_name, value in (("dataType", T.Token, spec.data_type), ("sourceName", T.String, spec.source_name),
-                                            ("sourceType", T.Token, "raw")):
+                                            ("sourceType", T.Token, spec.source_type)):
             a = Sdf.AttributeSpec(var, attr_name, type_name, Sdf.VariabilityUniform)
             a.default = value
         a = Sdf.AttributeSpec(var, "ccnord:pass:channels", T.StringArray, Sdf.VariabilityUniform, declaresCustom=True)
@@ -416,11 +416,11 @@ def pass_files(records: list[dict]) -> dict[str, str]:
 def read_scene_passes(scene_dir: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """The pass images stored in one scene folder, under the reader's record keys.
 
-    ``albedo``, ``shading``, ``depth``, ``normals`` (float32) and ``instance_id``, ``class_id``
-    (uint32), each present only when its file is there.
+    ``albedo``, ``shading``, ``depth``, ``normals``, ``direct``, ``indirect`` (float32) and
+    ``instance_id``, ``class_id`` (uint32), each present only when its file is there.
     """
     keys = {"albedo": "albedo", "shading": "shading", "depth": "depth", "normals": "normals",
-            "instance": "instance_id", "class": "class_id"}
+            "instance": "instance_id", "class": "class_id", "direct": "direct", "indirect": "indirect"}
     d = Path(scene_dir)
     return {keys[n]: read_pass_exr(d / PASS_SPECS[n].file_name, n) for n in PASS_NAMES if (d / PASS_SPECS[n].file_name).is_file()}
 

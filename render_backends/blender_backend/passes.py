@@ -10,6 +10,11 @@ long-lived worker (docs/passes.md):
   camera frame here: ``n_cam = R^T n_world`` with ``R`` the camera's rotation, Blender's camera
   looking down its -Z with +Y up like USD's) and ``IndexOB`` (the instance id, set per object from
   :func:`render_backends.passes.instance_table`).  Background (IndexOB 0): depth and normals 0.
+
+The opt-in split (``direct``, ``indirect``) is one more render, first, with the lights on and the
+colour render's bounces, samples and filter: ``direct = DiffCol x DiffDir`` and ``indirect =
+DiffCol x DiffInd`` (Cycles keeps the diffuse light passes divided by the colour), so that for the
+project's Lambertian materials ``direct + indirect`` is the Combined image.
 """
 
 from __future__ import annotations
@@ -92,7 +97,8 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
         job_id = next(backend._jobs)
         layer = backend._workdir / f"job{job_id:06d}.usda"
         outputs = {"albedo": backend._workdir / f"job{job_id:06d}_albedo.exr",
-                   "geometry": backend._workdir / f"job{job_id:06d}_geometry.exr"}
+                   "geometry": backend._workdir / f"job{job_id:06d}_geometry.exr",
+                   "light": backend._workdir / f"job{job_id:06d}_light.exr"}
         write_override_layer(layer, stage_path, facts, variant)
         job = _job_message(facts, layer, outputs["albedo"], (width, height), options, extra, pixel_filter)
         job.update(op="passes", passes=list(names), outputs={k: str(v) for k, v in outputs.items()},
@@ -113,6 +119,14 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
             if "albedo" in names:
                 chans = _read_multilayer(outputs["albedo"])
                 out["albedo"] = np.ascontiguousarray(_channel(chans, "Diffuse Color", "RGB", outputs["albedo"]), dtype=np.float32)
+            if set(names) & {"direct", "indirect"}:  # Cycles: Combined = DiffCol x (DiffDir + DiffInd) here
+                chans = _read_multilayer(outputs["light"])
+                colour = _channel(chans, "Diffuse Color", "RGB", outputs["light"]).astype(np.float64)
+                for n, pass_name in (("direct", "Diffuse Direct"), ("indirect", "Diffuse Indirect")):
+                    if n in names:
+                        light = _channel(chans, pass_name, "RGB", outputs["light"]).astype(np.float64)
+                        out[n] = np.ascontiguousarray(colour * light, dtype=np.float32)
+                out["_combined"] = _channel(chans, "Combined", "RGB", outputs["light"])
             if set(names) & {"depth", "normals", "instance"}:
                 chans = _read_multilayer(outputs["geometry"])
                 index = _channel(chans, "Object Index", "X", outputs["geometry"])
@@ -140,4 +154,5 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
     for k, v in out.items():
         if v.shape[:2] != (height, width):
             raise BackendError(f"blender: {what}: {k} of shape {v.shape}, expected {(height, width)}")
+    backend.last_split_combined = out.pop("_combined", None)  # the light render's Combined (tests)
     return {n: out[n] for n in names}

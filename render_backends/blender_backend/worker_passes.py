@@ -2,14 +2,17 @@
 
 Request ``{"op": "passes", ...}``: the render request's fields plus ``instances`` (prim path ->
 instance id, from :func:`render_backends.passes.instance_table`), ``passes`` (which of
-``albedo``, ``depth``, ``normals``, ``instance``) and ``outputs`` (``albedo`` and ``geometry``:
-two multilayer OpenEXR paths).  The scene is prepared exactly as for a colour render
+``albedo``, ``depth``, ``normals``, ``instance``, ``direct``, ``indirect``) and ``outputs``
+(``albedo``, ``geometry`` and ``light``: multilayer OpenEXR paths).  The scene is prepared exactly as for a colour render
 (:func:`worker.prepare_scene`), every mesh object gets its instance id as ``pass_index`` (its
 prim path rebuilt from the object's parent chain, the importer naming objects after prims), the
-lights are switched off (no pass needs light), then Cycles renders:
+lights are switched off (except for the light render), then Cycles renders:
 
 * ``albedo`` -- the Diffuse Color pass (``DiffCol``) with the request's samples and pixel filter,
   so it is filtered over the pixel like the colour image;
+* ``light`` (only for the opt-in ``direct`` / ``indirect`` passes, rendered first, lights on, the
+  request's bounces, samples and filter: the colour render itself) -- Combined, Diffuse Color,
+  Diffuse Direct and Diffuse Indirect;
 * ``geometry`` -- one sample per pixel with a 0.01-pixel box filter (a point sample at the pixel
   centre, no anti-aliasing): ``Depth`` (distance along the camera axis, Blender units = metres after
   the importer's unit conversion), ``Normal`` (world space) and ``IndexOB`` (the pass index).
@@ -55,8 +58,6 @@ def render_passes(job: dict, prepare_scene) -> dict:
     instances = {str(k): int(v) for k, v in job["instances"].items()}
     seen: dict[int, str] = {}
     for obj in scene.objects:
-        if obj.type == "LIGHT":
-            obj.hide_render = True  # no pass needs light; Combined is not used
         if obj.type != "MESH":
             continue
         inst = _match(obj, instances)
@@ -77,9 +78,22 @@ def render_passes(job: dict, prepare_scene) -> dict:
     im.color_depth = "32"
     im.exr_codec = "ZIP"
     c = scene.cycles
-    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
     seconds = {"import": time.perf_counter() - t0}
     want = set(job["passes"])
+    if want & {"direct", "indirect"}:  # the colour render's settings, lights on, with the diffuse split
+        t = time.perf_counter()
+        vl.use_pass_diffuse_color = vl.use_pass_diffuse_direct = vl.use_pass_diffuse_indirect = True
+        vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = False
+        scene.render.filepath = job["outputs"]["light"]
+        bpy.ops.render.render(write_still=True)
+        if not os.path.isfile(job["outputs"]["light"]):
+            raise RuntimeError("Cycles finished but wrote no light-pass file")
+        vl.use_pass_diffuse_direct = vl.use_pass_diffuse_indirect = False
+        seconds["light"] = time.perf_counter() - t
+    for obj in scene.objects:
+        if obj.type == "LIGHT":
+            obj.hide_render = True  # no other pass needs light
+    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
     if "albedo" in want:
         t = time.perf_counter()
         vl.use_pass_diffuse_color = True

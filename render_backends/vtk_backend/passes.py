@@ -19,6 +19,9 @@ geometry, camera and textures), each with a fragment-shader replacement of VTK's
 
 Coverage (alpha) marks the background: depth, normals and ids are 0 there.  Lighting and shadows
 are not computed: these passes cost rasterisation and read-back only (bench/bench_passes.py).
+
+The opt-in split passes: VTK renders direct light only, so ``direct`` is the colour render itself
+(:meth:`VTKBackend.render`, one more full render) and ``indirect`` is 0.
 """
 
 from __future__ import annotations
@@ -75,13 +78,14 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
     stage_path, variant, options
         As for :meth:`VTKBackend.render` (``supersampling`` and ``resolution`` are honoured).
     names
-        Any of ``albedo``, ``depth``, ``normals``, ``instance``.
+        Any of ``albedo``, ``depth``, ``normals``, ``instance``, ``direct``, ``indirect``.
 
     Returns
     -------
     dict
         ``albedo`` (H, W, 3) float32; ``depth`` (H, W) float32 metres along the camera axis;
-        ``normals`` (H, W, 3) float32 unit camera-space normals; ``instance`` (H, W) uint32.
+        ``normals`` (H, W, 3) float32 unit camera-space normals; ``instance`` (H, W) uint32;
+        ``direct`` (H, W, 3) the colour render, ``indirect`` zeros of its shape.
         Background pixels are 0 in all of them.  ``backend.last_timings`` gets the seconds.
 
     Raises
@@ -103,6 +107,14 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
     s = int(options.supersampling)
     if s < 1 or s != options.supersampling:
         raise BackendError(f"vtk backend: supersampling must be a positive integer, got {options.supersampling!r}")
+    split = {}
+    if "direct" in names or "indirect" in names:  # direct light only: the colour render is all of it
+        image = backend.render(stage_path, variant, options)
+        split = {"direct": image, "indirect": np.zeros_like(image)}
+        names_raster = tuple(n for n in names if n not in split)
+        if not names_raster:
+            return {n: split[n] for n in names}
+        return {**render_passes(backend, stage_path, variant, options, names_raster), **{n: split[n] for n in names if n in split}}
     t0 = time.perf_counter()
     scene = read_scene(stage_path, variant, texture_loader=backend._textures.load)
     width, height = options.resolution or scene.resolution

@@ -59,3 +59,27 @@ def test_rgb_backends_ignore_spectral_attributes_and_spectral_one_uses_them(char
     broken.write_text(spectral.read_text().replace("float[] ccnord:spectral:spd = [", "float[] ccnord:spectral:spd = [-1, ", 1))
     with pytest.raises(BackendError, match=str(broken)):
         get_backend("mitsuba-spectral")().render(broken, None, RenderOptions(samples=1))
+
+
+def test_spectral_overlay_gives_each_variant_an_spd(tmp_path):
+    """The overlay leaves RGB composition alone and mitsuba-spectral renders the fitted SPD of 'orange'."""
+    import math
+
+    from ccnord_usd.errors import InputError
+    from ccnord_usd.spectral.overlay import write_spectral_overlay
+    from render_backends.usd_scene import read_scene
+
+    example = __import__("pathlib").Path(__file__).resolve().parent.parent / "stages" / "examples" / "plane_point_light.usda"
+    out = tmp_path / "plane_spectral.usda"
+    assert write_spectral_overlay(example, out) == {"canonical": "canonical:D65", "orange": "fit:orange"}
+    assert read_scene(out, "orange").light.color == read_scene(example, "orange").light.color
+    img = get_backend("mitsuba-spectral")().render(out, "orange", RenderOptions(samples=32, resolution=(48, 32)))
+    ys, xs = np.mgrid[0:32 * 4, 0:48 * 4].astype(np.float64)
+    half_w = 0.5 * 36.0 / 35.0 * 3.0
+    x = ((xs + 0.5) / (48 * 4) * 2 - 1) * half_w
+    y = -((ys + 0.5) / (32 * 4) * 2 - 1) * half_w * 32 / 48
+    closed = (0.8 / math.pi * float(np.float32(3.14159265)) / (1 + x**2 + y**2) ** 1.5).reshape(32, 4, 48, 4).mean(axis=(1, 3))
+    ratio = img.reshape(-1, 3).mean(axis=0) / closed.mean()
+    np.testing.assert_allclose(ratio, [1.0, 0.6, 0.25], rtol=0.03)
+    with pytest.raises(InputError):
+        write_spectral_overlay(example, tmp_path / "x.usdc")

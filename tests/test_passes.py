@@ -419,6 +419,25 @@ def test_render_passes_resume_subset_and_removal(dataset, tmp_path):
     assert sorted(p.name for p in scene.iterdir()) == ["canonical.exr", "record.json"]
 
 
+def test_multi_light_shading_is_all_lights_in_white(tmp_path):
+    from ccnord_usd.dataset import generate_dataset
+    from ccnord_usd.exr import read_exr
+    from ccnord_usd.reader import open_dataset
+    from ccnord_usd.render.pipeline import render_dataset
+    from ccnord_usd.spec import spec_from_recipe
+
+    d = tmp_path / "two_lights"
+    generate_dataset(d, spec_from_recipe(3, 1, resolution=(40, 28), lights=2), quiet=True)
+    render_dataset(d, "vtk", "canonical", options=RenderOptions(supersampling=1), workers=1, quiet=True,
+                   passes="albedo,shading")
+    folder = d / "renders" / "vtk" / "scene_00000"
+    white = sum(read_exr(folder / f"canonical_light{k}.exr")[0].astype(np.float64) for k in range(2))
+    rec = open_dataset(d)["scene_00000", "canonical"]
+    mask = (rec["albedo"].sum(axis=2) > 0) & (white.sum(axis=2) > 0)
+    rebuilt = rec["albedo"].astype(np.float64) * rec["shading"][..., None]
+    assert mask.mean() > 0.5 and (np.abs(rebuilt - white)[mask] / white[mask]).max() <= 1e-6
+
+
 def test_export_writes_passes_as_exr(dataset, tmp_path):
     from ccnord_usd.cli.export import export_dataset
     from ccnord_usd.render.passes import read_pass_exr

@@ -119,9 +119,9 @@ def summarize_pixels(errors: np.ndarray, lit: np.ndarray | None = None) -> dict[
     err = err[np.isfinite(err)].reshape(-1)
     if err.size == 0:
         return {m: math.nan for m in PIXEL_METRICS}
-    srt = np.sort(err)
-    q = max(1, int(math.ceil(0.25 * srt.size)))
-    return {"pixel_mean": float(srt.mean()), "pixel_median": float(np.median(srt)), "pixel_worst25": float(srt[-q:].mean())}
+    q = max(1, int(math.ceil(0.25 * err.size)))
+    worst = np.partition(err, err.size - q)[err.size - q:]  # the q largest (no full sort)
+    return {"pixel_mean": float(err.mean()), "pixel_median": float(np.median(err)), "pixel_worst25": float(worst.mean())}
 
 
 def pixel_metrics(estimate: np.ndarray, truth_map: np.ndarray, lit: np.ndarray | None) -> dict[str, float]:

@@ -83,3 +83,42 @@ def test_spectral_overlay_gives_each_variant_an_spd(tmp_path):
     np.testing.assert_allclose(ratio, [1.0, 0.6, 0.25], rtol=0.03)
     with pytest.raises(InputError):
         write_spectral_overlay(example, tmp_path / "x.usdc")
+
+
+@pytest.mark.parametrize("camera, spd_name", [("nikon-5100", "FL11"), ("sigma-sdmerill", "A")])
+def test_mitsuba_camera_film_agrees_with_spectral_integration(tmp_path, camera, spd_name):
+    """Camera raw from Mitsuba's specfilm (full transport) against sum_lambda S_c E R on a chart: per-tile ratios
+    to a white chart, and the white's chromaticity against white_response."""
+    from ccnord_usd.constancy.metrics import recovery_angular_error
+
+    ps = load_palette_spectra()
+    layout = ChartLayout()
+    entries = (np.arange(12).reshape(3, 4) * 7 + 3) % len(ps.names)
+    spd = lights.measured_spd(spd_name)
+    write_chart_stage(tmp_path / "c.usda", entries, ps.rgb[entries], ps.spectra[entries], spd.rgb, spd.values, RES, layout)
+    write_chart_stage(tmp_path / "w.usda", entries, np.ones((3, 4, 3)), np.ones((3, 4, 31)), spd.rgb, spd.values, RES, layout)
+    backend = get_backend("mitsuba-spectral")()
+    opts = RenderOptions(samples=64, extra={"camera": camera})
+    chart_raw, white_raw = backend.render(tmp_path / "c.usda", None, opts), backend.render(tmp_path / "w.usda", None, opts)
+    cam = cameras.load_camera(camera)
+    resp = palette_responses(cam.sensitivities, spd.values, ps.spectra)
+    index, clear = tile_index_image(layout, *RES)
+    on = index >= 0
+    pred = relight_palette(np.ones(RES[::-1], dtype=np.float32), np.where(on, entries.ravel()[np.maximum(index, 0)], 0),
+                           on.astype(np.float64), resp) / resp.white
+    lit = clear & (white_raw.min(axis=-1) > 0)
+    rel = chart_raw[lit] / white_raw[lit] / pred[lit] - 1.0
+    assert np.all(np.abs(rel.mean(axis=0)) < 0.01)
+    assert recovery_angular_error(white_raw[lit].mean(axis=0), resp.white) < 1.0
+
+
+def test_camera_film_refuses_negative_lobes_and_rgb_variant():
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parent.parent / "stages" / "examples" / "plane_point_light.usda"
+    with pytest.raises(BackendError, match="negative"):
+        get_backend("mitsuba-spectral")().render(example, None, RenderOptions(samples=1, extra={"camera": "cie1931-rec709"}))
+    with pytest.raises(BackendError, match="spectral variant"):
+        get_backend("mitsuba")().render(example, None, RenderOptions(samples=1, extra={"camera": "nikon-5100"}))
+    with pytest.raises(BackendError, match="unknown camera"):
+        get_backend("mitsuba-spectral")().render(example, None, RenderOptions(samples=1, extra={"camera": "nikon"}))

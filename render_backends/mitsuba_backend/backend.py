@@ -28,6 +28,13 @@ How a render is made:
 
 Aperture offsets other than 0 are refused (BackendError).
 
+Camera raw (``mitsuba-spectral`` with ``options.extra["camera"] = NAME|FILE.csv``, any camera of
+:mod:`ccnord_usd.spectral.cameras` without negative lobes): Mitsuba's ``specfilm`` with the camera's three
+sensitivities (31 samples, piecewise linear), full transport.  Each channel is Mitsuba's integral of the
+sensitivity times the radiance (no per-band normalisation, measured: the white's chromaticity agrees with
+:func:`ccnord_usd.spectral.integrate.white_response` to about 1 %), so channel ratios are the camera's; the
+overall scale is Mitsuba's (compare chromaticities, or divide by the render of a white).
+
 Spectral stages (``mitsuba-spectral`` only; docs/spectral.md, "Spectral attributes"): a ``Material`` prim with
 ``float[] ccnord:spectral:wavelengths`` (nm, increasing) and ``float[] ccnord:spectral:reflectance`` (in [0, 1])
 gets that reflectance spectrum instead of its RGB colour (constant-colour materials only), and the
@@ -122,6 +129,7 @@ class MitsubaBackend:
         self._closed = False
         self._spectral_materials: dict[str, list] = {}
         self._spectral_light: list | None = None
+        self._camera = None
         self.last_timings: dict[str, float] = {}
 
     # ------------------------------------------------------------------ scene translation
@@ -182,6 +190,19 @@ class MitsubaBackend:
         return {"type": "sphere", "center": [float(v) for v in light.position], "radius": float(light.radius),
                 "emitter": {"type": "area", "radiance": value}}
 
+    def _film(self, width: int, height: int) -> dict:
+        if self._camera is None:
+            return {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+                    "pixel_format": "rgb", "component_format": "float32", "sample_border": False}
+        from ccnord_usd.spectral.grid import WAVELENGTHS_NM
+
+        film: dict = {"type": "specfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+                      "component_format": "float32", "sample_border": False}
+        for k, column in enumerate(self._camera.sensitivities.T):
+            film[f"band{k + 1}_{self._camera.channels[k]}"] = {
+                "type": "spectrum", "value": [(float(w), float(v)) for w, v in zip(WAVELENGTHS_NM, column)]}
+        return film
+
     def _sensor(self, mi, scene: SceneData, width: int, height: int, samples: int) -> dict:
         cam = scene.camera
         if cam.horizontal_aperture_offset_mm != 0.0 or cam.vertical_aperture_offset_mm != 0.0:
@@ -194,8 +215,7 @@ class MitsubaBackend:
             "near_clip": float(cam.clipping_range[0]),
             "far_clip": float(cam.clipping_range[1]),
             "to_world": mi.ScalarTransform4f().look_at(origin=pos.tolist(), target=(pos + cam.forward).tolist(), up=cam.up.tolist()),
-            "film": {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
-                     "pixel_format": "rgb", "component_format": "float32", "sample_border": False},
+            "film": self._film(width, height),
             "sampler": {"type": "independent", "sample_count": int(samples), "seed": 0},
         }
 
@@ -222,6 +242,7 @@ class MitsubaBackend:
             self._spectral_materials, self._spectral_light = read_spectral_attributes(stage_path, variant, scene)
         else:
             self._spectral_materials, self._spectral_light = {}, None
+        self._camera = self._film_camera(options)
         t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:
@@ -241,6 +262,8 @@ class MitsubaBackend:
             mscene = mi.load_dict(desc)
             t2 = time.perf_counter()
             image = np.array(mi.render(mscene, spp=samples, seed=0), dtype=np.float32)
+            if self._camera is not None:
+                image = np.ascontiguousarray(image[..., :3])
         except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with multi-line text
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise BackendError(f"mitsuba backend: {stage_path}: {first}") from exc
@@ -249,6 +272,25 @@ class MitsubaBackend:
             raise BackendError(f"mitsuba backend: {stage_path}: got image of shape {image.shape}, expected {(height, width, 3)}")
         self.last_timings = {"read_stage_s": t1 - t0, "build_s": t2 - t1, "render_s": t3 - t2, "triangles": scene.triangle_count}
         return np.ascontiguousarray(image)
+
+    def _film_camera(self, options: RenderOptions):
+        """The camera of ``options.extra["camera"]`` (spectral variant only), or None for the Rec.709 film."""
+        name = (options.extra or {}).get("camera")
+        if not name:
+            return None
+        if "spectral" not in self.variant:
+            raise BackendError(f"mitsuba backend: a camera film needs the spectral variant (backend mitsuba-spectral), not {self.variant}")
+        from ccnord_usd.errors import InputError
+        from ccnord_usd.spectral.cameras import load_camera
+
+        try:
+            camera = load_camera(name)
+        except InputError as exc:
+            raise BackendError(str(exc)) from exc
+        if camera.sensitivities.min() < 0:
+            raise BackendError(f"mitsuba backend: camera {camera.name} has negative sensitivities; Mitsuba's film needs >= 0 "
+                               "(render without a camera for linear Rec.709)")
+        return camera
 
     def versions(self) -> dict[str, str]:
         """Versions of Mitsuba, Dr.Jit, numpy, USD and the variant (everything that affects the pixels)."""

@@ -431,3 +431,146 @@ def test_bb_cc_uses_only_the_pixels_of_the_user_mask():
     assert angle_deg(M.bb_cc(img, mask=left), LIGHT) < 1e-4
     assert angle_deg(M.bb_cc(img, mask=~left), blue) < 1e-4
     assert angle_deg(M.bb_cc(img), LIGHT) > 3.0 and angle_deg(M.bb_cc(img), blue) > 3.0
+
+
+# --- parameters, black images, masks, scale and the central-difference path (issue 16) -------------------
+
+_NEUTRAL = np.full(3, 1.0 / np.sqrt(3.0))
+_ALL = [M.gray_world, M.shades_of_gray, M.gray_edge_1, M.gray_edge_2, M.weighted_gray_edge, M.pca, lsrs,
+        M.grayness_index, M.msgp, M.docc, M.bb_cc]
+
+
+@pytest.mark.parametrize("fn", _ALL, ids=lambda f: f.__name__)
+def test_every_method_is_neutral_on_a_black_image(fn):
+    """Nothing to estimate from: the documented neutral (1, 1, 1) / sqrt(3), without division, invalid or
+    overflow warnings (underflow is expected: Gaussian kernel tails)."""
+    with np.errstate(divide="raise", invalid="raise", over="raise"):
+        np.testing.assert_array_equal(fn(np.zeros((24, 30, 3), np.float32)), _NEUTRAL)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda i: M.general_cc(i, 3), "njet must be 0, 1 or 2, got 3"),
+    (lambda i: M.general_cc(i, 0, 0.0), "Minkowski norm p must be > 0, got 0.0"),
+    (lambda i: M.general_cc(i, 0, -1.0), "Minkowski norm p must be > 0, got -1.0"),
+    (lambda i: M.general_cc(i, 1, 2.0, -0.5), "sigma must be >= 0, got -0.5"),
+    (lambda i: lsrs(i, patch_size=0), "patch_size must be >= 1, got 0"),
+    (lambda i: M.pca(i, percent=0.0), "percent must be in (0, 50], got 0.0"),
+    (lambda i: M.pca(i, percent=50.5), "percent must be in (0, 50], got 50.5"),
+    (lambda i: M.docc(i, sigma=0.0), "sigma must be > 0, got 0.0"),
+    (lambda i: M.docc(i, surround_ratio=1.0), "surround_ratio must be > 1, got 1.0"),
+    (lambda i: M.bb_cc(i, block_size=0), "block_size must be >= 1, got 0"),
+    (lambda i: M.grayness_index(i, npre_percent=0.0), "npre_percent must be in (0, 100], got 0.0"),
+    (lambda i: M.grayness_index(i, npre_percent=100.5), "npre_percent must be in (0, 100], got 100.5"),
+])
+def test_parameter_errors_name_the_parameter_and_value(call, message):
+    with pytest.raises(ValueError) as info:
+        call(under(LIGHT, mondrian()))
+    assert str(info.value) == message
+
+
+def test_the_edge_parameters_are_accepted():
+    img = under(LIGHT, mondrian())
+    for e in (M.pca(img, percent=50.0), M.grayness_index(img, npre_percent=100.0), lsrs(img, patch_size=1),
+              M.general_cc(img, 1, np.inf, 0.0), M.bb_cc(img, block_size=1)):
+        assert e.shape == (3,) and np.isfinite(e).all() and abs(np.linalg.norm(e) - 1) < 1e-12
+
+
+def test_derivative_kernel_errors():
+    from ccnord_usd.constancy.methods._derivatives import gder_kernel
+
+    with pytest.raises(ValueError, match=r"^sigma must be > 0 for a Gaussian kernel, got 0.0$"):
+        gder_kernel(0.0, 1)
+    with pytest.raises(ValueError, match=r"^derivative order must be 0, 1 or 2, got 3$"):
+        gder_kernel(1.5, 3)
+
+
+def test_central_differences_at_sigma_0_are_exact_on_polynomials():
+    """sigma = 0: central differences (np.gradient), exact inside for polynomials of degree <= 2; an axis of
+    length 1 has no derivative (0)."""
+    from ccnord_usd.constancy.methods._derivatives import gaussian_derivative
+
+    yy, xx = np.mgrid[0:12, 0:15].astype(float)
+    inner = (slice(2, -2), slice(2, -2))
+    ramp = 3.0 * xx - 2.0 * yy
+    np.testing.assert_array_equal(gaussian_derivative(ramp, 0.0, 1, 0), 3.0)  # one-sided at the edges too
+    np.testing.assert_array_equal(gaussian_derivative(ramp, 0.0, 0, 1), -2.0)
+    np.testing.assert_allclose(gaussian_derivative(0.5 * xx**2, 0.0, 2, 0)[inner], 1.0, atol=1e-12)
+    np.testing.assert_allclose(gaussian_derivative(xx * yy, 0.0, 1, 1)[inner], 1.0, atol=1e-12)
+    np.testing.assert_array_equal(gaussian_derivative(np.arange(5.0)[None, :], 0.0, 0, 1), 0.0)
+    src = ramp.copy()
+    out = gaussian_derivative(src, 0.0, 0, 0)
+    assert np.array_equal(out, ramp) and out is not src  # order 0: a copy
+
+
+def test_edge_magnitudes_on_polynomials():
+    """gradient_magnitude = sqrt(Lx^2 + Ly^2) and second_order_magnitude = sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2)
+    (van de Weijer's norm), exact inside for polynomials."""
+    from ccnord_usd.constancy.methods._derivatives import gradient_magnitude, second_order_magnitude
+
+    yy, xx = np.mgrid[0:40, 0:50].astype(float)
+    inner = (slice(8, -8), slice(8, -8))
+    np.testing.assert_allclose(gradient_magnitude(3.0 * xx - 2.0 * yy, 2.0)[inner], np.sqrt(13.0), atol=1e-12)
+    np.testing.assert_allclose(second_order_magnitude(xx * yy, 2.0)[inner], 2.0, atol=1e-10)  # sqrt(4 * 1^2)
+    np.testing.assert_allclose(second_order_magnitude(0.5 * xx**2 + 1.5 * yy**2, 2.0)[inner], np.sqrt(1 + 9), atol=1e-10)
+
+
+@pytest.mark.parametrize("njet", [1, 2])
+def test_general_cc_at_sigma_0_weighs_each_channel_by_its_closed_form_edge_strength(njet):
+    """Channels that are multiples of one polynomial: the edge strength of channel c is k_c times the
+    polynomial's, so the estimate is k; for njet 2 the channels are x y, x^2 / 2 and y^2 / 2 times k, whose
+    strengths are 2 k_0 (sqrt(4 Lxy^2)), k_1 and k_2: the weight 4 of the mixed derivative shows."""
+    yy, xx = np.mgrid[0:30, 0:36].astype(float)
+    k = np.array([0.2, 0.5, 0.3])
+    inner = np.zeros(xx.shape, bool)
+    inner[3:-3, 3:-3] = True  # away from np.gradient's one-sided edges (and the 1-pixel border rule)
+    if njet == 1:
+        base = 1.0 + 3.0 * xx + 2.0 * yy
+        img = base[..., None] * k / base.max()
+        want = k
+    else:
+        polys = [xx * yy, 0.5 * xx**2, 0.5 * yy**2]
+        img = np.stack([k[c] * polys[c] for c in range(3)], axis=-1) / 1000.0
+        want = k * np.array([2.0, 1.0, 1.0])
+    for p in (1.0, 4.0, np.inf):
+        np.testing.assert_allclose(M.general_cc(img, njet, p, 0.0, inner, saturation_level=None), _unit(want), atol=1e-12)
+
+
+def test_general_cc_smoothing_without_derivatives_keeps_a_constant_image():
+    img = np.ones((20, 24, 3)) * np.array([0.2, 0.6, 0.4])
+    np.testing.assert_allclose(M.general_cc(img, 0, 2.0, 1.5, saturation_level=None), _unit([0.2, 0.6, 0.4]), atol=1e-12)
+    # the smoothed image's absolute value is used (general_cc.m's abs): a sign flip changes nothing
+    np.testing.assert_allclose(M.general_cc(-img, 0, 2.0, 1.5, saturation_level=None), _unit([0.2, 0.6, 0.4]), atol=1e-12)
+
+
+def test_pca_and_lsrs_are_invariant_under_huge_and_tiny_exposures():
+    """A power-of-two exposure (exact in binary) far outside 1e+-100, where X^T X would overflow or
+    underflow: the same estimate (the methods only use ratios and rankings)."""
+    img = under(LIGHT, mondrian(purpose="scale")).astype(np.float64)
+    for fn in (M.pca, lsrs):
+        base = fn(img)
+        for k in (2.0**-400, 2.0**400):
+            np.testing.assert_allclose(fn(img * k), base, atol=1e-12)
+
+
+def test_pca_lsrs_and_bb_cc_masks_act_as_documented():
+    img = under(LIGHT, mondrian(purpose="mask", h=48, w=64)).astype(np.float64)
+    rect = np.zeros(img.shape[:2], bool)
+    rect[8:40, 16:56] = True
+    # PCA: a rectangular mask ranks exactly the pixels of the cropped image (in the same column-major order)
+    np.testing.assert_allclose(M.pca(img, rect), M.pca(img[8:40, 16:56]), atol=1e-12)
+    # LSRS: removed pixels count in neither the block sums nor the block maxima, i.e. as black pixels
+    np.testing.assert_allclose(lsrs(img, rect, patch_size=9), lsrs(img * rect[..., None], patch_size=9), atol=1e-12)
+    # an empty mask falls back to every pixel
+    none = np.zeros(img.shape[:2], bool)
+    for fn in (M.pca, M.bb_cc):
+        np.testing.assert_allclose(fn(img, none), fn(img), atol=1e-12)
+
+
+def test_lsrs_blocks_of_an_image_smaller_than_one_block():
+    """An image smaller than a block is one (corner) block: its sums and maxima are the image's."""
+    from ccnord_usd.constancy.methods.lsrs import block_sums_and_maxima
+
+    img = np.random.Generator(np.random.PCG64(4)).uniform(0.1, 1.0, (3, 5, 7))
+    sums, maxima = block_sums_and_maxima(img, 11)
+    np.testing.assert_allclose(sums, img.sum(axis=(1, 2))[:, None], rtol=1e-14)
+    np.testing.assert_array_equal(maxima, img.max(axis=(1, 2))[:, None])

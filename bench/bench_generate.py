@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python bench/bench_generate.py [--scenes 1000] [--repeat 3]
+    .venv/bin/python bench/bench_generate.py [--scenes 1000] [--repeat 3] [--generator-version V]
 
 Reports, for the stage-building step alone (description -> stage file, assets already
 in the pool), per-stage median/min/max over all scenes, and the whole generation
@@ -28,6 +28,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--generator-version", default=None, help="scene model (default: the newest)")
     args = ap.parse_args()
 
     from ccnord_usd.dataset import catalogue_for, generate_dataset
@@ -36,18 +37,19 @@ def main() -> None:
     from ccnord_usd.spec import spec_from_recipe
     from ccnord_usd.usd.stage_writer import write_stage
 
-    spec = spec_from_recipe(2024, args.scenes)
+    spec = spec_from_recipe(2024, args.scenes, **({"generator_version": args.generator_version} if args.generator_version else {}))
     catalogue = catalogue_for(spec)
     pool = AssetPool(spec)
     for i in range(spec.scenes):  # warm the pool: assets are shared, built once per dataset
         generate_scene(spec, pool, catalogue, i)
 
-    per_stage, describe, write = [], [], []
+    per_stage, describe, write, describe_cpu = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(spec.scenes):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             scene = generate_scene(spec, pool, catalogue, i)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
+            describe_cpu.append(c1 - c0)
             write_stage(Path(tmp), scene)
             t2 = time.perf_counter()
             describe.append(t1 - t0)
@@ -66,7 +68,9 @@ def main() -> None:
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
     print(f"per stage (describe + write, warm pool), {spec.scenes} scenes: {fmt(per_stage)}")
+    print(f"generator {spec.generator_version}; load average {os.getloadavg()}")
     print(f"  describe: {fmt(describe)}")
+    print(f"  describe, process CPU time: {fmt(describe_cpu)}")
     print(f"  write:    {fmt(write)}")
     print(f"whole generation of {spec.scenes} scenes (cold pool, assets, hashes, manifest), {args.repeat} run(s): "
           f"median {statistics.median(totals):.2f} s, min {min(totals):.2f} s, max {max(totals):.2f} s "

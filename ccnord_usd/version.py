@@ -9,19 +9,35 @@ old ones stay available, so datasets made by an older version stay reproducible:
 ``0.1.0``  the first scene model (arbitrary RGB albedos, the paper's six texture kinds, exposure
            ``I = pi * d_min^2``);
 ``0.2.0``  scenes with measured reflectances, natural-image textures, exposure computed from the scene
-           and the composition rules of docs/scenes.md (the default).
+           and the composition rules of docs/scenes.md;
+``0.3.0``  0.2.0's model retuned for issue 11's targets (docs/scene_statistics.md): fine chromatic
+           micro-variation in every chromatic texture, fewer smooth uniform objects, near-neutral
+           proportions and lightness, indoor lighting and a higher luminance floor (the default).
 """
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 #: Every generator version this package can reproduce, oldest first.
-GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0")
+GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0", "0.3.0")
 
 #: The generator version of new datasets.
-GENERATOR_VERSION = "0.2.0"
+GENERATOR_VERSION = "0.3.0"
 
 #: The version that specs written before the field existed (manifests without it) were made by.
 LEGACY_GENERATOR_VERSION = "0.1.0"
 
 #: Version of the manifest format.  A manifest with a newer major version is rejected.
 MANIFEST_FORMAT_VERSION = 1
+
+
+def generator_at_least(version: str, minimum: str) -> bool:
+    """True when generator ``version`` is ``minimum`` or newer (both of :data:`GENERATOR_VERSIONS`).
+
+    Raises
+    ------
+    ValueError
+        When either is not a known generator version.
+    """
+    if version not in GENERATOR_VERSIONS or minimum not in GENERATOR_VERSIONS:
+        raise ValueError(f"unknown generator version {version!r} or {minimum!r}; known: {', '.join(GENERATOR_VERSIONS)}")
+    return GENERATOR_VERSIONS.index(version) >= GENERATOR_VERSIONS.index(minimum)

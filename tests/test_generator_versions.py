@@ -1,8 +1,10 @@
 """Generator versions: an older scene model still makes its datasets byte for byte.
 
 ``tests/data/generator_0.1.0_dataset.json`` holds the SHA-256 of every file of a small dataset made by the
-first generator (commit cfb1b21, before generator versions were selectable).  Today's code, asked for
-generator 0.1.0, must reproduce each of those files exactly; new datasets record the newer version.
+first generator (commit cfb1b21, before generator versions were selectable), and
+``tests/data/generator_0.2.0_dataset.json`` those of the same dataset made by generator 0.2.0 (commit
+54cfa98, when 0.2.0 was the default).  Today's code, asked for either version, must reproduce each of
+those files exactly; new datasets record the newest version.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ccnord_usd.spec import DatasetSpec, spec_from_recipe
 from ccnord_usd.version import GENERATOR_VERSION, GENERATOR_VERSIONS, LEGACY_GENERATOR_VERSION
 
 GOLDEN = Path(__file__).parent / "data" / "generator_0.1.0_dataset.json"
+GOLDEN_0_2_0 = Path(__file__).parent / "data" / "generator_0.2.0_dataset.json"
 
 
 def _hashes(root: Path) -> dict[str, str]:
@@ -35,6 +38,17 @@ def test_generator_0_1_0_reproduces_the_first_datasets_byte_for_byte(tmp_path: P
                "--resolution", "{}x{}".format(*cmd["resolution"]), "--generator-version", LEGACY_GENERATOR_VERSION, "-q"])
     assert rc == 0
     assert _hashes(out) == golden["sha256"]
+
+
+def test_generator_0_2_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -> None:
+    golden = json.loads(GOLDEN_0_2_0.read_text())
+    cmd = golden["command"]
+    out = tmp_path / "d"
+    rc = main(["generate", str(out), "--scenes", str(cmd["scenes"]), "--seed", str(cmd["seed"]),
+               "--resolution", "{}x{}".format(*cmd["resolution"]), "--generator-version", "0.2.0", "-q"])
+    assert rc == 0
+    assert _hashes(out) == golden["sha256"]
+    assert "0.2.0" in GENERATOR_VERSIONS
 
 
 def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:

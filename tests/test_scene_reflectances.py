@@ -108,8 +108,10 @@ def test_draws_follow_the_neutral_share() -> None:
         refl.draw_albedos(rng, 1, 1.5)
 
 
-def test_roles_take_near_neutral_textures_in_the_documented_proportions() -> None:
-    pool = AssetPool(spec_from_recipe(5, 1))
+@pytest.mark.parametrize("version", ["0.2.0", "0.3.0"])
+def test_roles_take_near_neutral_textures_in_the_documented_proportions(version: str) -> None:
+    pool = AssetPool(spec_from_recipe(5, 1, generator_version=version))
+    kind_weights, min_luminance = materials.role_tables(version)
     tones = Counter(pool.texture_plan(t)[1] for t in pool.texture_ids())
     assert tones["neutral"] + tones["chromatic"] == pool.spec.texture_pool_size
     assert 0.35 < tones["neutral"] / pool.spec.texture_pool_size < 0.55
@@ -118,14 +120,17 @@ def test_roles_take_near_neutral_textures_in_the_documented_proportions() -> Non
         picks = [pool.texture_plan(materials.pick_texture(rng, pool, role)) for _ in range(3000)]
         frac = sum(tone == "neutral" for _, tone in picks) / len(picks)
         assert abs(frac - share) < 0.035, (role, frac)
-        assert all(materials.ROLE_KIND_WEIGHTS[role].get(kind, 0.0) > 0.0 for kind, _ in picks)
+        assert all(kind_weights[role].get(kind, 0.0) > 0.0 for kind, _ in picks)
+        if role == "object":  # 0.3.0: few smooth, uniformly coloured objects (0.2.0: about 4 %)
+            uniform = sum(kind == "uniform" for kind, _ in picks) / len(picks)
+            assert (uniform < 0.02) if version == "0.3.0" else (uniform > 0.025), uniform
         # large surfaces are redrawn (same tone) while too dark: (almost) every pick has the role's least mean luminance
         ids = [materials.pick_texture(rng, pool, role) for _ in range(300)]
-        dark = sum(materials.texture_mean_luminance(pool, t) < materials.ROLE_MIN_LUMINANCE[role] for t in ids)
+        dark = sum(materials.texture_mean_luminance(pool, t) < min_luminance[role] for t in ids)
         assert dark <= 3, (role, dark)
-        assert all(materials.ROLE_KIND_WEIGHTS[role].get(pool.texture_plan(t)[0], 0.0) > 0.0 for t in ids)
+        assert all(kind_weights[role].get(pool.texture_plan(t)[0], 0.0) > 0.0 for t in ids)
     # and the floor does bite: some pool textures are darker than the walls' floor
-    assert min(materials.texture_mean_luminance(pool, t) for t in pool.texture_ids()[:48]) < materials.ROLE_MIN_LUMINANCE["wall"]
+    assert min(materials.texture_mean_luminance(pool, t) for t in pool.texture_ids()[:48]) < min_luminance["wall"]
     with pytest.raises(ValueError, match="role"):
         materials.pick_texture(rng, pool, "ceiling_fan")
 

@@ -95,8 +95,9 @@ def test_every_texel_lies_in_the_palette_gamut(kind: str, palette_hull_points: n
     # the palette and black, up to the 8-bit sRGB quantisation: half a step is at most 4.5e-3 linear
     # (at the top of the range), at most sqrt(3) times that along a facet normal
     for tone in tn.TONES:
-        for seed in range(2):
-            image = tn.make_natural_texture(kind, np.random.default_rng(seed), 96, tone)
+        for seed in range(2):  # seed 1: generator 0.3.0's chroma jitter and neutral lightness
+            extra = {} if seed == 0 else {"chroma_jitter": True, "neutral_lightness_skew": tn.NEUTRAL_LIGHTNESS_SKEW_0_3_0}
+            image = tn.make_natural_texture(kind, np.random.default_rng(seed), 96, tone, **extra)
             colours = np.unique(image.reshape(-1, 3), axis=0)
             inside = refl.in_measured_gamut(_linear(colours), palette_hull_points, 7.8e-3)
             assert inside.all(), (kind, tone, seed, colours[~inside][:3])
@@ -173,16 +174,54 @@ def test_bad_kind_tone_or_size_is_refused() -> None:
 
 
 def test_pool_uses_natural_textures_for_0_2_0_and_the_first_ones_for_0_1_0() -> None:
-    new = AssetPool(spec_from_recipe(8, 1, texture_size=64))
-    size = new.spec.texture_size
-    for j in (6, 8, 11):  # fine_noise, wood, paper
+    v020 = AssetPool(spec_from_recipe(8, 1, texture_size=64, generator_version="0.2.0"))
+    v030 = AssetPool(spec_from_recipe(8, 1, texture_size=64, generator_version="0.3.0"))
+    size = v020.spec.texture_size
+    for j in (6, 8, 11, 18):  # fine_noise (neutral), wood, paper, fine_noise (chromatic)
         tex_id = f"tex_{j:04d}"
-        kind, tone = new.texture_plan(tex_id)
+        kind, tone = v020.texture_plan(tex_id)
         expected = tn.make_natural_texture(kind, rng_for(8, -1, f"texture:{tex_id}"), size, tone)
-        assert np.array_equal(new.texture(tex_id), expected)
+        assert np.array_equal(v020.texture(tex_id), expected)
+        retuned = tn.make_natural_texture(kind, rng_for(8, -1, f"texture:{tex_id}"), size, tone, chroma_jitter=True,
+                                          neutral_lightness_skew=tn.NEUTRAL_LIGHTNESS_SKEW_0_3_0)
+        assert np.array_equal(v030.texture(tex_id), retuned)
+        if kind != "paper":  # paper has no near-neutral draw and no jitter: the same in both
+            assert not np.array_equal(retuned, expected), tex_id
     old = AssetPool(spec_from_recipe(8, 1, generator_version=LEGACY_GENERATOR_VERSION))
     expected = textures.make_texture(textures.TEXTURE_KINDS[3], rng_for(8, -1, "texture:tex_0003"), old.spec.texture_size)
     assert np.array_equal(old.texture("tex_0003"), expected)
+
+
+def _chroma_detail(image: np.ndarray) -> float:
+    """Median absolute deviation of the log chromaticity ratios log(R/G), log(B/G) (linear) from
+    their mean over the four texels 4 away: chromatic detail at a few texels' scale."""
+    lin = _linear(image.reshape(-1, 3)).reshape(image.shape) + 1e-4
+    out = []
+    for ratio in (np.log(lin[..., 0] / lin[..., 1]), np.log(lin[..., 2] / lin[..., 1])):
+        around = (np.roll(ratio, 4, 0) + np.roll(ratio, -4, 0) + np.roll(ratio, 4, 1) + np.roll(ratio, -4, 1)) / 4
+        out.append(float(np.median(np.abs(ratio - around))))
+    return float(np.mean(out))
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gradient", "luminance_detail", "wood"])
+def test_chroma_jitter_adds_fine_chromatic_variation_to_chromatic_textures_only(kind: str) -> None:
+    """Generator 0.3.0: a chromatic texture varies in chromaticity at a few texels' scale (so its
+    shading is no pure scaling of one colour), keeps its mean luminance within 20 % (never above), and
+    is deterministic; a neutral texture is left as it is."""
+    gains = []
+    for seed in range(3):
+        base = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "chromatic")
+        jit = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "chromatic", chroma_jitter=True)
+        again = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "chromatic", chroma_jitter=True)
+        assert np.array_equal(jit, again)
+        gains.append(_chroma_detail(jit) - _chroma_detail(base))
+        y0 = _linear(base.reshape(-1, 3)) @ refl.RGB_TO_XYZ[1]
+        y1 = _linear(jit.reshape(-1, 3)) @ refl.RGB_TO_XYZ[1]
+        ratio = float(y1.mean()) / float(y0.mean())
+        assert 0.8 < ratio < 1.005, (kind, seed, ratio)  # darkened a little at most, never lightened
+        neutral = tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "neutral")
+        assert np.array_equal(neutral, tn.make_natural_texture(kind, np.random.default_rng(seed), 128, "neutral", chroma_jitter=True))
+    assert min(gains) > 0.005, (kind, gains)
 
 
 def test_user_texture_folder_still_feeds_the_pool(tmp_path) -> None:

@@ -42,7 +42,7 @@ from ccnord_usd.scene.composition import MAX_OBJECT_COVERAGE, composition_report
 from ccnord_usd.scene.exposure import ExposureRule, SceneRayCaster, camera_ray_grid, intensity_for_target, scene_meshes
 from ccnord_usd.scene.pool import AssetPool, cyclorama_asset_id, room_asset_id, surface_asset_id
 from ccnord_usd.spec import DatasetSpec
-from ccnord_usd.version import LEGACY_GENERATOR_VERSION
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION, generator_at_least
 
 #: Camera rig (``stages/layers/camera_rig.usda``): a 35 mm lens on a 36 mm wide sensor.
 FOCAL_LENGTH_MM = 35.0
@@ -88,6 +88,9 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
             camera, light = _indoor_camera_and_light(rng, layout.centre, layout.room, layout.discs, layout.boxes, vertical_aperture)
     else:
         support, camera, light, composition = _compose(spec, pool, rng, layout, vertical_aperture)
+        if generator_at_least(spec.generator_version, "0.3.0"):
+            layout, (support, camera, light, composition) = _retextured_if_dark(
+                spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
 
     scene = SceneDescription(
         dataset_seed=spec.seed,
@@ -303,6 +306,9 @@ LIGHT_ATTEMPTS = 8
 #: light that sets the exposure on a small object next to it leaves the rest of the image dark).
 GOOD_BLACK_FRACTION = 0.02
 GOOD_MEDIAN_LUMINANCE = 0.1
+#: Generator 0.3.0's floor: above 0.1 by the margin the VTK renders fall below the estimate (soft
+#: shadows, filtering; issue 11's 200-scene bench of 0.2.0: 21 of 100 rooms rendered below 0.1).
+GOOD_MEDIAN_LUMINANCE_0_3_0 = 0.13
 
 #: Generator 0.2.0 close-ups: the objects' placement region is this fraction of 0.1.0's (the paper's
 #: close-ups have the objects filling much of the frame), and the camera stands at this range of
@@ -319,6 +325,11 @@ CLOSEUP_LIGHT_ELEVATION_DEG = (45.0, 80.0)
 
 #: The close-up backdrop of generator 0.2.0 (metres): floor, cove and wall, see meshes.make_cyclorama.
 CYCLORAMA_SIZE_M = {"width": 8.0, "floor_depth": 6.0, "cove_radius": 0.4, "height": 3.0}
+
+#: Generator 0.3.0 rooms: share of the lamps drawn high up behind the camera, and how far behind it
+#: (metres, clipped to the room), see _indoor_shot.
+INDOOR_BACK_LAMP_SHARE = 0.4
+INDOOR_BACK_LAMP_DISTANCE_M = (0.5, 2.0)
 
 #: Indoor: the camera's target is lowered in these steps (metres) until no ray sees above the walls.
 _TARGET_DROP_M = 0.2
@@ -344,13 +355,15 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
     objects = scene_meshes(layout.placed, pool)
     light_radius = float(rng.uniform(0.01, 0.05)) if closeup else float(rng.uniform(0.03, 0.12))
     rule = exposure_rule(spec)
+    retuned = generator_at_least(spec.generator_version, "0.3.0")
+    floor = GOOD_MEDIAN_LUMINANCE_0_3_0 if retuned else GOOD_MEDIAN_LUMINANCE
     best = None
     framed = 0
     for _camera_try in range(CAMERA_ATTEMPTS):
         if closeup:
             support, camera, draw_light, distance_to_geometry = _closeup_shot(rng, pool, layout, vertical_aperture)
         else:
-            support, camera, draw_light, distance_to_geometry = _indoor_shot(rng, layout, vertical_aperture)
+            support, camera, draw_light, distance_to_geometry = _indoor_shot(rng, layout, vertical_aperture, retuned)
         supports = scene_meshes([support], pool)
         caster = SceneRayCaster(supports + objects, enclosure=len(supports))
         if not closeup:  # lower the view until the top row of rays (the highest) stays below the walls' tops
@@ -373,9 +386,9 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
             report = composition_report(estimate, intensity, len(supports))
             light = LightDescription(position=_vec(position), radius=min(light_radius, 0.5 * d_min), intensity=intensity,
                                      exposure=0.0, min_distance=float(d_min))
-            if best is None or _search_key(report) < _search_key(best[0]):
+            if best is None or _search_key(report, floor) < _search_key(best[0], floor):
                 best = (report, support, camera, light)
-            if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION and report.median_luminance >= GOOD_MEDIAN_LUMINANCE:
+            if report.acceptable and report.black_fraction <= GOOD_BLACK_FRACTION and report.median_luminance >= floor:
                 return support, camera, light, report
             if not framing_ok:
                 break
@@ -385,10 +398,45 @@ def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layou
     return support, camera, light, report
 
 
-def _search_key(report) -> tuple[float, float, float]:
+#: Generator 0.3.0: when the composition search leaves a scene's estimated median luminance below
+#: GOOD_MEDIAN_LUMINANCE_0_3_0, the scene's surfaces get new textures (same meshes and placement,
+#: new picks from ``rng_for(seed, index, "retexture:<k>")``) and the search runs again, at most this
+#: many times; the pair with the best search key is kept (a dark room is mostly dark furniture or
+#: a white object next to the lamp that sets the exposure, not a bad camera).
+RETEXTURE_ATTEMPTS = 3
+
+
+def _retextured_if_dark(spec: DatasetSpec, pool: AssetPool, index: int, layout: _Layout, vertical_aperture: float, composed):
+    """``(layout, composed)``: the scene as composed, or with new textures where that is brighter.
+
+    ``composed`` is ``(support, camera, light, report)`` of :func:`_compose`.  Deterministic: each
+    attempt draws its texture picks and its composition search from its own rng.
+    """
+    floor = GOOD_MEDIAN_LUMINANCE_0_3_0
+    best_layout, best = layout, composed
+    for attempt in range(RETEXTURE_ATTEMPTS):
+        if best[3].median_luminance >= floor:
+            break
+        r = rng_for(spec.seed, index, f"retexture:{attempt}")
+        pick = _texture_picker(spec, pool, r)
+        if layout.room is None:
+            support = replace(layout.support, textures=(("", pick("closeup_surface")),))
+        else:
+            wall_tex, floor_tex = pick("wall"), pick("floor")
+            support = replace(layout.support, textures=tuple((part, floor_tex if part == "floor" else wall_tex) for part, _ in layout.support.textures))
+        placed = tuple(replace(o, textures=(("", pick("object")),)) for o in layout.placed)
+        candidate_layout = replace(layout, support=support, placed=placed)
+        candidate = _compose(spec, pool, r, candidate_layout, vertical_aperture)
+        if _search_key(candidate[3], floor) < _search_key(best[3], floor):
+            best_layout, best = candidate_layout, candidate
+    return best_layout, best
+
+
+def _search_key(report, floor: float = GOOD_MEDIAN_LUMINANCE) -> tuple[float, float, float]:
     """Order of the composition search's candidates: the rules' score, then how far the median
-    luminance falls below GOOD_MEDIAN_LUMINANCE, then the black rays (lower is better)."""
-    return (report.score(), max(GOOD_MEDIAN_LUMINANCE - report.median_luminance, 0.0), report.black_fraction)
+    luminance falls below ``floor`` (GOOD_MEDIAN_LUMINANCE, 0.3.0: GOOD_MEDIAN_LUMINANCE_0_3_0),
+    then the black rays (lower is better)."""
+    return (report.score(), max(floor - report.median_luminance, 0.0), report.black_fraction)
 
 
 def _max_object_coverage(obj: np.ndarray, supports: int) -> float:
@@ -433,8 +481,9 @@ def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: floa
     return support, camera, draw_light, distance_to_geometry
 
 
-def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
-    """An indoor camera at eye height and a lamp sampler (ceiling lamp or standing lamp)."""
+def _indoor_shot(rng, layout: _Layout, vertical_aperture: float, retuned: bool = False):
+    """An indoor camera at eye height and a lamp sampler (ceiling lamp or standing lamp; with
+    ``retuned`` (generator 0.3.0) also a lamp high up behind the camera)."""
     width, depth, height = layout.room
     centre, discs, boxes = layout.centre, layout.discs, layout.boxes
     position, target = _indoor_eye(rng, layout.room, centre, discs, clearance=0.7)
@@ -446,7 +495,12 @@ def _indoor_shot(rng, layout: _Layout, vertical_aperture: float):
     margin = 0.4
 
     def draw_light(r) -> np.ndarray:
-        if r.random() < 0.5:  # ceiling lamp over the camera's side of the content, a little sideways
+        if retuned and r.random() < INDOOR_BACK_LAMP_SHARE:
+            # 0.3.0: a lamp high up behind the camera, well back: the content is lit from farther
+            # away, so the fall-off from the nearest to the farthest surface seen is milder
+            xy = position[:2] - float(r.uniform(*INDOOR_BACK_LAMP_DISTANCE_M)) * view + float(r.uniform(-0.8, 0.8)) * side
+            z = float(r.uniform(max(height - 0.6, float(position[2])), height - 0.25))
+        elif r.random() < 0.5:  # ceiling lamp over the camera's side of the content, a little sideways
             f = float(r.uniform(-0.1, 0.4))
             xy = position[:2] + f * (centre[:2] - position[:2]) + float(r.uniform(-0.5, 0.5)) * side
             z_lo = min(max(top + 0.3, height - 0.6), height - 0.25)

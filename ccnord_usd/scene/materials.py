@@ -19,8 +19,10 @@ import weakref
 import numpy as np
 
 from ccnord_usd.scene.pool import AssetPool
+from ccnord_usd.version import generator_at_least
 
-__all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "pick_texture"]
+__all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "ROLE_KIND_WEIGHTS_0_3_0",
+           "ROLE_MIN_LUMINANCE_0_3_0", "role_tables", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -57,6 +59,23 @@ ROLE_KIND_WEIGHTS: dict[str, dict[str, float]] = {
 #: A drawn texture below it is drawn again, up to :data:`MIN_LUMINANCE_REDRAWS` times.
 ROLE_MIN_LUMINANCE: dict[str, float] = {"object": 0.0, "closeup_surface": 0.15, "floor": 0.1, "wall": 0.2}
 MIN_LUMINANCE_REDRAWS = 8
+
+#: Generator 0.3.0's changes to the tables above (docs/scene_statistics.md, "0.3.0"): fewer smooth,
+#: uniformly coloured objects (their smooth shading looks grey to grey-pixel methods), and lighter
+#: large surfaces (the indoor images' median luminance: issue 11's lower bound 0.10).
+ROLE_KIND_WEIGHTS_0_3_0: dict[str, dict[str, float]] = {
+    **ROLE_KIND_WEIGHTS,
+    "object": {**ROLE_KIND_WEIGHTS["object"], "uniform": 0.1, "gradient": 0.5, "smooth_noise": 0.5},
+}
+ROLE_MIN_LUMINANCE_0_3_0: dict[str, float] = {**ROLE_MIN_LUMINANCE, "object": 0.06, "floor": 0.15, "wall": 0.3}
+
+def role_tables(generator_version: str) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
+    """(kind weights per role, least mean luminance per role) of a generator version: 0.3.0 and
+    later :data:`ROLE_KIND_WEIGHTS_0_3_0`, :data:`ROLE_MIN_LUMINANCE_0_3_0`, else 0.2.0's tables."""
+    if generator_at_least(generator_version, "0.3.0"):
+        return ROLE_KIND_WEIGHTS_0_3_0, ROLE_MIN_LUMINANCE_0_3_0
+    return ROLE_KIND_WEIGHTS, ROLE_MIN_LUMINANCE
+
 
 _GROUP_CACHE: dict[int, tuple[weakref.ref, list[str], dict[str, dict[str, list[str]]]]] = {}
 
@@ -128,17 +147,17 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
     tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
-    min_y = ROLE_MIN_LUMINANCE[role]
+    kind_weights, min_luminance = role_tables(pool.spec.generator_version)
+    min_y, weights = min_luminance[role], kind_weights[role]
     for _draw in range(MIN_LUMINANCE_REDRAWS + 1):
-        picked = _pick_of_tone(rng, groups, role, tone)
+        picked = _pick_of_tone(rng, groups, weights, tone)
         if min_y <= 0.0 or texture_mean_luminance(pool, picked) >= min_y:
             break
     return picked
 
 
-def _pick_of_tone(rng: np.random.Generator, groups: dict[str, dict[str, list[str]]], role: str, tone: str) -> str:
+def _pick_of_tone(rng: np.random.Generator, groups: dict[str, dict[str, list[str]]], weights: dict[str, float], tone: str) -> str:
     of_tone = groups[tone] or groups["chromatic"] or groups["neutral"]
-    weights = ROLE_KIND_WEIGHTS[role]
     kinds = sorted(k for k in of_tone if weights.get(k, 0.0) > 0.0)
     if kinds:
         w = np.array([weights[k] for k in kinds], dtype=np.float64)

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ccnord_usd.rng import rng_for
-from ccnord_usd.scene import meshes, textures, textures_natural, user_assets
+from ccnord_usd.scene import meshes, reflectances, textures, textures_natural, user_assets
 from ccnord_usd.spec import DatasetSpec
-from ccnord_usd.version import LEGACY_GENERATOR_VERSION
+from ccnord_usd.version import LEGACY_GENERATOR_VERSION, generator_at_least
 
 #: Side of the square support surface of close-up scenes, metres.
 SURFACE_SIZE_M = 4.0
@@ -94,7 +94,10 @@ class AssetPool:
                 tex = textures.make_texture(kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size)
             else:  # measured reflectances, natural-image kinds (docs/scenes.md, "Textures")
                 kind, tone = self.texture_plan(asset_id)
-                tex = textures_natural.make_natural_texture(kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size, tone)
+                retuned = generator_at_least(self.spec.generator_version, "0.3.0")
+                tex = textures_natural.make_natural_texture(
+                    kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size, tone, chroma_jitter=retuned,
+                    neutral_lightness_skew=textures_natural.NEUTRAL_LIGHTNESS_SKEW_0_3_0 if retuned else reflectances.NEUTRAL_LIGHTNESS_SKEW)
             self._textures[asset_id] = tex
         return tex
 

@@ -170,14 +170,14 @@ def load_palette(path: str | None = None) -> Palette:
     )
 
 
-def _near_neutral(rng: np.random.Generator, n: int, palette: Palette) -> np.ndarray:
+def _near_neutral(rng: np.random.Generator, n: int, palette: Palette, lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW) -> np.ndarray:
     """``(n, 3)`` near-neutral albedos: a grey between the two neutral entries around a lightness
-    drawn in the neutral entries' L* range (``L0 + (L1 - L0) u**NEUTRAL_LIGHTNESS_SKEW``), tinted towards a low-chroma entry of similar
+    drawn in the neutral entries' L* range (``L0 + (L1 - L0) u**lightness_skew``), tinted towards a low-chroma entry of similar
     lightness (within 8 L*) by a random amount, halved until C*ab is below the threshold.  Each is a
     convex mix of palette entries."""
     greys = palette.neutral
     lightness = palette.lab[greys, 0]
-    target = lightness[0] + (lightness[-1] - lightness[0]) * rng.random(n) ** NEUTRAL_LIGHTNESS_SKEW
+    target = lightness[0] + (lightness[-1] - lightness[0]) * rng.random(n) ** lightness_skew
     pick = rng.random(n)
     amount = rng.random(n)
     grey = np.stack([np.interp(target, lightness, palette.rgb[greys, c]) for c in range(3)], axis=-1)
@@ -203,7 +203,8 @@ def _near_neutral(rng: np.random.Generator, n: int, palette: Palette) -> np.ndar
     return out
 
 
-def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette: Palette | None = None) -> np.ndarray:
+def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette: Palette | None = None,
+                 lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW) -> np.ndarray:
     """``n`` measured surface colours: near-neutral with probability ``neutral_share``, else a
     chromatic palette entry (uniform over the entries).
 
@@ -217,6 +218,9 @@ def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette
         Probability in [0, 1] of a near-neutral colour (C*ab < NEAR_NEUTRAL_CHROMA).
     palette
         Default: :func:`load_palette`.
+    lightness_skew
+        Exponent of the near-neutral colours' lightness draw (:data:`NEUTRAL_LIGHTNESS_SKEW`, 0.2.0;
+        1.0: uniform in L*, generator 0.3.0).
 
     Returns
     -------
@@ -230,11 +234,11 @@ def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette
     neutral = rng.random(n) < neutral_share
     chromatic = palette.chromatic
     out = palette.rgb[chromatic[rng.integers(0, chromatic.shape[0], size=n)]]
-    out[neutral] = _near_neutral(rng, int(neutral.sum()), palette)
+    out[neutral] = _near_neutral(rng, int(neutral.sum()), palette, lightness_skew)
     return out
 
 
-def palette_colours(neutral_share: float, palette: Palette | None = None):
+def palette_colours(neutral_share: float, palette: Palette | None = None, lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW):
     """A :data:`ccnord_usd.scene.textures.ColourSource` drawing measured colours (:func:`draw_albedos`).
 
     With a ``min_distance`` it draws ``6 n`` candidates and keeps ``n`` that differ pairwise by that
@@ -243,8 +247,8 @@ def palette_colours(neutral_share: float, palette: Palette | None = None):
 
     def source(rng: np.random.Generator, n: int, min_distance: float | None) -> np.ndarray:
         if min_distance is None:
-            return draw_albedos(rng, n, neutral_share, palette)
-        return pick_distinct(draw_albedos(rng, 6 * n, neutral_share, palette), n, min_distance)
+            return draw_albedos(rng, n, neutral_share, palette, lightness_skew)
+        return pick_distinct(draw_albedos(rng, 6 * n, neutral_share, palette, lightness_skew), n, min_distance)
 
     return source
 

@@ -80,6 +80,19 @@ LUMINANCE_DETAIL_DESATURATION = (0.3, 0.6)
 #: wood always chromatic); with them 43.75 % of a 192-texture pool is neutral (see docs/scenes.md).
 NEUTRAL_TEXTURE_SHARE = 0.4
 
+#: Generator 0.3.0: fine chromatic micro-variation of every chromatic texture (see
+#: :func:`_with_chroma_jitter`): the largest total weight of the two jitter colours, the range it is
+#: drawn from, and the field's flat band (cycles/tile; finer than blotches, coarse enough to survive
+#: the renderer's texture filtering at a few texels per pixel).
+CHROMA_JITTER_WEIGHT = (0.2, 0.4)
+CHROMA_JITTER_LOW_CUT = 4.0
+#: Power-spectrum slope of the jitter fields (1/f amplitude, as natural images; a flatter -1 was
+#: tried: docs/scene_statistics.md).
+CHROMA_JITTER_POWER_SLOPE = -2.0
+#: Generator 0.3.0: near-neutral colours uniform in L* (0.2.0: skewed to light greys and whites,
+#: reflectances.NEUTRAL_LIGHTNESS_SKEW): fewer near-white surfaces as an image's brightest pixels.
+NEUTRAL_LIGHTNESS_SKEW_0_3_0 = 1.0
+
 _WOOD_HUE_DEG = (40.0, 90.0)  # CIELAB hue angle of wood colours (orange-brown to yellow-brown)
 
 
@@ -408,6 +421,37 @@ def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     return np.take(lut, index)
 
 
+def _with_chroma_jitter(rng: np.random.Generator, image: np.ndarray, palette: refl.Palette) -> np.ndarray:
+    """``image`` (uint8 sRGB) with fine chromatic micro-variation (generator 0.3.0).
+
+    Two chromatic palette entries ``j1, j2`` are drawn (uniformly); each texel's linear value ``x`` becomes
+    ``(1 - w1 - w2) x + w1 s1 j1 + w2 s2 j2`` with ``s_i = min(1, Y(x) / Y(j_i))`` (the jitter colour
+    darkened to the texel's luminance where it is lighter: the luminance never rises, and drops
+    where a jitter colour is darker than the texel, by 10 % or so on average) and
+    weights ``w_i = a clip(f_i, 0, 2) / 2`` (in [0, a]) of two independent unit-variance fields
+    ``f_i`` (power slope :data:`CHROMA_JITTER_POWER_SLOPE`) flat below :data:`CHROMA_JITTER_LOW_CUT` cycles/tile, ``a`` in
+    :data:`CHROMA_JITTER_WEIGHT`.  A convex mix of the texel and palette colours times factors in
+    [0, 1]: it stays in the measured hull with black.  Real paint, dye and print vary a little in
+    hue from place to place; a chromatic surface whose shading or texture is a pure scaling of one
+    colour looks grey to grey-pixel methods (docs/scenes.md), and its fine edges all point along
+    its own colour.  A black texel stays black (``s_i = 0``).
+    """
+    size = image.shape[0]
+    a = float(rng.uniform(*CHROMA_JITTER_WEIGHT))
+    chromatic = palette.chromatic
+    picks = palette.rgb[chromatic[rng.integers(0, chromatic.shape[0], size=2)]]  # (2, 3)
+    w = np.stack([0.5 * a * np.clip(gaussian_field(rng, size, CHROMA_JITTER_POWER_SLOPE, low_cut=CHROMA_JITTER_LOW_CUT), 0.0, 2.0)
+                  for _ in range(2)])  # (2, size, size), each in [0, a]: w1 + w2 <= 2 a < 1
+    x = tex0.srgb_decode(image / 255.0)
+    y = x @ refl.RGB_TO_XYZ[1]
+    yj = picks @ refl.RGB_TO_XYZ[1]
+    out = (1.0 - w[0] - w[1])[..., None] * x
+    for i in range(2):
+        scale = np.minimum(1.0, y / yj[i]) if yj[i] > 0.0 else np.zeros_like(y)
+        out += (w[i] * scale)[..., None] * picks[i]
+    return tex0._to_u8(out)
+
+
 _NATURAL_BUILDERS = {
     "fine_noise": _fine_noise,
     "luminance_detail": _luminance_detail,
@@ -419,7 +463,8 @@ _NATURAL_BUILDERS = {
 
 
 def make_natural_texture(
-    kind: str, rng: np.random.Generator, size: int = 256, tone: str = "chromatic", palette: refl.Palette | None = None
+    kind: str, rng: np.random.Generator, size: int = 256, tone: str = "chromatic", palette: refl.Palette | None = None,
+    *, chroma_jitter: bool = False, neutral_lightness_skew: float = refl.NEUTRAL_LIGHTNESS_SKEW,
 ) -> np.ndarray:
     """A generator-0.2.0 texture of ``kind`` and ``tone``.
 
@@ -437,6 +482,13 @@ def make_natural_texture(
         ``wood`` takes palette colours of wood hue.
     palette
         Default: :func:`ccnord_usd.scene.reflectances.load_palette`.
+    chroma_jitter
+        Generator 0.3.0: a chromatic texture (not ``paper``) gets fine chromatic micro-variation
+        (:func:`_with_chroma_jitter`), drawn from ``rng`` after the texture itself (so the base
+        texture is 0.2.0's); neutral textures are unchanged.
+    neutral_lightness_skew
+        Exponent of the near-neutral colours' lightness draw
+        (:func:`ccnord_usd.scene.reflectances.draw_albedos`; 0.3.0: :data:`NEUTRAL_LIGHTNESS_SKEW_0_3_0`).
 
     Returns
     -------
@@ -456,11 +508,13 @@ def make_natural_texture(
     if int(size) != size or size < 8:
         raise ValueError(f"texture size must be an integer >= 8, got {size!r}")
     palette = refl.load_palette() if palette is None else palette
-    source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette)
+    source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette, neutral_lightness_skew)
     if kind in tex0.TEXTURE_KINDS:
         image = tex0.make_texture(kind, rng, int(size), colours=source)
         if rng.random() < GRAIN_SHARE:
             image = _with_grain(rng, image)
     else:
         image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette, tone)
+    if chroma_jitter and tone == "chromatic" and kind != "paper":
+        image = _with_chroma_jitter(rng, image, palette)
     return np.ascontiguousarray(image, dtype=np.uint8)

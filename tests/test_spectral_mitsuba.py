@@ -122,3 +122,21 @@ def test_camera_film_refuses_negative_lobes_and_rgb_variant():
         get_backend("mitsuba")().render(example, None, RenderOptions(samples=1, extra={"camera": "nikon-5100"}))
     with pytest.raises(BackendError, match="unknown camera"):
         get_backend("mitsuba-spectral")().render(example, None, RenderOptions(samples=1, extra={"camera": "nikon"}))
+
+
+def test_render_stage_camera_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ccnord_usd.exr import read_exr
+
+    example = Path(__file__).resolve().parent.parent / "stages" / "examples" / "plane_point_light.usda"
+    out = tmp_path / "raw.exr"
+    base = [sys.executable, "-m", "ccnord_usd", "render-stage", str(example), "-o", str(out), "--samples", "2", "--resolution", "24x16"]
+    subprocess.run(base + ["--backend", "mitsuba-spectral", "--camera", "sigma-sdmerill"], check=True, capture_output=True)
+    rgb, header = read_exr(out)
+    assert rgb.shape == (16, 24, 3) and json.loads(header["ccnord:options"])["extra"] == {"camera": "sigma-sdmerill"}
+    res = subprocess.run(base + ["--backend", "vtk", "--camera", "sigma-sdmerill", "--force"], capture_output=True, text=True)
+    assert res.returncode == 2 and "--camera needs --backend mitsuba-spectral" in res.stderr

@@ -84,8 +84,15 @@ def _run_render_stage(args: argparse.Namespace) -> int:
     from ccnord_usd.render.pipeline import render_stage_file
     from render_backends.base import BackendError
 
+    options = _options(args)
+    if args.camera:  # camera raw through Mitsuba's spectral film (issue 15); other backends cannot
+        import dataclasses
+
+        if args.backend != "mitsuba-spectral":
+            raise InputError(f"--camera needs --backend mitsuba-spectral (got {args.backend})")
+        options = dataclasses.replace(options, extra={**options.extra, "camera": args.camera})
     try:
-        info = render_stage_file(args.stage, args.output, backend=args.backend, variant=args.variant, options=_options(args), force=args.force)
+        info = render_stage_file(args.stage, args.output, backend=args.backend, variant=args.variant, options=options, force=args.force)
     except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
         raise InputError(str(exc)) from exc
     if args.json:
@@ -130,5 +137,6 @@ def register(subparsers) -> None:
     q.add_argument("-o", "--output", required=True, metavar="OUT.exr", help="output OpenEXR file")
     q.add_argument("--variant", default=None, metavar="NAME", help="illuminant variant to select")
     q.add_argument("--force", action="store_true", help="overwrite OUT.exr if it exists")
+    q.add_argument("--camera", default=None, metavar="NAME|FILE.csv", help="camera raw instead of linear Rec.709 (--backend mitsuba-spectral; see 'ccnord cameras')")
     _add_render_options(q)
     q.set_defaults(func=_run_render_stage)

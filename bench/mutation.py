@@ -81,7 +81,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         "shared_per_image_work_gives_the_numbers_of_the_metric_functions",
         "learning_baselines_are_fit_on_other_scenes_cluster_lights_only", "reports_in_process_every_column_by_hand",
         "learned_baselines_folds_and_notes", "sample_quotas_by_largest_remainder_and_its_description",
-        "ground_truth_and_dataset_errors_in_process", "a_failing_plugin_is_an_input_error_and_images_are_read_only")],
+        "ground_truth_and_dataset_errors_in_process", "a_failing_plugin_is_an_input_error_and_images_are_read_only",
+        "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (
@@ -323,6 +324,8 @@ EQUIVALENT.update({
     f"{_M}reference_for__mutmut_79": ("counted = None", "unreachable for finite luminances: with top > 0 the brightest "
                                       "pixel always exceeds 1e-3 of top (only a float64 image whose luminance overflows "
                                       "to Inf could get there)"),
+    "ccnord_usd.verify.x_verify_renders__mutmut_88": ('info.get("from", "XXXX")', "a record without 'from' names "
+        "no stored file either way: the stem ('' or 'XXXX') matches no variant, so every derived variant is missing"),
     f"{_M}reference_for__mutmut_85": ("astype(None)", "astype(None) is astype(float64)"),
     f"{_M}reference_for__mutmut_107": ("y >= 0", "y = 0 with target_y > 0 means black counted test pixels: every "
                                        "correction of them is unscaled (y = 0 in _correction_matrix) whatever target_y"),

@@ -599,3 +599,38 @@ def test_a_failing_plugin_is_an_input_error_and_images_are_read_only(tmp_path, d
         assert "\n" not in msg
     assert "kaputt" in str(pytest.raises(InputError, run_benchmark, dataset, methods="plug_mod_issue16:boom",
                                          write=False).value)
+
+
+def test_reports_of_a_sample_without_noisy_images_or_learned_methods(tmp_path):
+    """A subset with no image gets no row and no table; no learned method: no baselines section; a sample is
+    described under the title (in-process, for mutation testing)."""
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=2, h=12, w=16)
+    path = ds / "renders" / "vtk" / "ground_truth.csv"
+    rows = [r for r in _read_csv(path) if r["variant"] not in ("cluster_04", "offctc_06")]  # the noisy ones
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    res = run_benchmark(ds, methods="gray_world", sample=6, sample_seed=1)
+    assert len(res.images) == 6 and not any(r.noisy for r in res.images)
+    got = _read_csv(ds / "reports" / "benchmark.csv")
+    assert {r["subset"] for r in got} == {"all", "cluster", "offctc", "clean"} and len(got) == 3 * 4
+    assert len(_read_csv(ds / "reports" / "per_image.csv")) == 6
+    md = (ds / "reports" / "benchmark.md").read_text().splitlines()
+    assert md[2] == f"**Sample:** {res.sample.describe()}." and md[3] == ""
+    assert res.sample.describe().startswith("stratified sample of 6 of 8 test images (seed 1; ")
+    assert md[4].startswith("6 test images from 2 scene(s): all 6, cluster ") and md[4].count(", noisy 0.") == 1
+    assert "### Noisy images" not in md and "### Noise-free images" in md
+    assert "### Learning-based baselines" not in md
+    png = (ds / "reports" / "error_vs_runtime.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_plugin_input_error_passes_through_unchanged(tmp_path, dataset, monkeypatch):
+    mod = tmp_path / "plug_mod_issue16b.py"
+    mod.write_text("from ccnord_usd.errors import InputError\n"
+                   "def refuse(img, mask=None):\n    raise InputError('refused: not my kind of image')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(InputError) as info:
+        run_benchmark(dataset, methods="plug_mod_issue16b:refuse", write=False)
+    assert str(info.value) == "refused: not my kind of image"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy import ndimage, signal
 
 from ccnord_usd.constancy import methods as M
@@ -252,3 +253,42 @@ def test_low_contrast_test_at_few_pixels_is_derivgauss_in_the_reference_order():
     _, low_all, _ = G.log_chroma_grayness(planes, delta=1e-4)
     assert low_few.any() and not low_few[~few].any()
     np.testing.assert_array_equal(low_few[few], low_all[few])
+
+
+# --- parameters and small-image edge cases (issue 16) ---
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda i: M.msgp(i, npre_percent=0.0), "npre_percent must be in (0, 100], got 0.0"),
+    (lambda i: M.msgp(i, npre_percent=101.0), "npre_percent must be in (0, 100], got 101.0"),
+    (lambda i: M.msgp(i, bandwidth=0.0), "bandwidth must be > 0, got 0.0"),
+    (lambda i: M.msgp(i, max_iterations=0), "max_iterations must be >= 1, got 0"),
+])
+def test_msgp_parameter_errors(call, message):
+    with pytest.raises(ValueError) as info:
+        call(mondrian() * LIGHT)
+    assert str(info.value) == message
+
+
+def test_angular_mean_shift_needs_a_point():
+    from ccnord_usd.constancy.methods.msgp import angular_mean_shift
+
+    with pytest.raises(ValueError, match=r"^angular_mean_shift needs at least one point$"):
+        angular_mean_shift(np.zeros((0, 3)), np.zeros(0), 0.1)
+
+
+def test_grayness_kernel_error_and_box7_of_images_smaller_than_its_wrap():
+    """box7 is the 7x7 mean with circular borders (MATLAB imfilter 'circular'); an image under 3 pixels
+    wide wraps more than once (numpy's wrap padding, by hand here)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from ccnord_usd.constancy.methods._grayness import box7, derivative_kernels
+
+    with pytest.raises(ValueError, match=r"^sigma must be > 0, got 0.0$"):
+        derivative_kernels(0.0)
+    g = np.random.Generator(np.random.PCG64(8))
+    for shape in ((2, 5), (5, 2), (1, 1), (4, 9)):
+        a = g.uniform(0.0, 1.0, shape)
+        want = sliding_window_view(np.pad(a, 3, mode="wrap"), (7, 7)).mean(axis=(-2, -1))
+        np.testing.assert_allclose(box7(a), want, rtol=1e-13, atol=0)
+    assert (box7(np.zeros((2, 2))) == 0.0).all()

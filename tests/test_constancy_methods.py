@@ -574,3 +574,23 @@ def test_lsrs_blocks_of_an_image_smaller_than_one_block():
     sums, maxima = block_sums_and_maxima(img, 11)
     np.testing.assert_allclose(sums, img.sum(axis=(1, 2))[:, None], rtol=1e-14)
     np.testing.assert_array_equal(maxima, img.max(axis=(1, 2))[:, None])
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda i: M.weighted_gray_edge(i, max_iterations=0), "max_iterations must be >= 1, got 0"),
+    (lambda i: M.weighted_gray_edge(i, p=0.0), "Minkowski norm p must be > 0, got 0.0"),
+])
+def test_weighted_gray_edge_parameter_errors(call, message):
+    with pytest.raises(ValueError) as info:
+        call(under(LIGHT, mondrian()))
+    assert str(info.value) == message
+
+
+def test_weighted_gray_edge_without_edges_is_neutral_and_its_maximum_norm_on_a_gray_scene():
+    """A constant image has no edge to weigh: neutral.  On a gray Mondrian every channel's gradient is
+    L_c times the same |grad R| and the specular weight is shared by the channels, so the maximum norm
+    (p = inf) of w |grad I_c| is L_c max(w |grad R|): the light, as for any finite p."""
+    flat = np.ones((30, 40, 3)) * np.array([0.3, 0.5, 0.2])
+    np.testing.assert_array_equal(M.weighted_gray_edge(flat), _NEUTRAL)
+    img = under(LIGHT, mondrian(gray=True))
+    assert angle_deg(M.weighted_gray_edge(img, p=np.inf), LIGHT) < 1e-4

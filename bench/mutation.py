@@ -326,6 +326,11 @@ EQUIVALENT.update({
                                       "to Inf could get there)"),
     "ccnord_usd.verify.x_verify_renders__mutmut_88": ('info.get("from", "XXXX")', "a record without 'from' names "
         "no stored file either way: the stem ('' or 'XXXX') matches no variant, so every derived variant is missing"),
+    "ccnord_usd.manifest.x_dumps__mutmut_6": ("allow_nan=None", "json only tests `not allow_nan`: None and False refuse NaN alike"),
+    "ccnord_usd.manifest.x_dumps__mutmut_10": ("ensure_ascii=True, allow_nan", "ensure_ascii=True is json.dumps' default"),
+    "ccnord_usd.manifest.x_load_manifest__mutmut_8": ("encoding=None", "manifests are written ASCII-only (ensure_ascii): "
+                                                      "the locale's encoding (UTF-8 here; any ASCII superset) reads the same text"),
+    "ccnord_usd.manifest.x_load_manifest__mutmut_10": ('encoding="UTF-8"', "the same codec as utf-8"),
     f"{_M}reference_for__mutmut_85": ("astype(None)", "astype(None) is astype(float64)"),
     f"{_M}reference_for__mutmut_107": ("y >= 0", "y = 0 with target_y > 0 means black counted test pixels: every "
                                        "correction of them is unscaled (y = 0 in _correction_matrix) whatever target_y"),

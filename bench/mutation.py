@@ -46,6 +46,7 @@ REPORT = REPO / "docs" / "mutation.md"
 
 # Each module and its own fast tests (node ids allowed). Keep these in-process and quick: mutmut runs
 # the tests that reached a mutated function once per mutant.
+_NO_RENDER = ["--deselect", "tests/test_constancy_methods.py::test_every_method_recovers_the_light_of_a_rendered_gray_scene"]
 MODULE_TESTS: dict[str, list[str]] = {
     "ccnord_usd/constancy/metrics.py": ["tests/test_constancy_metrics.py"],
     "ccnord_usd/constancy/statistics.py": ["tests/test_constancy_metrics.py"],
@@ -69,10 +70,13 @@ MODULE_TESTS: dict[str, list[str]] = {
     "ccnord_usd/illuminants/colorimetry.py": ["tests/test_illuminants_colorimetry.py"],
     "ccnord_usd/illuminants/clustering.py": ["tests/test_illuminants_clustering.py"],
     # mapped, not yet run (see docs/mutation.md): the method ports and the modules under change
-    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_methods.py"]
+    # the method ports: their in-process tests (the VTK-rendered scene costs ~7 s per mutant and checks
+    # every method only to 0.5 deg: deselected here)
+    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_methods.py", *_NO_RENDER]
        for m in ("gray_world", "shades_of_gray", "general", "gray_edge", "_derivatives", "weighted_gray_edge",
                  "pca", "lsrs", "bb_cc", "docc")},
-    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py"]
+    **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py",
+                                               *_NO_RENDER]
        for m in ("grayness_index", "msgp", "_grayness")},
     # the in-process tests (the CLI ones run in subprocesses, which mutmut's per-test selection cannot see)
     "ccnord_usd/constancy/benchmark.py": [f"tests/test_constancy_benchmark.py::test_{t}" for t in (
@@ -477,9 +481,13 @@ def write_report(results: dict[str, dict]) -> None:
         score = f"{100.0 * killed / denom:.1f} %" if denom else "-"
         tot_k += killed
         tot_s += len(survived)
-        tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in e["tests"])
+        tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in e["tests"] if not t.startswith("-"))
+        if "--deselect" in e["tests"]:
+            tests += " (less the rendered-scene test)"
         if len(tests) > 60:
-            tests = f"{len(e['tests'])} tests of {Path(e['tests'][0].split('::')[0]).name}"
+            ids = [t for t in e["tests"] if not t.startswith("-") and "::" in t]
+            files = sorted({Path(t.split("::")[0]).name for t in ids})
+            tests = f"{len(ids)} tests of {', '.join(files)}"
         lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
                      f"| {e['wall_s']} |")
         if equivalent or survived or other:

@@ -42,11 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     from ccnord_usd.dataset import generate_dataset
     from ccnord_usd.spec import spec_from_recipe
     from render_backends.base import RenderOptions
-    from render_backends.passes import BACKEND_PASSES, class_ids, instance_table, shading_from_canonical
+    from render_backends.passes import class_ids, instance_table, shading_from_canonical
     from render_backends.usd_scene import read_scene
     from render_backends.vtk_backend.backend import VTKBackend
     from render_backends.vtk_backend.passes import render_passes
 
+    passes = ("albedo", "depth", "normals", "instance")  # the target's four (not the opt-in direct/indirect split)
     w, h = (int(v) for v in args.resolution.lower().split("x"))
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench-passes-") as tmp:
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         per_step: list[dict] = []
         for stage in stages:
             backend.render(stage, "canonical", opts)  # warm-up
-            render_passes(backend, stage, "canonical", opts, BACKEND_PASSES)
+            render_passes(backend, stage, "canonical", opts, passes)
             rgb = read_scene(stage, "canonical").light.color
             table = instance_table(stage, "canonical")
             for _ in range(args.repeats):
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
                 image = backend.render(stage, "canonical", opts)
                 times["canonical"].append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
-                p = render_passes(backend, stage, "canonical", opts, BACKEND_PASSES)
+                p = render_passes(backend, stage, "canonical", opts, passes)
                 times["passes"].append(time.perf_counter() - t0)
                 per_step.append(dict(backend.last_timings))
                 t0 = time.perf_counter()
@@ -91,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         "derived_s": stats(times["derived"]),
         "ratio_of_medians": statistics.median(times["passes"]) / statistics.median(times["canonical"]),
         "passes_steps_median_s": {k: statistics.median(float(s[k]) for s in per_step) for k in ("read_stage_s", "albedo_s", "geometry_s")},
+        "passes": list(passes),
         "target": "passes <= 0.5 x canonical",
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                     "load_before": [round(x, 2) for x in load_before], "load_after": [round(x, 2) for x in load_after]},

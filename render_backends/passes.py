@@ -52,6 +52,9 @@ PASS_NAMES: tuple[str, ...] = ALL_PASSES + SPLIT_PASSES
 #: The passes a backend itself renders (the others are derived from them).
 BACKEND_PASSES: tuple[str, ...] = ("albedo", "depth", "normals", "instance", "direct", "indirect")
 
+#: The backend passes that need no light (rasterisation only in VTK; the default of the backends' functions).
+GEOMETRY_PASSES: tuple[str, ...] = ("albedo", "depth", "normals", "instance")
+
 
 @dataclass(frozen=True)
 class PassSpec:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from render_backends.base import BackendError, RenderOptions
-from render_backends.passes import BACKEND_PASSES, instance_table
+from render_backends.passes import BACKEND_PASSES, GEOMETRY_PASSES, instance_table
 
 
 def _read_multilayer(path: Path) -> dict[str, np.ndarray]:
@@ -51,7 +51,7 @@ def _channel(chans: dict[str, np.ndarray], pass_name: str, comps: str, path: Pat
 
 
 def render_passes(backend, stage_path: Path, variant: str | None, options: RenderOptions,
-                  names: tuple[str, ...] = BACKEND_PASSES) -> dict[str, np.ndarray]:
+                  names: tuple[str, ...] = GEOMETRY_PASSES) -> dict[str, np.ndarray]:
     """Render the backend passes ``names`` of ``stage_path`` with a :class:`BlenderBackend`.
 
     Returns

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from render_backends.base import BackendError, RenderOptions
-from render_backends.passes import BACKEND_PASSES, instance_table_of_stage
+from render_backends.passes import BACKEND_PASSES, GEOMETRY_PASSES, instance_table_of_stage
 
 _ALBEDO_GLSL = "//VTK::Light::Impl\n  gl_FragData[0] = vec4(diffuseColor, 1.0);\n"
 _NORMAL_GLSL = "//VTK::Light::Impl\n  gl_FragData[0] = vec4(normalize(normalVCVSOutput), 1.0);\n"
@@ -67,7 +67,7 @@ def _grab_viewport(window, width: int, height: int) -> np.ndarray:
 
 
 def render_passes(backend, stage_path: Path, variant: str | None, options: RenderOptions,
-                  names: tuple[str, ...] = BACKEND_PASSES) -> dict[str, np.ndarray]:
+                  names: tuple[str, ...] = GEOMETRY_PASSES) -> dict[str, np.ndarray]:
     """Render the backend passes ``names`` of ``stage_path`` with a :class:`VTKBackend`.
 
     Parameters

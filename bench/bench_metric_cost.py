@@ -18,7 +18,15 @@ former), median / min / max over the repeats and images; and the accuracy of flo
 largest |current - float64| and |current - former| of the mean ΔE00 over all methods and images,
 and the largest per-pixel |float32 - float64| ΔE00.
 
-Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR]``
+``--baseline REV`` (a git revision, e.g. ``HEAD~3``) also runs that revision's code on the same
+images in the same process, interleaved with today's (its package extracted with ``git archive``
+and imported under another name): its methods one after another with no shared work, its
+reference and its metrics, against today's benchmark path (:func:`shared_image_work` around the
+methods, ``_SharedImage`` for the metrics).  Reported: per image and total, CPU seconds of both,
+their ratio, and the largest angle between the two codes' estimates per method.  Ratios measured
+in one process are what to compare on a loaded machine (absolute CPU seconds rise with the load).
+
+Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR] [--baseline REV]``
 """
 
 from __future__ import annotations
@@ -79,6 +87,36 @@ def former_delta_e(ref, est) -> float:
     return float(delta_e_ciede2000(linear_rec709_to_lab(corr), lab_ref).mean())
 
 
+def load_baseline(rev: str, tmp: Path):
+    """Revision ``rev`` of the package, importable as ``ccnord_base`` (its own modules only)."""
+    import importlib
+    import subprocess
+    import tarfile
+
+    repo = Path(__file__).resolve().parent.parent
+    tar = tmp / "base.tar"
+    with open(tar, "wb") as fh:
+        subprocess.run(["git", "-C", str(repo), "archive", rev, "ccnord_usd"], check=True, stdout=fh)
+    with tarfile.open(tar) as tf:
+        tf.extractall(tmp / "base", filter="data")
+    src = tmp / "base" / "ccnord_usd"
+    dst = tmp / "base" / "ccnord_base"
+    src.rename(dst)
+    for f in dst.rglob("*.py"):
+        f.write_text(f.read_text().replace("ccnord_usd", "ccnord_base"))
+    sys.path.insert(0, str(tmp / "base"))
+    return (importlib.import_module("ccnord_base.constancy.registry"),
+            importlib.import_module("ccnord_base.constancy.metrics"))
+
+
+def angle_deg(a, b) -> float:
+    import math
+
+    a = np.asarray(a, dtype=np.float64) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=np.float64) / np.linalg.norm(b)
+    return math.degrees(2.0 * math.atan2(float(np.linalg.norm(a - b)), float(np.linalg.norm(a + b))))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -86,16 +124,19 @@ def main() -> int:
     ap.add_argument("--resolution", default="1400x965")
     ap.add_argument("--seed", type=int, default=20)
     ap.add_argument("--dataset", type=Path, default=None, help="a rendered dataset (default: make one in a temp folder)")
+    ap.add_argument("--baseline", default=None, help="a git revision whose code runs beside today's (see above)")
     args = ap.parse_args()
 
     import ccnord_usd
     from ccnord_usd.constancy import benchmark as bm
+    from ccnord_usd.constancy._image import shared_image_work
     from ccnord_usd.constancy.ciede2000 import _ciede2000_planes, lab_planes
     from ccnord_usd.constancy.metrics import _correction_matrix, delta_e_from_reference, floored_estimate, reference_for
     from ccnord_usd.constancy.registry import BUILTIN_METHODS, checked_estimate
 
     report: dict[str, object] = {"machine": machine_info(), "repeat": args.repeat, "clock": "process_time"}
     with tempfile.TemporaryDirectory(prefix="bench-metric-") as tmp:
+        base = load_baseline(args.baseline, Path(tmp)) if args.baseline else None
         root = args.dataset
         if root is None:
             from ccnord_usd.dataset import generate_dataset
@@ -114,6 +155,7 @@ def main() -> int:
         trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
         report["methods"] = [m.name for m in trad]
         rows, tot_cur, tot_former = [], [], []
+        cmp_rows, cmp_new, cmp_base, cmp_angle = [], [], [], {m.name: 0.0 for m in trad}
         worst64 = worst_former = worst_pixel = 0.0
         for e in picks:
             rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
@@ -122,10 +164,43 @@ def main() -> int:
             t0 = clock()
             img, can = bm._load(root_s, "vtk", rec)
             t_read = clock() - t0
+            img.setflags(write=False)
+            if base is not None:  # the baseline revision beside today's code, interleaved
+                b_reg, b_met = base
+                b_trad = {m.name: m for m in b_reg.BUILTIN_METHODS.values() if m.kind == "traditional"}
+                b_ests: dict[str, np.ndarray] = {}
+                for _ in range(args.repeat):
+                    t0 = clock()
+                    b_ref = b_met.reference_for(img, truth, can)
+                    for m in trad:
+                        est = b_reg.checked_estimate(m.name, b_trad[m.name].estimate(img))
+                        est = est / np.linalg.norm(est)
+                        b_met.recovery_angular_error(est, truth), b_met.reproduction_angular_error(est, truth)
+                        b_met.delta_e_from_reference(b_ref, est)
+                        b_ests[m.name] = est
+                    t_base = clock() - t0
+                    t0 = clock()
+                    shared = bm._SharedImage(rec, img, can)
+                    work = shared_image_work(img)
+                    new_est = {}
+                    for m in trad:
+                        with work:
+                            est = checked_estimate(m.name, m.estimate(img))
+                        new_est[m.name] = est = est / np.linalg.norm(est)
+                        shared.errors(est)
+                    del work
+                    t_new = clock() - t0
+                    cmp_base.append(t_read + t_base)
+                    cmp_new.append(t_read + t_new)
+                for m in trad:  # the two codes' estimates (the last repeat's; they do not change)
+                    cmp_angle[m.name] = max(cmp_angle[m.name], angle_deg(b_ests[m.name], new_est[m.name]))
+                cmp_rows.append({"variant": e.variant, "baseline_s": round(t_read + t_base, 4), "today_s": round(t_read + t_new, 4)})
             ests, t_methods = {}, 0.0
+            work = shared_image_work(img)  # as ccnord benchmark does
             for m in trad:
                 t0 = clock()
-                est = checked_estimate(m.name, m.estimate(img))
+                with work:
+                    est = checked_estimate(m.name, m.estimate(img))
                 t_methods += clock() - t0
                 ests[m.name] = est / np.linalg.norm(est)
             t = {k: [] for k in ("reference", "metrics", "reference_float64", "metrics_float64",
@@ -162,6 +237,15 @@ def main() -> int:
                          "distinct_estimates": len({v.tobytes() for v in ests.values()}),
                          **{k + "_s": stats(v) for k, v in t.items()}})
         report["per_image"] = rows
+        if base is not None:
+            report["baseline"] = {
+                "revision": args.baseline,
+                "per_image_last_repeat": cmp_rows,
+                "total_per_image_baseline_s": stats(cmp_base),
+                "total_per_image_today_s": stats(cmp_new),
+                "ratio_today_over_baseline": round(statistics.median(cmp_new) / statistics.median(cmp_base), 4),
+                "max_angle_deg_today_vs_baseline": {k: float(f"{v:.3g}") for k, v in cmp_angle.items()},
+            }
         report["total_per_image_current_s"] = stats(tot_cur)
         report["total_per_image_former_s"] = stats(tot_former)
         report["max_abs_mean_de00_current_vs_float64"] = worst64

@@ -389,23 +389,35 @@ def finish(estimate: np.ndarray) -> np.ndarray:
     return e / math.sqrt(float(e @ e))
 
 
-def integer_power(x: np.ndarray, p: float) -> np.ndarray:
-    """``x ** p`` for non-negative ``x``, by repeated multiplication when ``p`` is a small integer."""
+def integer_power(x: np.ndarray, p: float, *, overwrite: bool = False) -> np.ndarray:
+    """``x ** p`` for non-negative ``x``, by repeated multiplication when ``p`` is a small integer.
+
+    ``overwrite=True`` lets the function use ``x`` as scratch space (the caller no longer needs
+    it): the same multiplications in the same order (the same bits), without temporaries.
+    """
     if float(p).is_integer() and 1 <= p <= 32:
         n = int(p)
         result = None
-        base = x
+        base, owned = x, overwrite
         while n:
             if n & 1:
-                result = base.copy() if result is None else result * base
+                if result is None:  # the last factor may alias base: base is not squared again
+                    result = base if (owned and n == 1) else base.copy()
+                else:
+                    np.multiply(result, base, out=result)
             n >>= 1
             if n:
-                base = base * base
+                if owned:
+                    np.multiply(base, base, out=base)
+                else:
+                    base, owned = base * base, True
         return result  # type: ignore[return-value]
     return np.power(x, p)
 
 
-def minkowski_mean(values: np.ndarray, p: float, weights: np.ndarray | None = None) -> float:
+def minkowski_mean(
+    values: np.ndarray, p: float, weights: np.ndarray | None = None, *, overwrite: bool = False
+) -> float:
     """Scale-safe Minkowski mean ``(mean(v^p))^(1/p)`` of non-negative values.
 
     The values are divided by their maximum before powering, so neither huge
@@ -421,10 +433,16 @@ def minkowski_mean(values: np.ndarray, p: float, weights: np.ndarray | None = No
         Minkowski norm, > 0 (1 = mean, inf = max).
     weights
         Optional boolean selection (same shape).
+    overwrite
+        ``values`` may be used as scratch space (a temporary of the caller's): the same
+        result, fewer passes over memory.
     """
     if not p > 0:
         raise ValueError(f"Minkowski norm must be > 0, got {p}")
-    v = values if weights is None else values[weights]
+    if weights is not None:
+        v, overwrite = values[weights], True
+    else:
+        v = values
     if v.size == 0:
         return 0.0
     m = float(v.max())
@@ -432,6 +450,10 @@ def minkowski_mean(values: np.ndarray, p: float, weights: np.ndarray | None = No
         return 0.0
     if math.isinf(p):
         return m
-    scaled = v * (1.0 / m) if v.dtype == np.float64 else v * np.float32(1.0 / m)
-    mean = float(np.mean(integer_power(scaled, p), dtype=np.float64))
+    factor = 1.0 / m if v.dtype == np.float64 else np.float32(1.0 / m)
+    if overwrite:
+        scaled = np.multiply(v, factor, out=v)
+    else:
+        scaled = v * factor
+    mean = float(np.mean(integer_power(scaled, p, overwrite=True), dtype=np.float64))
     return m * mean ** (1.0 / p)

@@ -163,12 +163,19 @@ def delta_e_ciede2000(
 CHUNK = 8192
 
 
-def _ciede2000_planes(x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_h: float) -> np.ndarray:
-    """CIEDE2000 of (3, N) channel-first CIELAB arrays (views are fine)."""
+def _ciede2000_planes(
+    x1: np.ndarray, x2: np.ndarray, k_l: float, k_c: float, k_h: float, c_ab2: np.ndarray | None = None
+) -> np.ndarray:
+    """CIEDE2000 of (3, N) channel-first CIELAB arrays (views are fine).
+
+    ``c_ab2``: ``sqrt(a2^2 + b2^2)`` of ``x2`` if already known (:func:`lab_chroma`; the same values).
+    """
     l1, a1, b1 = x1
     l2, a2, b2 = x2
 
-    c7 = _pow7(0.5 * (np.sqrt(a1 * a1 + b1 * b1) + np.sqrt(a2 * a2 + b2 * b2)))
+    if c_ab2 is None:
+        c_ab2 = np.sqrt(a2 * a2 + b2 * b2)
+    c7 = _pow7(0.5 * (np.sqrt(a1 * a1 + b1 * b1) + c_ab2))
     g1 = 1.0 + 0.5 * (1.0 - np.sqrt(c7 / (c7 + _25_POW_7)))
     ap1 = a1 * g1
     ap2 = a2 * g1
@@ -278,13 +285,13 @@ RGB_TO_XYZ_WHITE.setflags(write=False)
 def _lab_chunk(pixels: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """(3, n) channel-first RGB -> (3, n) CIELAB of ``matrix @ pixels`` (matrix: RGB -> XYZ/white)."""
     f = matrix @ pixels
-    lin = f <= _EPSILON
-    any_lin = bool(lin.any())
-    if any_lin:
-        low = f[lin]
+    flat = f.reshape(-1)
+    lin = np.flatnonzero(flat <= _EPSILON)  # the linear segment: few pixels (indices beat a boolean mask)
+    if lin.size:
+        low = flat[lin]
     np.cbrt(f, out=f)
-    if any_lin:
-        f[lin] = (_KAPPA * low + 16.0) / 116.0
+    if lin.size:
+        flat[lin] = (_KAPPA * low + 16.0) / 116.0
     fx, fy, fz = f
     lab = np.empty_like(f)
     np.multiply(fy, 116.0, out=lab[0])
@@ -323,7 +330,21 @@ def lab_planes(pixels: np.ndarray, matrix: np.ndarray, *, dtype=np.float32) -> n
     return out
 
 
-def mean_delta_e_rgb(pixels: np.ndarray, matrix: np.ndarray, reference_lab: np.ndarray, *, dtype=np.float32) -> float:
+def lab_chroma(lab: np.ndarray, *, dtype=np.float32) -> np.ndarray:
+    """(N,) chroma ``sqrt(a^2 + b^2)`` of (3, N) CIELAB in ``dtype``: the reference's part of
+    :func:`mean_delta_e_rgb` that does not depend on the estimate (computed once per image)."""
+    ab = np.asarray(lab).astype(dtype, copy=False)
+    return np.sqrt(ab[1] * ab[1] + ab[2] * ab[2])
+
+
+def mean_delta_e_rgb(
+    pixels: np.ndarray,
+    matrix: np.ndarray,
+    reference_lab: np.ndarray,
+    *,
+    dtype=np.float32,
+    reference_chroma: np.ndarray | None = None,
+) -> float:
     """Mean CIEDE2000 between ``lab_planes(pixels, matrix)`` and ``reference_lab`` (both (3, N)).
 
     Fused and chunked (:data:`FUSED_CHUNK` pixels: the chain of temporaries stays in cache):
@@ -332,6 +353,8 @@ def mean_delta_e_rgb(pixels: np.ndarray, matrix: np.ndarray, reference_lab: np.n
     sum of the chunk sums over N, so the result depends only on the pixels and their order
     (deterministic).  The float32 result is within :data:`FLOAT32_MEAN_BOUND` of the float64
     one (measured; see the module docstring).  0 pixels give NaN; NaN pixels give NaN.
+    ``reference_chroma``: :func:`lab_chroma` of ``reference_lab`` in ``dtype`` if already computed
+    (the same result, one step less per pixel and estimate).
     """
     px, m = _check_pixels(pixels, matrix, dtype)
     ref = np.asarray(reference_lab).astype(dtype, copy=False)
@@ -344,6 +367,7 @@ def mean_delta_e_rgb(pixels: np.ndarray, matrix: np.ndarray, reference_lab: np.n
     for start in range(0, n, FUSED_CHUNK):
         stop = min(start + FUSED_CHUNK, n)
         lab = _lab_chunk(px[:, start:stop], m)
-        de = _ciede2000_planes(lab, ref[:, start:stop], 1.0, 1.0, 1.0)
+        c2 = None if reference_chroma is None else reference_chroma[start:stop]
+        de = _ciede2000_planes(lab, ref[:, start:stop], 1.0, 1.0, 1.0, c2)
         total += float(de.sum(dtype=np.float64))
     return total / n

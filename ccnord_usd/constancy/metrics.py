@@ -53,6 +53,7 @@ from dataclasses import dataclass
 from ccnord_usd.constancy.ciede2000 import (
     RGB_TO_XYZ,
     RGB_TO_XYZ_WHITE,
+    lab_chroma,
     lab_planes,
     mean_delta_e_rgb,
     rec709_luminance,
@@ -156,6 +157,8 @@ class CiedeReference:
         (3,) float64 mean of the counted pixels per channel (mean luminance of a correction).
     dtype
         The CIELAB / CIEDE2000 precision (float32 by default).
+    chroma
+        (N,) ``sqrt(a^2 + b^2)`` of ``lab`` in ``dtype`` (computed once per image), or None.
     """
 
     lab: np.ndarray
@@ -164,6 +167,7 @@ class CiedeReference:
     pixels: np.ndarray
     channel_mean: np.ndarray
     dtype: type = np.float32
+    chroma: np.ndarray | None = None
 
 
 def _correction_matrix(channel_mean: np.ndarray, divisor: np.ndarray, target_y: float | None) -> tuple[np.ndarray, float]:
@@ -179,7 +183,7 @@ def _correction_matrix(channel_mean: np.ndarray, divisor: np.ndarray, target_y: 
 def delta_e_from_reference(ref: CiedeReference, estimate: np.ndarray) -> float:
     """Mean CIEDE2000 of the image corrected with ``estimate`` against the reference ``ref``."""
     m, _ = _correction_matrix(ref.channel_mean, floored_estimate(estimate), ref.target_y)
-    return mean_delta_e_rgb(ref.pixels, m, ref.lab, dtype=ref.dtype)
+    return mean_delta_e_rgb(ref.pixels, m, ref.lab, dtype=ref.dtype, reference_chroma=ref.chroma)
 
 
 def delta_e_corrected(
@@ -252,4 +256,5 @@ def reference_for(
     m, y = _correction_matrix(channel_mean, t, target_y if target_y > 0 else None)
     if not (y > 0 and target_y > 0):
         target_y = y
-    return CiedeReference(lab_planes(pixels, m, dtype=dtype), idx, target_y, pixels, channel_mean, dtype)
+    lab = lab_planes(pixels, m, dtype=dtype)
+    return CiedeReference(lab, idx, target_y, pixels, channel_mean, dtype, lab_chroma(lab, dtype=dtype))

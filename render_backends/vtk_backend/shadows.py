@@ -93,20 +93,29 @@ def probe_angle_offsets() -> np.ndarray:
     return np.stack([np.cos(angle), np.sin(angle)], axis=1)
 
 
+def _min_max_3x3(a: np.ndarray, fn) -> np.ndarray:
+    """3 x 3 running ``fn`` (np.minimum / np.maximum) of a 2-D array, the outside ignored; in place.
+
+    Separable (rows, then columns): 4 passes instead of 8, exactly the same values
+    (minimum and maximum are exact)."""
+    for axis in (1, 0):
+        src = a.copy()
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(1, None), slice(None, -1)
+        fn(a[tuple(lo)], src[tuple(hi)], out=a[tuple(lo)])  # the neighbour before
+        fn(a[tuple(hi)], src[tuple(lo)], out=a[tuple(hi)])  # the neighbour after
+    return a
+
+
 def _neighbourhood_uniform(grid: np.ndarray) -> np.ndarray:
     """(H, W) bool: all finite values in each 3 x 3 neighbourhood are equal (NaN = no value)."""
-    lo = np.where(np.isnan(grid), np.inf, grid).astype(np.float32)
-    hi = np.where(np.isnan(grid), -np.inf, grid).astype(np.float32)
-    lo_p = np.pad(lo, 1, constant_values=np.inf)
-    hi_p = np.pad(hi, 1, constant_values=-np.inf)
-    h, w = grid.shape
-    for dy in range(3):
-        for dx in range(3):
-            if dy == 1 and dx == 1:
-                continue
-            np.minimum(lo, lo_p[dy:dy + h, dx:dx + w], out=lo)
-            np.maximum(hi, hi_p[dy:dy + h, dx:dx + w], out=hi)
-    return lo == hi
+    empty = np.isnan(grid)
+    lo = np.array(grid, dtype=np.float32)
+    hi = lo.copy()
+    lo[empty] = np.inf
+    hi[empty] = -np.inf
+    return _min_max_3x3(lo, np.minimum) == _min_max_3x3(hi, np.maximum)
 
 
 class OcclusionScene:
@@ -209,6 +218,23 @@ class DepthUnprojector:
         """Distance along the viewing axis for every pixel of ``depth`` (float64, ``far`` for the background)."""
         return self.b / (depth.astype(np.float64) * 2.0 - 1.0 + self.a)
 
+    def block_eye_range(self, z_lo: np.ndarray, z_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest and farthest eye distance of blocks whose smallest / largest depths are ``z_lo`` / ``z_hi``.
+
+        :meth:`eye_distance` is monotonic in the depth (the denominator ``2 z - 1 + A`` keeps
+        one sign for z in [0, 1] and every step rounds monotonically), increasing when
+        ``B / (2 z - 1 + A)`` grows with z, so the extremes of the distances over a block are
+        the distances of its extreme depths, bit for bit.
+        """
+        a = self.eye_distance(z_lo)
+        b = self.eye_distance(z_hi)
+        return (a, b) if self._increasing else (b, a)
+
+    @property
+    def _increasing(self) -> bool:
+        """Whether the eye distance grows with the depth (for this projection: yes, A < -1, B < 0)."""
+        return bool(self.eye_distance(np.array([0.0], dtype=np.float32))[0] <= self.eye_distance(np.array([1.0], dtype=np.float32))[0])
+
     def __call__(self, depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(N, 3) float32 world positions of pixels ``(rows, cols)`` (row 0 = top) of ``depth``."""
         nz = depth[rows, cols].astype(np.float64) * 2.0 - 1.0
@@ -261,15 +287,18 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     sh, sw = shade.shape
     h, w = sh // s, sw // s
     shade_b = shade.reshape(h, s, w, s)
-    dist_eye = unproject.eye_distance(depth)
-    d_lo, d_hi = dist_eye[0::s, 0::s].copy(), dist_eye[0::s, 0::s].copy()
+    # The eye distance is a monotonic function of the depth (computed value by value, rounding
+    # keeps it monotonic), so a block's nearest / farthest distance is that of its smallest /
+    # largest depth: reduce the float32 depths, convert only one value per output pixel.
+    z_lo, z_hi = depth[0::s, 0::s].copy(), depth[0::s, 0::s].copy()
     full = shade[0::s, 0::s].copy()
     for a in range(s):
         for b in range(s):
             if a or b:
-                np.minimum(d_lo, dist_eye[a::s, b::s], out=d_lo)
-                np.maximum(d_hi, dist_eye[a::s, b::s], out=d_hi)
+                np.minimum(z_lo, depth[a::s, b::s], out=z_lo)
+                np.maximum(z_hi, depth[a::s, b::s], out=z_hi)
                 full &= shade[a::s, b::s]
+    d_lo, d_hi = unproject.block_eye_range(z_lo, z_hi)
     candidate = full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
     rows, cols = np.nonzero(candidate)
     p = unproject(depth, rows * s, cols * s)
@@ -288,8 +317,7 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     rest = shade_b & ~coherent[:, None, :, None]
     vis = _subpixel_visibility(scene, depth, unproject, rest.reshape(sh, sw), s, c, r, rays_per_subpixel,
                                ray_offset).reshape(h, s, w, s)
-    cr, cc = np.nonzero(coherent)
-    vis[cr, :, cc, :] = grid[cr, cc][:, None, None]
+    np.copyto(vis, grid[:, None, :, None], where=coherent[:, None, :, None])  # the pre-pass value, s x s times
     return vis.reshape(sh, sw)
 
 
@@ -328,45 +356,84 @@ def _ray_frame(p: np.ndarray, c: np.ndarray, r: np.float32, ray_offset: float) -
     return f
 
 
+def _uniform_at(grid: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """:func:`_neighbourhood_uniform` of ``grid`` at the pixels ``(rows, cols)`` only, (N,) bool.
+
+    The same test (every finite value of the 3 x 3 neighbourhood equal; outside the image and
+    NaN ignored) from 9 gathers per pixel: cheaper than the whole grid when few pixels ask."""
+    h, w = grid.shape
+    lo = np.full(rows.shape, np.inf, dtype=np.float32)
+    hi = np.full(rows.shape, -np.inf, dtype=np.float32)
+    for dy in (-1, 0, 1):
+        r = rows + dy
+        r_ok = (r >= 0) & (r < h)
+        np.clip(r, 0, h - 1, out=r)
+        for dx in (-1, 0, 1):
+            c = cols + dx
+            ok = r_ok & (c >= 0) & (c < w)
+            np.clip(c, 0, w - 1, out=c)
+            v = grid[r, c]
+            ok &= ~np.isnan(v)
+            np.minimum(lo, np.where(ok, v, np.float32(np.inf)), out=lo)
+            np.maximum(hi, np.where(ok, v, np.float32(-np.inf)), out=hi)
+    return lo == hi
+
+
+#: Below this fraction of sub-pixels asking, the 3 x 3 agreement test gathers at those sub-pixels
+#: (:func:`_uniform_at`) instead of filtering the whole grid (the same booleans either way).
+SPARSE_UNIFORM_FRACTION: float = 0.125
+
+
 def _subpixel_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray,
                          s: int, c: np.ndarray, r: np.float32, rays_per_subpixel: int, ray_offset: float) -> np.ndarray:
-    """Per-sub-pixel visibility of the ``shade`` sub-pixels (the others get 1), (sh, sw) float32."""
+    """Per-sub-pixel visibility of the ``shade`` sub-pixels (the others get 1), (sh, sw) float32.
+
+    Works on the flat indices of the ``shade`` sub-pixels (after the supersampled pre-pass they
+    are about 1 % of the image), class by class of sub-pixel place ``(a, b)`` in row-major order,
+    as the rays have always been cast.
+    """
     sh, sw = shade.shape
-    h, w = sh // s, sw // s
-    vis = np.ones((h, s, w, s), dtype=np.float32)
-    shade_b = shade.reshape(h, s, w, s)
+    vis = np.ones(sh * sw, dtype=np.float32)
+    flat = np.flatnonzero(shade)
+    if flat.size == 0:
+        return vis.reshape(sh, sw)
+    yy, xx = np.divmod(flat, sw)
+    place = (yy % s) * s + xx % s
     rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
-    probe_grid = np.full((h, s, w, s), np.nan, dtype=np.float32)
+    probe_grid = np.full(sh * sw, np.nan, dtype=np.float32)
     classes = []
     # pass 1: per sub-pixel place (a, b): one probe (or the single ray of a point light)
     for a in range(s):
         for b in range(s):
-            mask = shade_b[:, a, :, b]
-            rows, cols = np.nonzero(mask)
-            if rows.size == 0:
+            sel = flat[place == a * s + b] if s > 1 else flat  # row-major: the order of np.nonzero per place
+            if sel.size == 0:
                 continue
-            p = unproject(depth, rows * s + a, cols * s + b)
+            ys, xs = np.divmod(sel, sw)
+            p = unproject(depth, ys, xs)
             f = _ray_frame(p, c, r, ray_offset)
             if r <= 0:
                 frac = _cast(scene, p, None, None, c, [(0.0, 0.0)], f.scale, f.tfar).astype(np.float32)
                 frac[f.near] = 1.0
-                vis[:, a, :, b][mask] = frac
+                vis[sel] = frac
                 continue
-            q = ((rows * s + a) % 2) * 2 + (cols * s + b) % 2
+            q = (ys % 2) * 2 + xs % 2
             frac = _cast(scene, p, f.u, f.v, c, [(rim[q, 0], rim[q, 1])], f.scale, f.tfar).astype(np.float32)
-            probe_grid[:, a, :, b][mask] = frac
-            classes.append((a, b, mask, p, f, frac))
+            probe_grid[sel] = frac
+            classes.append((a, b, sel, ys, xs, p, f, frac))
     if r <= 0:
         return vis.reshape(sh, sw)
     # a sub-pixel is uniform when every probe in its 3 x 3 sub-pixel neighbourhood agrees
-    uniform = _neighbourhood_uniform(probe_grid.reshape(sh, sw)).reshape(h, s, w, s)
+    grid = probe_grid.reshape(sh, sw)
+    dense = flat.size > SPARSE_UNIFORM_FRACTION * shade.size
+    uniform_grid = _neighbourhood_uniform(grid) if dense else None
     # pass 2: refine the sub-pixels near a probe disagreement (penumbra)
-    for a, b, mask, p, f, frac in classes:
-        rest = np.nonzero(~uniform[:, a, :, b][mask])[0]
+    for a, b, sel, ys, xs, p, f, frac in classes:
+        uniform = uniform_grid[ys, xs] if dense else _uniform_at(grid, ys, xs)
+        rest = np.nonzero(~uniform)[0]
         if rest.size:
             visible = _cast(scene, p[rest], f.u[rest], f.v[rest], c, refine[a * s + b], f.scale[rest], f.tfar[rest])
             frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
         frac[f.near] = 1.0
-        vis[:, a, :, b][mask] = frac
+        vis[sel] = frac
     return vis.reshape(sh, sw)

@@ -120,15 +120,25 @@ def box7(a: np.ndarray) -> np.ndarray:
         x[h + 3 :] = x[3:6]
     else:
         x = np.pad(np.asarray(a, dtype=np.float64) * (1.0 / 49.0), 3, mode="wrap")
-    s2 = x[:, :-1] + x[:, 1:]  # sums of 2, 4, then 4 + 2 + 1 = 7 terms along rows, then along columns
-    s4 = s2[:, :-2] + s2[:, 2:]
-    rows = s4[:, :wd] + s2[:, 4 : 4 + wd]
-    rows += x[:, 6 : 6 + wd]
-    s2 = rows[:-1] + rows[1:]
-    s4 = s2[:-2] + s2[2:]
-    out = s4[:h] + s2[4 : 4 + h]
-    out += rows[6 : 6 + h]
+    out = np.empty((h, wd))
+    for r0 in range(0, h, BOX7_BAND):  # bands of output rows: the temporaries stay in cache
+        r1 = min(r0 + BOX7_BAND, h)
+        xb = x[r0 : r1 + 6]  # the band's rows and the 6 below it (the row sums are recomputed there)
+        s2 = xb[:, :-1] + xb[:, 1:]  # sums of 2, 4, then 4 + 2 + 1 = 7 terms along rows, then along columns
+        s4 = s2[:, :-2] + s2[:, 2:]
+        rows = s4[:, :wd] + s2[:, 4 : 4 + wd]
+        rows += xb[:, 6 : 6 + wd]
+        n = r1 - r0
+        s2 = rows[:-1] + rows[1:]
+        s4 = s2[:-2] + s2[2:]
+        ob = out[r0:r1]
+        np.add(s4[:n], s2[4 : 4 + n], out=ob)
+        ob += rows[6 : 6 + n]
     return out
+
+
+#: Output rows per band of :func:`box7` (the same sums, element by element, as whole-image passes).
+BOX7_BAND = 24
 
 
 def reference_kernel(sigma: float = 0.5) -> np.ndarray:

@@ -83,5 +83,5 @@ def docc(
         centre = _smooth(img[c], sigma)
         do = centre - surround_weight * _smooth(centre, extra)
         np.abs(do, out=do)
-        est[c] = minkowski_mean(do.ravel() if everything else do[keep], p)
+        est[c] = minkowski_mean(do.ravel() if everything else do[keep], p, overwrite=True)
     return finish(est)

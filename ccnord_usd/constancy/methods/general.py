@@ -148,5 +148,6 @@ def general_cc(
             xy *= 4.0
             data += xy
             np.sqrt(data, out=data)
-        est[c] = minkowski_mean(data.ravel() if everything else data[keep], p)
+        own = not (njet == 0 and sigma == 0)  # data is a temporary (not the shared planes)
+        est[c] = minkowski_mean(data.ravel() if everything else data[keep], p, overwrite=own or not everything)
     return finish(est)

@@ -146,7 +146,7 @@ def _edge_weights(
         grad2 = inv2 @ mag2[:, a:b]  # |grad|^2 of the corrected image
         np.divide(s2, grad2, out=s2)  # grad2 > 0: zero gradients were dropped
         np.minimum(s2, 1.0, out=s2)  # the weight is capped at 1
-        out[a:b] = integer_power(s2, wexp)
+        out[a:b] = integer_power(s2, wexp, overwrite=True)
     return out
 
 
@@ -229,7 +229,7 @@ def weighted_gray_edge(
         dy[:, sl] *= inv_top_sqrt
         mag2[:, sl] *= inv_top
         mag = np.sqrt(mag2[:, sl])
-        magp[:, sl] = mag if math.isinf(p) else integer_power(mag, p)
+        magp[:, sl] = mag if math.isinf(p) else integer_power(mag, p, overwrite=True)
     if math.isinf(p):
         wexp = kappa / 2.0  # the maximum of w |grad I_c|
     else:

@@ -70,6 +70,14 @@ def make_scene(seed: int, index: int, width: int, height: int, palette, neutral:
     return idx, shading / shading.max(), _light(rng)
 
 
+def _summary(v: list[float]) -> dict[str, float]:
+    """mean, median, trimean and worst-25 % mean of a list of angular errors (degrees)."""
+    a = np.sort(np.asarray(v))
+    q1, q2, q3 = np.percentile(a, [25, 50, 75])
+    return {"mean": round(float(a.mean()), 3), "median": round(float(q2), 3), "trimean": round(float((q1 + 2 * q2 + q3) / 4), 3),
+            "worst25": round(float(a[a >= q3].mean()), 3)}
+
+
 def main(argv=None) -> int:
     from ccnord_usd.constancy.learning import HistogramRegressor
     from ccnord_usd.constancy.metrics import recovery_angular_error
@@ -112,11 +120,7 @@ def main(argv=None) -> int:
                 errors[cam.name][m.name].append(float(recovery_angular_error(est, truth)))
     t1 = time.perf_counter()
 
-    def summary(v: list[float]) -> dict[str, float]:
-        a = np.sort(np.asarray(v))
-        q1, q2, q3 = np.percentile(a, [25, 50, 75])
-        return {"mean": round(float(a.mean()), 3), "median": round(float(q2), 3), "trimean": round(float((q1 + 2 * q2 + q3) / 4), 3),
-                "worst25": round(float(a[a >= q3].mean()), 3)}
+    summary = _summary
 
     out: dict[str, object] = {"scenes": args.scenes, "resolution": [w, h], "seed": args.seed, "cameras": [c.name for c in cams]}
     out["methods"] = {c.name: {m: summary(v) for m, v in errors[c.name].items()} for c in cams}

@@ -35,7 +35,8 @@ Records are dicts with the keys
                     the scene's intrinsic passes, present only when rendered (``ccnord render
                     --passes``; :mod:`ccnord_usd.render.passes`, docs/passes.md): float32 (H, W, 3),
                     (H, W), (H, W), (H, W, 3) and uint32 (H, W), (H, W); read-only, shared by the
-                    records of one scene
+                    records of one scene; multi-light scenes also ``shading_0``, ``shading_1``, ...
+                    (each light alone) and, when rendered, ``direct``, ``indirect`` (H, W, 3)
 
 Multi-light scenes (``ccnord generate --lights K``) store one white render per light,
 ``canonical_light0.exr`` .. beside ``canonical.exr``; a derived row is

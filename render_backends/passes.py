@@ -33,6 +33,7 @@ Nothing here depends on a renderer; usd-core is imported inside the functions th
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -110,6 +111,29 @@ PASS_SPECS: dict[str, PassSpec] = {
                          "canonical image, light after more than one bounce (0 without bounces)", "lpe"),
 }
 
+_PER_LIGHT_SHADING = re.compile(r"^shading_(\d+)$")
+
+
+def pass_spec(name: str) -> PassSpec:
+    """The spec of pass ``name``: one of :data:`PASS_SPECS`, or ``shading_<k>`` (light ``k`` alone).
+
+    ``shading_<k>`` is written for multi-light scenes with ``shading``: light ``k``'s white render
+    divided by the albedo like ``shading`` (so ``shading = sum_k shading_k`` up to rounding).
+
+    Raises
+    ------
+    KeyError
+        For any other name.
+    """
+    if name in PASS_SPECS:
+        return PASS_SPECS[name]
+    m = _PER_LIGHT_SHADING.match(name)
+    if m is None:
+        raise KeyError(name)
+    return PassSpec(name, ("Y",), "float32", "float", name,
+                    f"light {int(m.group(1))} alone in white / albedo (0 where the albedo is 0)")
+
+
 #: The class-id table: index = id.  0 is the background (no geometry), 1 a gprim whose label is
 #: missing or not in the table.  Append only: ids of existing labels never change.  The labels are
 #: the generator's mesh kinds (``ccnord_usd.scene.meshes``), the close-up surface, cyclorama and
@@ -162,7 +186,7 @@ def backend_passes_for(passes: Iterable[str]) -> tuple[str, ...]:
     """The backend passes needed to make ``passes`` (shading needs albedo, class needs instance)."""
     want = set(passes)
     need = set(want & set(BACKEND_PASSES))
-    if "shading" in want:
+    if any(n == "shading" or n.startswith("shading_") for n in want):
         need.add("albedo")
     if "class" in want:
         need.add("instance")

@@ -436,6 +436,17 @@ def test_multi_light_shading_is_all_lights_in_white(tmp_path):
     mask = (rec["albedo"].sum(axis=2) > 0) & (white.sum(axis=2) > 0)
     rebuilt = rec["albedo"].astype(np.float64) * rec["shading"][..., None]
     assert mask.mean() > 0.5 and (np.abs(rebuilt - white)[mask] / white[mask]).max() <= 1e-6
+    # each light alone: shading_k, declared, and summing to the shading
+    from ccnord_usd.render.passes import declared_passes
+
+    assert {"shading_0", "shading_1"} <= set(declared_passes(folder / "passes.usda"))
+    for k in range(2):
+        light = read_exr(folder / f"canonical_light{k}.exr")[0].astype(np.float64)
+        part = rec["albedo"].astype(np.float64) * rec[f"shading_{k}"][..., None]
+        m = mask & (light.sum(axis=2) > 0)
+        assert (np.abs(part - light)[m] / light[m]).max() <= 1e-6
+    total = rec["shading_0"].astype(np.float64) + rec["shading_1"]
+    assert np.abs(total - rec["shading"])[mask].max() <= 1e-6 * rec["shading"][mask].max()
 
 
 def test_export_writes_passes_as_exr(dataset, tmp_path):

@@ -36,6 +36,7 @@ from render_backends.passes import (
     PASS_SPECS,
     PassSpec,
     backend_passes_for,
+    pass_spec,
     class_ids,
     instance_table,
     parse_passes,
@@ -159,7 +160,10 @@ def read_pass_exr(path: str | os.PathLike[str], name: str | None = None) -> np.n
 
     p = Path(path)
     name = name or p.stem
-    spec = PASS_SPECS.get(name)
+    try:
+        spec = pass_spec(name)
+    except KeyError:
+        spec = None
     if spec is None:
         raise InputError(f"{p}: {name!r} is not a pass (one of {', '.join(PASS_NAMES)})")
     if not p.is_file():
@@ -230,8 +234,8 @@ def write_passes_layer(layer_path: Path, stage_path: Path, passes: tuple[str, ..
     products = Sdf.PrimSpec(render, "Products", Sdf.SpecifierDef, "Scope")
     rvars = Sdf.PrimSpec(render, "Vars", Sdf.SpecifierDef, "Scope")
     for name in passes:
-        spec = PASS_SPECS[name]
-        prim_name = PRIM_NAMES[name]
+        spec = pass_spec(name)
+        prim_name = prim_name_of(name)
         rel.targetPathList.appendedItems.append(Sdf.Path(f"/Render/Products/{prim_name}"))
         prod = Sdf.PrimSpec(products, prim_name, Sdf.SpecifierDef, "RenderProduct")
         a = Sdf.AttributeSpec(prod, "productType", T.Token, Sdf.VariabilityUniform)
@@ -266,6 +270,7 @@ def declared_passes(layer_path: str | os.PathLike[str]) -> dict[str, dict[str, A
     if stage is None:
         raise InputError(f"{layer_path}: cannot open the passes layer")
     by_prim = {v: k for k, v in PRIM_NAMES.items()}
+    by_prim.update({f"Shading{k}": f"shading_{k}" for k in range(64)})
     out: dict[str, dict[str, Any]] = {}
     settings = UsdRender.Settings(stage.GetPrimAtPath("/Render/Settings"))
     for target in settings.GetProductsRel().GetForwardedTargets() if settings else []:
@@ -290,6 +295,13 @@ def declared_passes(layer_path: str | os.PathLike[str]) -> dict[str, dict[str, A
 # --------------------------------------------------------------------------- one scene
 
 
+def prim_name_of(name: str) -> str:
+    """The RenderProduct / RenderVar prim name of a pass (``Shading<k>`` for ``shading_<k>``)."""
+    if name in PRIM_NAMES:
+        return PRIM_NAMES[name]
+    return "Shading" + name.split("_", 1)[1]
+
+
 def passes_key(job: Any, name: str, versions: dict[str, str], depends: str = "") -> str:
     """SHA-256 of everything that determines one pass file's bytes (compared on resume)."""
     payload = {
@@ -312,7 +324,8 @@ def _base_variant(job: Any) -> str | None:
 
 
 def render_scene_passes(job: Any, backend: Any, versions: dict[str, str], record: dict, seconds: dict[str, float],
-                        canonical: Callable[[], tuple[np.ndarray, tuple[float, float, float], str]]) -> dict[str, dict]:
+                        canonical: Callable[[], tuple[np.ndarray, tuple[float, float, float], str]],
+                        lights: Callable[[], list[tuple[np.ndarray, str]]] | None = None) -> dict[str, dict]:
     """Make (or keep, on resume) the pass files of one scene; returns the record's ``passes`` section.
 
     Parameters
@@ -330,6 +343,9 @@ def render_scene_passes(job: Any, backend: Any, versions: dict[str, str], record
     canonical
         ``() -> (image, rgb, sha256)``: the clean canonical image, its light colour and the SHA-256
         of its stored file (shading is derived from it).
+    lights
+        Multi-light scenes: ``() -> [(white render of light k, its SHA-256), ...]``; with ``shading``
+        each light also gets ``shading_<k>`` (:func:`render_backends.passes.pass_spec`).
 
     Returns
     -------
@@ -342,6 +358,9 @@ def render_scene_passes(job: Any, backend: Any, versions: dict[str, str], record
 
     t0 = time.perf_counter()
     passes = tuple(job.passes)
+    light_list = lights() if (lights is not None and "shading" in passes) else []
+    if len(light_list) > 1:
+        passes = passes + tuple(f"shading_{k}" for k in range(len(light_list)))
     out_dir = job.out_path
     folder_rel = f"renders/{getattr(backend, 'name', job.backend)}/{job.scene}"
     prior = dict(record.get("passes") or {})
@@ -349,12 +368,13 @@ def render_scene_passes(job: Any, backend: Any, versions: dict[str, str], record
     can_sha = ""
     if "shading" in passes:
         can_sha = canonical()[2]
-    keys = {n: passes_key(job, n, versions, can_sha if n == "shading" else "") for n in passes}
+    depends = {"shading": can_sha, **{f"shading_{k}": sha for k, (_, sha) in enumerate(light_list)}}
+    keys = {n: passes_key(job, n, versions, depends.get(n, "")) for n in passes}
     entries: dict[str, dict] = {}
     todo = []
     for n in passes:
         e = prior.get(n)
-        path = out_dir / PASS_SPECS[n].file_name
+        path = out_dir / pass_spec(n).file_name
         if e and e.get("key") == keys[n] and path.is_file() and sha256_file(path) == e.get("sha256"):
             entries[n] = e
         else:
@@ -378,27 +398,29 @@ def render_scene_passes(job: Any, backend: Any, versions: dict[str, str], record
             if n == "shading":
                 image, rgb, _ = canonical()
                 data = shading_from_canonical(image, rgb, rendered["albedo"])
+            elif n.startswith("shading_"):
+                data = shading_from_canonical(light_list[int(n.split("_")[1])][0], (1.0, 1.0, 1.0), rendered["albedo"])
             elif n == "class":
                 data = class_ids(rendered["instance"], table)
             else:
                 data = rendered[n]
-            attrs = {**attrs_common, "ccnord:pass": n, "ccnord:pass_description": PASS_SPECS[n].description}
+            attrs = {**attrs_common, "ccnord:pass": n, "ccnord:pass_description": pass_spec(n).description}
             if n == "instance":
                 attrs["ccnord:instances"] = json.dumps({str(i.instance_id): i.path for i in table}, sort_keys=True)
             if n == "class":
                 from render_backends.passes import CLASS_LABELS
 
                 attrs["ccnord:class_labels"] = json.dumps(list(CLASS_LABELS))
-            path = out_dir / PASS_SPECS[n].file_name
-            write_pass_exr(path, data, PASS_SPECS[n], attrs, compression=STORED_COMPRESSION)
-            entries[n] = {"file": f"{folder_rel}/{PASS_SPECS[n].file_name}", "sha256": sha256_file(path), "key": keys[n]}
+            path = out_dir / pass_spec(n).file_name
+            write_pass_exr(path, data, pass_spec(n), attrs, compression=STORED_COMPRESSION)
+            entries[n] = {"file": f"{folder_rel}/{pass_spec(n).file_name}", "sha256": sha256_file(path), "key": keys[n]}
     layer_path = out_dir / PASSES_LAYER
     write_passes_layer(layer_path, Path(job.stage_path), passes, variant)
     result = {n: entries[n] for n in passes}
     result["layer"] = {"file": f"{folder_rel}/{PASSES_LAYER}", "sha256": sha256_file(layer_path)}
-    for n in PASS_NAMES:  # passes of an earlier run that this run does not make: their files go
-        if n not in passes and (out_dir / PASS_SPECS[n].file_name).is_file() and n in prior:
-            (out_dir / PASS_SPECS[n].file_name).unlink()
+    for n in prior:  # passes of an earlier run that this run does not make: their files go
+        if n != "layer" and n not in passes and (out_dir / pass_spec(n).file_name).is_file():
+            (out_dir / pass_spec(n).file_name).unlink()
     seconds["passes"] = seconds.get("passes", 0.0) + time.perf_counter() - t0
     return result
 
@@ -422,7 +444,10 @@ def read_scene_passes(scene_dir: str | os.PathLike[str]) -> dict[str, np.ndarray
     keys = {"albedo": "albedo", "shading": "shading", "depth": "depth", "normals": "normals",
             "instance": "instance_id", "class": "class_id", "direct": "direct", "indirect": "indirect"}
     d = Path(scene_dir)
-    return {keys[n]: read_pass_exr(d / PASS_SPECS[n].file_name, n) for n in PASS_NAMES if (d / PASS_SPECS[n].file_name).is_file()}
+    out = {keys[n]: read_pass_exr(d / PASS_SPECS[n].file_name, n) for n in PASS_NAMES if (d / PASS_SPECS[n].file_name).is_file()}
+    per_light = sorted((int(p.stem.split("_")[1]), p) for p in d.glob("shading_*.exr") if p.stem.split("_")[1].isdigit())
+    out.update({f"shading_{k}": read_pass_exr(p, f"shading_{k}") for k, p in per_light})
+    return out
 
 
 def canonical_supplier(job: Any, backend: Any, base_image: np.ndarray | None, entries: dict[str, dict]):
@@ -469,7 +494,10 @@ def drop_scene_passes(out_dir: Path, prior: dict) -> None:
     """Delete the pass files and layer a previous ``--passes`` run left in a scene folder (a run without
     ``--passes`` keeps the folder as a fresh run writes it)."""
     for n, e in (prior.get("passes") or {}).items():
-        name = PASSES_LAYER if n == "layer" else (PASS_SPECS[n].file_name if n in PASS_SPECS else None)
+        try:
+            name = PASSES_LAYER if n == "layer" else pass_spec(n).file_name
+        except KeyError:
+            name = None
         if name and isinstance(e, dict):
             (Path(out_dir) / name).unlink(missing_ok=True)
 
@@ -500,7 +528,14 @@ def finish_scene_passes(job: Any, backend: Any, versions: dict[str, str], prior:
                 digests.append(str(light_entries[name].get("sha256", "")))
             sha = hashlib.sha256(":".join(digests).encode()).hexdigest()
             return total.astype(np.float32), (1.0, 1.0, 1.0), sha
-    section = render_scene_passes(job, backend, versions, prior, seconds, supplier)
+    lights = None
+    if len(light_entries) > 1:
+        def lights():
+            from ccnord_usd.exr import read_exr
+
+            return [(read_exr(job.out_path / f"{name}.exr")[0], str(light_entries[name].get("sha256", "")))
+                    for name in sorted(light_entries)]
+    section = render_scene_passes(job, backend, versions, prior, seconds, supplier, lights)
     return {**record, "passes": section}
 
 
@@ -531,18 +566,20 @@ def export_passes(scene_dir: Path, out_dir: Path, scene: str, names: tuple[str, 
     from ccnord_usd.hashing import sha256_file
 
     written = skipped = 0
+    if "shading" in names:  # a multi-light scene's per-light shading goes with it
+        names = tuple(names) + tuple(p.stem for p in sorted(Path(scene_dir).glob("shading_*.exr")) if p.stem[8:].isdigit())
     for n in names:
-        src = Path(scene_dir) / PASS_SPECS[n].file_name
+        src = Path(scene_dir) / pass_spec(n).file_name
         if not src.is_file():
             raise InputError(f"{src}: pass {n!r} was not rendered for {scene} (ccnord render --passes {n})")
-        rel = f"{scene}/{PASS_SPECS[n].file_name}"
+        rel = f"{scene}/{pass_spec(n).file_name}"
         dst = Path(out_dir) / rel
         if not force and dst.is_file() and files.get(rel) == sha256_file(dst):
             skipped += 1
             continue
         with OpenEXR.File(str(src)) as f:
             header = {k: v for k, v in f.header().items() if isinstance(k, str) and k.startswith("ccnord:")}
-        write_pass_exr(dst, read_pass_exr(src, n), PASS_SPECS[n], header, compression="zip")
+        write_pass_exr(dst, read_pass_exr(src, n), pass_spec(n), header, compression="zip")
         files[rel] = sha256_file(dst)
         written += 1
     return written, skipped

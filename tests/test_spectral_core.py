@@ -230,3 +230,23 @@ def test_chart_rendered_by_vtk_matches_spectral_relight_under_d65(tmp_path):
     nikon = relight_palette(shading, np.where(on, entries.ravel()[np.maximum(index, 0)], 0), on.astype(np.float64),
                             palette_responses(cameras.builtin_camera("nikon-5100").sensitivities, d65.values, ps.spectra))
     assert delta_e_ciede2000(linear_rec709_to_lab(nikon[sel]), linear_rec709_to_lab(canonical[sel])).mean() > 2.0
+
+
+def test_spectral_overlay_cli(tmp_path):
+    from pathlib import Path
+
+    from pxr import Usd
+
+    example = Path(__file__).resolve().parent.parent / "stages" / "examples" / "plane_point_light.usda"
+    out = tmp_path / "over.usda"
+    cmd = [sys.executable, "-m", "ccnord_usd", "spectral-overlay", str(example), "-o", str(out), "--json"]
+    info = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    assert info["variants"] == {"canonical": "canonical:D65", "orange": "fit:orange"}
+    stage = Usd.Stage.Open(str(out))
+    vset = stage.GetDefaultPrim().GetVariantSets().GetVariantSet("illuminant")
+    vset.SetVariantSelection("orange")
+    spd = np.asarray(stage.GetPrimAtPath("/Scene/Light").GetAttribute("ccnord:spectral:spd").Get())
+    assert spd.shape == (BAND_COUNT,)
+    np.testing.assert_allclose(lights.spd_rgb(spd.astype(np.float64)), [1.0, 0.6, 0.25], rtol=1e-4)
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "exists" in again.stderr

@@ -29,7 +29,7 @@ COMMAND_MODULES = (
     "ccnord_usd.cli.env",  # env (PXR_PLUGINPATH_NAME for other USD applications)
     "ccnord_usd.cli.package",  # package (one scene as .usdz)
     "ccnord_usd.cli.blend",  # export-blend (a stage as the Blender backend renders it)
-    "ccnord_usd.cli.cameras",  # cameras (the spectral mode's camera sensitivities)
+    "ccnord_usd.cli.cameras",  # cameras, spectral-overlay (the spectral mode)
 )
 
 

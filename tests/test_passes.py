@@ -6,7 +6,7 @@ Properties proved (docs/passes.md):
   pixel with albedo > 0 at supersampling 1, and on pixels of one surface at supersampling 2;
 * depth of a tilted camera over the analytic plane stage equals the ray-plane closed form, in both
   backends; albedo there is the authored 0.8; normals are the plane's normal in camera space;
-* VTK and Blender agree: ids equal and depth to 2e-5 relative on non-edge pixels, normals to a
+* VTK and Blender agree: ids equal and depth to 1e-4 relative on non-edge pixels, normals to a
   1e-4 angle cosine, albedo to the texture-filtering difference of the colour images;
 * ``ccnord render --passes`` writes every pass file, declared in ``passes.usda`` with the dataType
   and pixel type the file has, hashed in images.json (``verify`` checks them), readable through
@@ -41,6 +41,12 @@ from render_backends.passes import (
 REPO = Path(__file__).resolve().parents[1]
 PLANE = REPO / "stages" / "examples" / "plane_point_light.usda"
 RES = (72, 50)
+
+#: Relative depth difference allowed between the backends on non-edge pixels: both interpolate float32
+#: positions over the same triangles (5e-6 measured where the surface faces the camera), but Cycles'
+#: point sample lies within 0.005 pixel of the centre (its smallest filter, 0.01 pixel), which on a
+#: grazing surface whose depth changes by ~0.5 % per pixel is 2.5e-5 (measured 2.6e-5 at 40x28).
+DEPTH_TOLERANCE = 1e-4
 
 
 def _blender_available() -> bool:
@@ -303,7 +309,7 @@ def test_blender_and_vtk_passes_agree_on_a_generated_scene(dataset, vtk, blender
     assert inner.mean() > 0.5
     assert np.array_equal(b["instance"][inner], v["instance"][inner])  # ids: equal except on edges
     assert (b["instance"] == v["instance"]).mean() >= 0.97
-    assert np.abs(b["depth"][inner] / v["depth"][inner] - 1).max() <= 2e-5
+    assert np.abs(b["depth"][inner] / v["depth"][inner] - 1).max() <= DEPTH_TOLERANCE
     assert (b["normals"][inner] * v["normals"][inner]).sum(axis=-1).min() >= 1 - 1e-4
     # albedo: both average the same textures over the pixel, with different samples (VTK: 4x4 bilinear
     # lookups of the texture decoded to linear in float64; Cycles: 64 jittered lookups, its own sRGB decode),
@@ -447,6 +453,32 @@ def test_multi_light_shading_is_all_lights_in_white(tmp_path):
         assert (np.abs(part - light)[m] / light[m]).max() <= 1e-6
     total = rec["shading_0"].astype(np.float64) + rec["shading_1"]
     assert np.abs(total - rec["shading"])[mask].max() <= 1e-6 * rec["shading"][mask].max()
+
+
+@needs_blender
+def test_both_backends_write_pass_files_that_agree(dataset, tmp_path):
+    from ccnord_usd.render.passes import declared_passes, read_pass_exr
+    from ccnord_usd.render.pipeline import render_dataset
+    from ccnord_usd.verify import verify_dataset
+
+    d = tmp_path / "ds"
+    shutil.copytree(dataset, d)
+    res = (40, 28)
+    render_dataset(d, "vtk", "canonical", options=RenderOptions(resolution=res), workers=1, quiet=True,
+                   passes="depth,instance,class")
+    render_dataset(d, "blender", "canonical", options=RenderOptions(resolution=res, samples=2), workers=1, quiet=True,
+                   passes="depth,instance,class", strategy="render")
+    assert verify_dataset(d, quiet=True).ok
+    folders = {b: d / "renders" / b / "scene_00000" for b in ("vtk", "blender")}
+    for folder in folders.values():
+        assert sorted(declared_passes(folder / "passes.usda")) == ["class", "depth", "instance"]
+    ids = {b: read_pass_exr(f / "instance.exr") for b, f in folders.items()}
+    inner = _edge_free(ids["vtk"]) & (ids["vtk"] > 0)
+    assert np.array_equal(ids["blender"][inner], ids["vtk"][inner])
+    cls = {b: read_pass_exr(f / "class.exr") for b, f in folders.items()}
+    assert np.array_equal(cls["blender"][inner], cls["vtk"][inner])
+    depth = {b: read_pass_exr(f / "depth.exr") for b, f in folders.items()}
+    assert np.abs(depth["blender"][inner] / depth["vtk"][inner] - 1).max() <= DEPTH_TOLERANCE
 
 
 def test_export_writes_passes_as_exr(dataset, tmp_path):

@@ -4,7 +4,8 @@ Generates and renders one scene at 1400x965 (VTK; or takes ``--dataset DIR``, re
 ``--images`` test images (clean, noisy, off-CTC first), runs the 11 traditional methods once
 per image, then, ``--repeat`` times, the per-image metric work of every method in three ways:
 
-* ``current``: ``ccnord_usd.constancy.benchmark._SharedImage`` (what ``ccnord benchmark`` does):
+* ``current``: ``ccnord_usd.constancy.benchmark._SharedImage`` (what ``ccnord benchmark`` does;
+  the scene's counted-pixel mask computed once per scene, timed apart as ``counted_pixels_per_scene_s``):
   ``metrics.reference_for`` once, then ``metrics.delta_e_from_reference`` per method (correction,
   exposure and RGB -> XYZ folded into one matrix; CIELAB + CIEDE2000 fused, float32);
 * ``float64``: the same fused path in float64 (``dtype=np.float64``);
@@ -131,7 +132,13 @@ def main() -> int:
     from ccnord_usd.constancy import benchmark as bm
     from ccnord_usd.constancy._image import shared_image_work
     from ccnord_usd.constancy.ciede2000 import _ciede2000_planes, lab_planes
-    from ccnord_usd.constancy.metrics import _correction_matrix, delta_e_from_reference, floored_estimate, reference_for
+    from ccnord_usd.constancy.metrics import (
+        _correction_matrix,
+        counted_pixels,
+        delta_e_from_reference,
+        floored_estimate,
+        reference_for,
+    )
     from ccnord_usd.constancy.registry import BUILTIN_METHODS, checked_estimate
 
     report: dict[str, object] = {"machine": machine_info(), "repeat": args.repeat, "clock": "process_time"}
@@ -155,6 +162,17 @@ def main() -> int:
         trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
         report["methods"] = [m.name for m in trad]
         rows, tot_cur, tot_former = [], [], []
+        counted_cache: dict[str, tuple] = {}
+        counted_s: list[float] = []
+
+        def scene_counted(scene: str, can):
+            """The scene's counted-pixel mask, computed once (as ccnord benchmark does; timed apart)."""
+            if scene not in counted_cache:
+                t = clock()
+                counted_cache[scene] = counted_pixels(can)
+                counted_s.append(clock() - t)
+            return counted_cache[scene]
+
         cmp_rows, cmp_new, cmp_base, cmp_angle = [], [], [], {m.name: 0.0 for m in trad}
         worst64 = worst_former = worst_pixel = 0.0
         for e in picks:
@@ -180,7 +198,7 @@ def main() -> int:
                         b_ests[m.name] = est
                     t_base = clock() - t0
                     t0 = clock()
-                    shared = bm._SharedImage(rec, img, can)
+                    shared = bm._SharedImage(rec, img, can, scene_counted(e.scene, can))
                     work = shared_image_work(img)
                     new_est = {}
                     for m in trad:
@@ -207,7 +225,7 @@ def main() -> int:
                                  "reference_former", "metrics_former")}
             for _ in range(args.repeat):
                 t0 = clock()
-                shared = bm._SharedImage(rec, img, can)
+                shared = bm._SharedImage(rec, img, can, scene_counted(e.scene, can))
                 t1 = clock()
                 cur = {k: shared.errors(v)["ciede2000"] for k, v in ests.items()}
                 t2 = clock()
@@ -237,6 +255,7 @@ def main() -> int:
                          "distinct_estimates": len({v.tobytes() for v in ests.values()}),
                          **{k + "_s": stats(v) for k, v in t.items()}})
         report["per_image"] = rows
+        report["counted_pixels_per_scene_s"] = stats(counted_s) if counted_s else None  # shared by its 25 test images
         if base is not None:
             report["baseline"] = {
                 "revision": args.baseline,

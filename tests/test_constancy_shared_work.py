@@ -110,3 +110,23 @@ def test_weighted_gray_edge_chunks_do_not_change_the_estimate(monkeypatch):
     monkeypatch.setattr(wge, "WEIGHT_CHUNK", 53)
     assert np.array_equal(wge.weighted_gray_edge(img, mask), masked)
     assert not np.array_equal(masked, whole)
+
+
+def test_counted_pixels_once_per_scene_give_the_same_reference():
+    from ccnord_usd.constancy.metrics import counted_pixels, delta_e_from_reference, reference_for
+
+    can = np.array(_scene(noisy=False), dtype=np.float32)
+    can[:20, :30] = 0.0  # unlit: not counted
+    light = np.array([0.9, 0.7, 0.4])
+    img = (can * light.astype(np.float32)) + rng_for(9, 1, "test-shared-work-noise").normal(0, 0.01, can.shape).astype(np.float32)
+    counted = counted_pixels(can)
+    a, b = reference_for(img, light, can), reference_for(img, light, can, counted=counted)
+    assert np.array_equal(a.idx, b.idx) and a.target_y == b.target_y and len(a.idx) < can.shape[0] * can.shape[1]
+    for f in ("lab", "pixels", "channel_mean", "chroma"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    for est in (light, np.array([1.0, 1.0, 1.0]), np.array([0.2, 0.5, 1.0])):
+        assert delta_e_from_reference(a, est) == delta_e_from_reference(b, est)
+    bad = img.copy()
+    bad.reshape(-1, 3)[counted[0][5]] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        reference_for(bad, light, can, counted=counted)

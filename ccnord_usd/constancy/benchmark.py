@@ -58,6 +58,7 @@ from ccnord_usd.atomic import atomic_path, atomic_write_text
 from ccnord_usd.constancy._image import shared_image_work
 from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.metrics import (
+    counted_pixels,
     delta_e_from_reference,
     recovery_angular_error,
     reference_for,
@@ -288,10 +289,11 @@ class _SharedImage:
     distinct unit estimate.
     """
 
-    def __init__(self, rec: ImageRecord, img: np.ndarray, canonical: np.ndarray | None) -> None:
+    def __init__(self, rec: ImageRecord, img: np.ndarray, canonical: np.ndarray | None, counted=None) -> None:
         self.rec = rec
         self.truth = np.asarray(rec.rgb)
-        self.ref = reference_for(img, self.truth, canonical)
+        # counted: the scene's counted_pixels(canonical), shared by its test images (they are finite: _load)
+        self.ref = reference_for(img, self.truth, canonical, counted=counted)
         self._memo: dict[bytes, float] = {}
 
     def delta_e(self, est: np.ndarray) -> float:
@@ -340,10 +342,13 @@ def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
     direct = [sp for sp in specs if sp.kind != "learning"]
     regressors = {sp.name: HistogramRegressor(sp.model or "ridge") for sp in specs if sp.kind == "learning"}
     out = []
+    counted_by_scene: dict[str, tuple[np.ndarray, float]] = {}  # the counted-pixel mask depends on the canonical only
     for rec in job.records:
         img, can = _load(job.root, job.backend, rec, job.ground_truth_sha256)
         img.setflags(write=False)  # one method cannot change the pixels the next one sees (issue 10)
-        shared = _SharedImage(rec, img, can)
+        if can is not None and rec.scene not in counted_by_scene:
+            counted_by_scene[rec.scene] = counted_pixels(can)
+        shared = _SharedImage(rec, img, can, counted_by_scene.get(rec.scene))
         work = shared_image_work(img)  # intermediates common to several methods, computed once (issue 9)
         m = _ImageMeasurement({}, {})
         truth = pixelwise.scene_truth(_reader(job.root, job.backend, job.ground_truth_sha256), rec.scene, rec.variant) if rec.lights else None

@@ -219,10 +219,51 @@ def delta_e_corrected(
     return delta_e_from_reference(ref, estimate)
 
 
+def counted_pixels(canonical: np.ndarray) -> tuple[np.ndarray, float]:
+    """Flat indices of the counted pixels and their mean Rec.709 luminance, for any *finite* test image of this canonical.
+
+    What :func:`reference_for` derives from ``canonical`` alone when the test image has no NaN or
+    Inf (the benchmark rejects such images): the same mask and target luminance, computed once per
+    scene instead of once per test image.  Pass the result as ``reference_for(..., counted=...)``.
+    """
+    can = np.asarray(canonical)
+    if can.ndim != 3 or can.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) canonical image, got shape {can.shape}")
+    refimg = can.reshape(-1, 3)
+    finite = np.isfinite(refimg).all(axis=1)
+    if not finite.any():
+        raise ValueError("no finite pixels to compare")
+    ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
+    top = float(ref_y[finite].max())
+    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
+    if not counted.any():
+        counted = finite
+    idx = np.flatnonzero(counted)
+    return idx, float(ref_y[idx].mean())
+
+
 def reference_for(
-    image: np.ndarray, truth: np.ndarray, canonical: np.ndarray | None = None, *, dtype=np.float32
+    image: np.ndarray,
+    truth: np.ndarray,
+    canonical: np.ndarray | None = None,
+    *,
+    dtype=np.float32,
+    counted: tuple[np.ndarray, float] | None = None,
 ) -> CiedeReference:
-    """The counted pixels, target luminance and Lab of the ground-truth-corrected image (:class:`CiedeReference`)."""
+    """The counted pixels, target luminance and Lab of the ground-truth-corrected image (:class:`CiedeReference`).
+
+    ``counted``: :func:`counted_pixels` of ``canonical`` (computed once per scene), valid when
+    ``image`` is finite everywhere (ValueError if a counted pixel is not); the result is the same.
+    """
+    if counted is not None and canonical is not None:
+        img = np.asarray(image)
+        if img.ndim != 3 or img.shape != np.shape(canonical):
+            raise ValueError(f"image shape {img.shape} does not match the canonical image's {np.shape(canonical)}")
+        idx, target_y = counted
+        px64 = img.reshape(-1, 3)[idx].astype(np.float64)
+        if not np.isfinite(px64).all():
+            raise ValueError("counted pixels given for an image with NaN or Inf")
+        return _reference_from_counted(px64, idx, target_y, floored_estimate(truth), dtype)
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) image, got shape {img.shape}")
@@ -251,6 +292,11 @@ def reference_for(
     idx = np.flatnonzero(counted)
     target_y = float(ref_y[idx].mean())
     px64 = flat[idx].astype(np.float64)
+    return _reference_from_counted(px64, idx, target_y, t, dtype)
+
+
+def _reference_from_counted(px64: np.ndarray, idx: np.ndarray, target_y: float, t: np.ndarray, dtype) -> CiedeReference:
+    """:class:`CiedeReference` of the counted pixels ``px64`` ((N, 3) float64) with the floored truth ``t``."""
     channel_mean = px64.mean(axis=0)
     pixels = np.ascontiguousarray(px64.T, dtype=dtype)
     m, y = _correction_matrix(channel_mean, t, target_y if target_y > 0 else None)

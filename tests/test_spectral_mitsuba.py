@@ -140,3 +140,20 @@ def test_render_stage_camera_cli(tmp_path):
     assert rgb.shape == (16, 24, 3) and json.loads(header["ccnord:options"])["extra"] == {"camera": "sigma-sdmerill"}
     res = subprocess.run(base + ["--backend", "vtk", "--camera", "sigma-sdmerill", "--force"], capture_output=True, text=True)
     assert res.returncode == 2 and "--camera needs --backend mitsuba-spectral" in res.stderr
+
+
+@pytest.mark.parametrize("camera, variant, rgb", [("nikon-5100", "canonical", (1.0, 1.0, 1.0)), ("sigma-sdmerill", "orange", (1.0, 0.6, 0.25))])
+def test_camera_film_is_in_spectral_mode_units(camera, variant, rgb):
+    """Analytic plane through a camera film (light SPD from its colour): mean = closed form * white_response."""
+    import sys
+    from pathlib import Path
+
+    from ccnord_usd.spectral.integrate import white_response
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_mitsuba_backend import EXAMPLE, _closed_form
+
+    img = get_backend("mitsuba-spectral")().render(EXAMPLE, variant, RenderOptions(samples=32, resolution=(48, 32), extra={"camera": camera}))
+    cam = cameras.load_camera(camera)
+    expected = _closed_form(48, 32).mean() * white_response(cam.sensitivities, lights.spd_for_rgb(np.array(rgb), variant).values)
+    np.testing.assert_allclose(img.reshape(-1, 3).mean(axis=0), expected, rtol=0.01)

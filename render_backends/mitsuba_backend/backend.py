@@ -30,10 +30,12 @@ Aperture offsets other than 0 are refused (BackendError).
 
 Camera raw (``mitsuba-spectral`` with ``options.extra["camera"] = NAME|FILE.csv``, any camera of
 :mod:`ccnord_usd.spectral.cameras` without negative lobes): Mitsuba's ``specfilm`` with the camera's three
-sensitivities (31 samples, piecewise linear), full transport.  Each channel is Mitsuba's integral of the
-sensitivity times the radiance (no per-band normalisation, measured: the white's chromaticity agrees with
-:func:`ccnord_usd.spectral.integrate.white_response` to about 1 %), so channel ratios are the camera's; the
-overall scale is Mitsuba's (compare chromaticities, or divide by the render of a white).
+sensitivities (31 samples, piecewise linear), full transport.  The light must have an SPD: the stage's
+``ccnord:spectral:spd``, else :func:`ccnord_usd.spectral.lights.spd_for_rgb` of its colour.  Mitsuba's film value
+is scaled into the spectral mode's units (``shading * sum_lambda S_c E R``, a white under D65 with largest
+channel 1 at unit shading, as :mod:`ccnord_usd.spectral.relight`): times ``peak_mitsuba / peak_ours`` (the two
+colour normalisations of the SPD) and ``1 / STEP_NM`` (Mitsuba integrates over nanometres, the spectral mode
+sums the 10 nm samples).  Measured on the analytic plane: within 0.4 % of ``closed form * white_response``.
 
 Spectral stages (``mitsuba-spectral`` only; docs/spectral.md, "Spectral attributes"): a ``Material`` prim with
 ``float[] ccnord:spectral:wavelengths`` (nm, increasing) and ``float[] ccnord:spectral:reflectance`` (in [0, 1])
@@ -130,6 +132,7 @@ class MitsubaBackend:
         self._spectral_materials: dict[str, list] = {}
         self._spectral_light: list | None = None
         self._camera = None
+        self._film_gain = 1.0
         self.last_timings: dict[str, float] = {}
 
     # ------------------------------------------------------------------ scene translation
@@ -183,6 +186,14 @@ class MitsubaBackend:
                 raise BackendError(f"mitsuba backend: {scene.stage_path}: light SPD has no visible power")
             gain = float(light.intensity) * 2.0 ** float(light.exposure) * power / peak
             value = {"type": "spectrum", "value": [(a, b * gain) for a, b in self._spectral_light]}
+            if self._camera is not None:  # camera film in the spectral mode's units (module docstring)
+                from ccnord_usd.spectral.grid import STEP_NM, resample
+                from ccnord_usd.spectral.lights import spd_rgb
+
+                ours = float(spd_rgb(resample(np.asarray(wl), np.asarray(v), outside="zero")).max())
+                if not ours > 0:
+                    raise BackendError(f"mitsuba backend: {scene.stage_path}: light SPD has no power on 400-700 nm")
+                self._film_gain = peak / (STEP_NM * ours)
         else:
             value = {"type": "rgb", "value": [float(c) * power for c in intensity]}
         if as_point:
@@ -243,6 +254,16 @@ class MitsubaBackend:
         else:
             self._spectral_materials, self._spectral_light = {}, None
         self._camera = self._film_camera(options)
+        self._film_gain = 1.0
+        if self._camera is not None and self._spectral_light is None:  # a camera needs an SPD: the light colour's
+            from ccnord_usd.spectral.grid import WAVELENGTHS_NM
+            from ccnord_usd.spectral.lights import spd_for_rgb
+
+            try:
+                spd = spd_for_rgb(np.asarray(scene.light.color, dtype=np.float64), "light")
+            except ValueError as exc:
+                raise BackendError(f"mitsuba backend: {stage_path}: light colour: {exc}") from exc
+            self._spectral_light = [(float(a), float(b)) for a, b in zip(WAVELENGTHS_NM, spd.values)]
         t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:
@@ -263,7 +284,7 @@ class MitsubaBackend:
             t2 = time.perf_counter()
             image = np.array(mi.render(mscene, spp=samples, seed=0), dtype=np.float32)
             if self._camera is not None:
-                image = np.ascontiguousarray(image[..., :3])
+                image = (image[..., :3].astype(np.float64) * self._film_gain).astype(np.float32)
         except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with multi-line text
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise BackendError(f"mitsuba backend: {stage_path}: {first}") from exc

@@ -62,12 +62,14 @@ def camera_response(sensitivities: np.ndarray, spd: np.ndarray, reflectance: np.
     if r.shape[-1:] != (BAND_COUNT,):
         raise ValueError(f"reflectance must end in {BAND_COUNT} bands, got shape {r.shape}")
     flat = r.reshape(-1, BAND_COUNT)
-    acc = np.zeros((flat.shape[0], 3), dtype=np.float64)
-    for start in range(0, flat.shape[0], _CHUNK):  # chunks that stay in cache
-        part = flat[start : start + _CHUNK].astype(np.float64, copy=False)
-        out = acc[start : start + _CHUNK]
-        for k in range(BAND_COUNT):  # fixed order: bit-identical across runs and thread counts
-            out += part[:, k : k + 1] * w[k]
+    acc = np.empty((flat.shape[0], 3), dtype=np.float64)
+    for start in range(0, flat.shape[0], _CHUNK):  # blocks that stay in cache
+        bands = np.ascontiguousarray(flat[start : start + _CHUNK].T, dtype=np.float64)  # (31, n): one row per band
+        for c in range(3):
+            total = bands[0] * w[0, c]
+            for k in range(1, BAND_COUNT):  # fixed order: bit-identical across runs and thread counts
+                total += bands[k] * w[k, c]
+            acc[start : start + _CHUNK, c] = total
     return acc.reshape(*r.shape[:-1], 3).astype(dtype, copy=False)
 
 

@@ -162,6 +162,7 @@ def test_builtin_cameras_and_csv_round_trip(tmp_path):
         ("wavelength,r,g,b\n400,1,nan,1\n500,1,1,1\n", "line 2: non-finite"),
         ("wavelength,r,g,b\n400,1,1,1\n", "at least 2 rows"),
         ("wavelength,r,g,b\n800,1,1,1\n900,1,1,1\n", "no sensitivity on 400-700"),
+        ("wavelength,r,g,b\n400,1e308,1,1\n700,1e308,1,1\n", "unusable sensitivities"),
     ],
 )
 def test_bad_camera_csv(tmp_path, text, message):
@@ -250,3 +251,33 @@ def test_spectral_overlay_cli(tmp_path):
     np.testing.assert_allclose(lights.spd_rgb(spd.astype(np.float64)), [1.0, 0.6, 0.25], rtol=1e-4)
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 2 and "exists" in again.stderr
+
+
+def test_camera_csv_fuzz_gives_a_camera_or_one_line_input_error(tmp_path):
+    """Arbitrary (mutated) CSV text: a valid Camera or an InputError naming the file, never another exception."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    good = "wavelength,r,g,b\n" + "\n".join(f"{w},{0.1 + w / 1000},{0.5},{0.9 - w / 1000}" for w in range(400, 701, 20)) + "\n"
+    path = tmp_path / "fuzz.csv"
+
+    @settings(max_examples=150, deadline=None, database=None, derandomize=True)
+    @given(st.lists(st.tuples(st.integers(0, len(good)), st.sampled_from(list(",.-e\n x0123456789nan#")), st.booleans()), max_size=6))
+    def check(edits):
+        text = list(good)
+        for pos, ch, insert in edits:
+            pos = min(pos, len(text))
+            if insert or pos == len(text):
+                text.insert(pos, ch)
+            else:
+                text[pos] = ch
+        path.write_text("".join(text))
+        try:
+            cam = cameras.camera_from_csv(path)
+        except InputError as exc:
+            assert str(exc).startswith(str(path)) and "\n" not in str(exc)
+        else:
+            assert cam.sensitivities.shape == (BAND_COUNT, 3) and np.all(np.isfinite(cam.sensitivities))
+            assert cam.sensitivities.min() >= 0
+
+    check()

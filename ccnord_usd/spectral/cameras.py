@@ -235,10 +235,17 @@ def camera_from_csv(path: str | os.PathLike[str]) -> Camera:
         raise InputError(f"{p}: needs at least 2 rows of wavelength,r,g,b, got {len(rows)}")
     data = np.array(rows, dtype=np.float64)
     raw = resample(data[:, 0], data[:, 1:], outside="zero")
-    dead = [c for c, s in zip("rgb", raw.sum(axis=0)) if not s > 0.0]
+    with np.errstate(over="ignore"):  # huge values overflow to inf: refused below, without a warning
+        sums = raw.sum(axis=0)
+    dead = [c for c, s in zip("rgb", sums) if not s > 0.0]
     if dead:
         raise InputError(f"{p}: channel {','.join(dead)} has no sensitivity on {WAVELENGTHS_NM[0]:g}-{WAVELENGTHS_NM[-1]:g} nm")
-    return Camera(name=p.stem, source=f"csv:{p}", sensitivities=_frozen(_scale_single(raw, str(p))), channels=("r", "g", "b"),
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            scaled = _scale_single(raw, str(p))
+    except ValueError as exc:  # e.g. sensitivities so large that the white's response overflows
+        raise InputError(f"{p}: unusable sensitivities ({str(exc).split(': ', 1)[-1]})") from None
+    return Camera(name=p.stem, source=f"csv:{p}", sensitivities=_frozen(scaled), channels=("r", "g", "b"),
                   measured_range_nm=(float(data[0, 0]), float(data[-1, 0])),
                   normalisation="one gain: a perfect white under D65 has largest channel 1")
 

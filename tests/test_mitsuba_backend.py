@@ -54,9 +54,10 @@ def test_analytic_plane_matches_closed_form(name, spread):
         backend.render(EXAMPLE, None, RenderOptions(samples=1))
 
 
-def test_renders_repeat_bit_for_bit_across_instances_and_threads():
-    a = get_backend("mitsuba")().render(EXAMPLE, None, RenderOptions(samples=8, resolution=(40, 30), threads=1))
-    b = get_backend("mitsuba")().render(EXAMPLE, None, RenderOptions(samples=8, resolution=(40, 30), threads=2))
+@pytest.mark.parametrize("name, extra", [("mitsuba", {}), ("mitsuba-spectral", {"camera": "nikon-5100"})])
+def test_renders_repeat_bit_for_bit_across_instances_and_threads(name, extra):
+    a = get_backend(name)().render(EXAMPLE, "orange", RenderOptions(samples=8, resolution=(40, 30), threads=1, extra=extra))
+    b = get_backend(name)().render(EXAMPLE, "orange", RenderOptions(samples=8, resolution=(40, 30), threads=2, extra=extra))
     assert a.tobytes() == b.tobytes()
 
 

@@ -15,7 +15,10 @@ For each module it extracts the committed code and tests (``git archive HEAD``, 
 ``docs/mutation.md`` is then rewritten from all stored modules: per module the mutants killed,
 survived and judged equivalent, each equivalent mutant explained in one line (``EQUIVALENT``).
 
-Too slow for CI: run it on the modules a change touches.
+Too slow for CI: run it on the modules a change touches.  After adding tests for survivors,
+``--rerun-survivors MODULE`` runs only the stored entry's unkilled mutants again on the new commit (the
+module's source must be unchanged since the stored commit, so names and diffs are the same) and merges;
+``--out FILE`` writes the new entries to FILE instead (a run beside another one), ``--merge FILE`` merges them.
 
 Why mutmut (3.x) and not cosmic-ray: mutmut 3 compiles every mutant of a file into one copy of the
 module ("trampolines") and forks one already-imported pytest process per mutant, running only the
@@ -86,7 +89,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         "learning_baselines_are_fit_on_other_scenes_cluster_lights_only", "reports_in_process_every_column_by_hand",
         "learned_baselines_folds_and_notes", "sample_quotas_by_largest_remainder_and_its_description",
         "ground_truth_and_dataset_errors_in_process", "a_failing_plugin_is_an_input_error_and_images_are_read_only",
-        "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged")],
+        "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged",
+        "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (
@@ -404,12 +408,14 @@ def _diffs(work: Path, names: list[str]) -> dict[str, str]:
     return json.loads(r.stdout)
 
 
-def run_module(module: str, max_children: int) -> dict:
-    """Run mutmut on one module; return its verdicts and the diffs of the survivors."""
-    work = Path(os.environ.get("CCNORD_MUTATION_DIR", "/tmp/ccnord-mutation")) / _slug(module)
+def run_module(module: str, max_children: int, names: list[str] | None = None) -> dict:
+    """Run mutmut on one module (only the mutants ``names`` if given); return its verdicts and the
+    diffs of the survivors."""
+    work = Path(os.environ.get("CCNORD_MUTATION_DIR", "/tmp/ccnord-mutation")) / (
+        _slug(module) + ("-rerun" if names else ""))
     _prepare(module, work)
     t0 = time.monotonic()
-    run = _mutmut(work, "run", "--max-children", str(max_children))
+    run = _mutmut(work, "run", "--max-children", str(max_children), *(names or []))
     wall = time.monotonic() - t0
     res = _mutmut(work, "results", "--all", "true")
     status: dict[str, str] = {}
@@ -424,6 +430,28 @@ def run_module(module: str, max_children: int) -> dict:
     tail = [ln for ln in run.stdout.splitlines() if ln.strip()][-3:]
     return {"module": module, "tests": MODULE_TESTS[module], "wall_s": round(wall, 1), "commit": COMMIT[:12],
             "status": status, "diffs": diffs, "mutmut_tail": tail}
+
+
+_NOT_KILLED = ("survived", "no tests", "not checked")
+
+
+def rerun_survivors(module: str, previous: dict, max_children: int) -> dict:
+    """Run again only the mutants of ``previous`` (an earlier entry) that were not killed, on the current
+    commit's tests, and merge: valid only if the module's source is unchanged since that entry's commit
+    (mutant names and diffs are then the same)."""
+    same = subprocess.run(["git", "diff", "--quiet", previous["commit"], COMMIT, "--", module], cwd=REPO).returncode == 0
+    if not same:
+        raise SystemExit(f"mutation: error: {module} changed since {previous['commit']}: run it in full")
+    names = [n for n, st in previous["status"].items() if st in _NOT_KILLED]
+    if not names:
+        return previous
+    fresh = run_module(module, max_children, names)
+    status = dict(previous["status"])
+    status.update({n: fresh["status"][n] for n in names if n in fresh["status"]})
+    diffs = {n: d for n, d in {**previous["diffs"], **fresh["diffs"]}.items() if status.get(n) not in ("killed", "timeout", "segfault")}
+    return {**previous, "status": status, "diffs": diffs, "tests": MODULE_TESTS[module], "commit": COMMIT[:12],
+            "source_commit": previous.get("source_commit", previous["commit"]),
+            "rerun_s": round(previous.get("rerun_s", 0.0) + fresh["wall_s"], 1), "rerun_mutants": len(names)}
 
 
 def _classify(entry: dict) -> tuple[int, list[tuple[str, str]], list[tuple[str, str, str]], dict[str, int]]:
@@ -489,7 +517,8 @@ def write_report(results: dict[str, dict]) -> None:
             files = sorted({Path(t.split("::")[0]).name for t in ids})
             tests = f"{len(ids)} tests of {', '.join(files)}"
         lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
-                     f"| {e['wall_s']} |")
+                     f"| {e['wall_s']}" + (f" + {e['rerun_s']} (rerun of {e['rerun_mutants']} unkilled)" if "rerun_s" in e else "")
+                     + " |")
         if equivalent or survived or other:
             detail.append(f"## `{module}`")
             detail.append("")
@@ -532,8 +561,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--all", action="store_true")
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--max-children", type=int, default=2)
+    p.add_argument("--rerun-survivors", action="store_true",
+                   help="run only the stored entry's unkilled mutants again (module source unchanged), merge")
+    p.add_argument("--out", type=Path, help="write the new entries to this JSON file instead of the results")
+    p.add_argument("--merge", type=Path, help="merge the entries of this JSON file (from --out) into the results")
     a = p.parse_args(argv)
     results = json.loads(RESULTS.read_text(encoding="utf-8")) if RESULTS.exists() else {}
+    if a.merge:
+        results.update(json.loads(a.merge.read_text(encoding="utf-8")))
+        RESULTS.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        a.report_only = True
     modules = list(MODULE_TESTS) if a.all else a.modules
     unknown = [m for m in modules if m not in MODULE_TESTS]
     if unknown:
@@ -547,12 +584,25 @@ def main(argv: list[str] | None = None) -> int:
     if not a.report_only:
         for module in modules:
             print(f"[mutation] {module} ...", file=sys.stderr, flush=True)
-            entry = run_module(module, a.max_children)
+            if a.rerun_survivors:
+                if module not in results:
+                    print(f"mutation: error: no stored results for {module} to rerun", file=sys.stderr)
+                    return 2
+                entry = rerun_survivors(module, results[module], a.max_children)
+            else:
+                entry = run_module(module, a.max_children)
             results[module] = entry
             k, eq, sv, _ = _classify(entry)
             print(f"[mutation] {module}: {len(entry['status'])} mutants, {k} killed, {len(sv)} survived, "
                   f"{len(eq)} equivalent, {entry['wall_s']} s", file=sys.stderr, flush=True)
-            RESULTS.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+            if a.out:
+                own = json.loads(a.out.read_text(encoding="utf-8")) if a.out.exists() else {}
+                own[module] = entry
+                a.out.write_text(json.dumps(own, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+            else:
+                RESULTS.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    if a.out:
+        return 0
     write_report(results)
     return 0
 

@@ -634,3 +634,76 @@ def test_a_plugin_input_error_passes_through_unchanged(tmp_path, dataset, monkey
     with pytest.raises(InputError) as info:
         run_benchmark(dataset, methods="plug_mod_issue16b:refuse", write=False)
     assert str(info.value) == "refused: not my kind of image"
+
+
+def test_sample_draws_by_the_documented_stream(dataset):
+    """stratified_sample's docstring: each stratum's quota drawn without replacement by
+    rng_for(seed, 0, "benchmark-sample:<setup>/<family>/<noise>"); the default seed is 0; n = 1 is a sample."""
+    from ccnord_usd.constancy.benchmark import read_ground_truth, stratified_sample
+    from ccnord_usd.rng import rng_for
+
+    images, _ = read_ground_truth(dataset / "renders" / "vtk")
+    for seed, n in ((0, 4), (5, 7), (12, 10)):
+        keep, info = stratified_sample(images, n, seed=seed)
+        want = []
+        for stratum, (take, size) in sorted(info.strata.items()):
+            members = [i for i, r in enumerate(images) if r.stratum == stratum]
+            assert len(members) == size
+            if take:
+                g = rng_for(seed, 0, "benchmark-sample:" + "/".join(stratum))
+                want += [members[int(j)] for j in g.choice(size, size=take, replace=False)]
+        assert keep == sorted(want) and len(set(keep)) == n
+    assert stratified_sample(images, 4) == stratified_sample(images, 4, seed=0)
+    one, info = stratified_sample(images, 1, seed=2)
+    assert len(one) == 1 and info.n == 1 and sum(t for t, _ in info.strata.values()) == 1
+    every, info = stratified_sample(images, 18, seed=9)
+    assert every == list(range(18)) and (info.n, info.total, info.seed) == (18, 18, 9)
+
+
+def test_report_files_have_a_fixed_format(tmp_path):
+    """benchmark.csv / per_image.csv: Unix newlines, every number with 6 decimals; benchmark.md: a blank
+    line before every heading, a legend for every column abbreviation, the Table I columns, a final newline;
+    a subset without images in the middle of the list (no off-CTC image) leaves the later ones in place."""
+    import re
+    import shutil
+
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=2, h=12, w=16)
+    res = run_benchmark(ds, methods="gray_world,lch_ridge")
+    for name in ("benchmark.csv", "per_image.csv"):
+        raw = (ds / "reports" / name).read_bytes()
+        assert b"\r" not in raw and raw.endswith(b"\n")
+    number = re.compile(r"^-?\d+\.\d{6}$")
+    for row in _read_csv(ds / "reports" / "benchmark.csv"):
+        assert all(number.match(row[c]) for c in CSV_COLUMNS[3:]), row
+    for row in _read_csv(ds / "reports" / "per_image.csv"):
+        assert all(number.match(row[c]) for c in ("est_r", "est_g", "est_b", "recovery", "reproduction",
+                                                   "ciede2000", "seconds")), row
+    md = (ds / "reports" / "benchmark.md").read_text()
+    lines = md.splitlines()
+    assert md.endswith("\n") and not md.endswith("\n\n\n") and lines[-1].startswith("- LCH-Ridge (`lch_ridge`")
+    heads = [i for i, ln in enumerate(lines) if ln.startswith("### ")]
+    assert len(heads) == 5 + 1 + 1 and all(lines[i - 1] == "" and lines[i + 1] == "" for i in heads)
+    legend = lines[2]
+    for phrase in ("AE = recovery angular error", "RE = reproduction angular error (degrees)",
+                   "\u0394E00 = mean CIEDE2000 between the image corrected with the estimate and with the ground truth",
+                   "(von Kries, same mean luminance as the canonical render, lit pixels; see docs/benchmark.md)",
+                   "B.25% / W.25% = mean of the best / worst quarter",
+                   "Run time = seconds per image on this machine (one thread)",
+                   "Table I's run times are the paper's (Intel i7 2.7 GHz)"):
+        assert phrase in legend, phrase
+    header = ("| Method | AE mean | AE med. | AE tri. | AE B.25% | AE W.25% | RE mean | RE med. | \u0394E00 mean | "
+              "\u0394E00 med. | \u0394E00 B.25% | \u0394E00 W.25% | Run time (s) | Table I run time (s) |")
+    assert lines.count(header) == 5
+    assert lines.count("| --- |" + " ---: |" * 13) == 5
+    # no off-CTC image (the third subset): clean and noisy still get their rows
+    cl = tmp_path / "cluster_only"
+    shutil.copytree(ds, cl, ignore=shutil.ignore_patterns("reports"))
+    path = cl / "renders" / "vtk" / "ground_truth.csv"
+    rows = [r for r in _read_csv(path) if not r["variant"].startswith("offctc")]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    got = run_benchmark(cl, methods="gray_world", write=False).rows()
+    assert [r["subset"] for r in got if r["metric"] == "recovery"] == ["all", "cluster", "clean", "noisy"]
+    assert res.reports["csv"].is_file()

@@ -281,6 +281,7 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
 
 # Judged on commit 54cfa981f0dd (ciede2000.py and metrics.py after the fused float32 CIEDE2000, issue 9).
 _C = "ccnord_usd.constancy.ciede2000.x_"
+_B = "ccnord_usd.constancy.benchmark."
 _M = "ccnord_usd.constancy.metrics.x_"
 _WEIGHT = ("u1/u2 weight each unit a'b' hue vector in this branch (cross = 0: parallel hues or an achromatic colour; "
            "exactly opposite ones are overwritten by _opposite_fix): any positive weight leaves the direction of "
@@ -339,6 +340,18 @@ EQUIVALENT.update({
     "ccnord_usd.manifest.x_load_manifest__mutmut_8": ("encoding=None", "manifests are written ASCII-only (ensure_ascii): "
                                                       "the locale's encoding (UTF-8 here; any ASCII superset) reads the same text"),
     "ccnord_usd.manifest.x_load_manifest__mutmut_10": ('encoding="UTF-8"', "the same codec as utf-8"),
+    **{f"{_B}xǁBenchmarkResultǁrows__mutmut_{k}": ("dtype=", "a list of Python bools becomes a bool array "
+                                                   "whatever dtype is asked (None: inferred)") for k in (6, 8)},
+    f"{_B}x__table__mutmut_17": ("any_row = None", "None and False are both false for the final test"),
+    **{f"{_B}x__table__mutmut_{k}": ("is None", "the three metrics always have the same subsets (one row per "
+                                     "method, metric and subset), so one missing means all three are")
+       for k in (31, 32)},
+    f"{_B}x__table__mutmut_36": ("break", "every method has rows for the same subsets: if one lacks this "
+                                 "subset's row all do, and break and continue both end with no row"),
+    f"{_B}x_stratified_sample__mutmut_15": ("n > total", "n = total then takes every image through the quotas "
+                                            "(n * size / total = size exactly), sorted: the same indices and info"),
+    f"{_B}x_stratified_sample__mutmut_63": ("replace=None", "Generator.choice tests `if replace`: None draws "
+                                            "without replacement as False does"),
     f"{_M}reference_for__mutmut_85": ("astype(None)", "astype(None) is astype(float64)"),
     f"{_M}reference_for__mutmut_107": ("y >= 0", "y = 0 with target_y > 0 means black counted test pixels: every "
                                        "correction of them is unscaled (y = 0 in _correction_matrix) whatever target_y"),
@@ -454,7 +467,25 @@ def rerun_survivors(module: str, previous: dict, max_children: int) -> dict:
             "rerun_s": round(previous.get("rerun_s", 0.0) + fresh["wall_s"], 1), "rerun_mutants": len(names)}
 
 
+#: Mutants that can only change how a report looks, never a number in it: scored apart (reported as such).
+PRESENTATION: dict[str, str] = {
+    "ccnord_usd.constancy.benchmark.x_write_plot__mutmut_": "the error-vs-run-time plot's styling (figure size, "
+    "dpi, colours, markers, z-order, label offsets, the 1e-6 s floor of the log axis): no number of the benchmark",
+}
+
+
+def _presentation(entry: dict) -> list[tuple[str, str, str]]:
+    """Unkilled, unexcused mutants of a PRESENTATION function: (name, status, diff line)."""
+    out = []
+    for name, st in sorted(entry["status"].items(), key=lambda kv: _natural(kv[0])):
+        if st in _NOT_KILLED and name not in EQUIVALENT and any(name.startswith(p) for p in PRESENTATION):
+            out.append((name, st, _diff_lines(entry["diffs"].get(name, ""))))
+    return out
+
+
 def _classify(entry: dict) -> tuple[int, list[tuple[str, str]], list[tuple[str, str, str]], dict[str, int]]:
+    """Killed count, equivalent (name, reason), survived (name, status, diff) and other verdicts' counts;
+    presentation-only survivors (:data:`PRESENTATION`) are in none of them (see :func:`_presentation`)."""
     killed = 0
     equivalent: list[tuple[str, str]] = []
     survived: list[tuple[str, str, str]] = []
@@ -468,6 +499,8 @@ def _classify(entry: dict) -> tuple[int, list[tuple[str, str]], list[tuple[str, 
         note = EQUIVALENT.get(name)
         if note and note[0] in diff:
             equivalent.append((name, note[1]))
+        elif any(name.startswith(p) for p in PRESENTATION) and st in _NOT_KILLED:
+            continue
         elif st == "survived" or st == "no tests":
             survived.append((name, st, _diff_lines(diff)))
         else:
@@ -496,14 +529,16 @@ def write_report(results: dict[str, dict]) -> None:
         "(too slow for CI). Score = killed / (killed + survived), equivalent mutants excluded;",
         "a mutant that times out or crashes the tests counts as killed (mutmut's convention).",
         "",
-        "| module | tests | mutants | killed | survived | equivalent | score | wall (s) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        "| module | tests | mutants | killed | survived | equivalent | presentation only | score | wall (s) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     detail: list[str] = []
-    tot_k = tot_s = 0
+    tot_k = tot_s = tot_p = 0
     for module in sorted(results):
         e = results[module]
         killed, equivalent, survived, other = _classify(e)
+        shown = _presentation(e)
+        tot_p += len(shown)
         n = len(e["status"])
         denom = killed + len(survived)
         score = f"{100.0 * killed / denom:.1f} %" if denom else "-"
@@ -516,10 +551,10 @@ def write_report(results: dict[str, dict]) -> None:
             ids = [t for t in e["tests"] if not t.startswith("-") and "::" in t]
             files = sorted({Path(t.split("::")[0]).name for t in ids})
             tests = f"{len(ids)} tests of {', '.join(files)}"
-        lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {score} "
+        lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {len(shown) or ''} | {score} "
                      f"| {e['wall_s']}" + (f" + {e['rerun_s']} (rerun of {e['rerun_mutants']} unkilled)" if "rerun_s" in e else "")
                      + " |")
-        if equivalent or survived or other:
+        if equivalent or survived or other or shown:
             detail.append(f"## `{module}`")
             detail.append("")
             if other:
@@ -535,9 +570,17 @@ def write_report(results: dict[str, dict]) -> None:
                 detail.append("")
                 detail.extend(f"- `{name}` ({st}): `{d}`" for name, st, d in survived)
                 detail.append("")
+            if shown:
+                why = sorted({w for p, w in PRESENTATION.items() if any(nm.startswith(p) for nm, _, _ in shown)})
+                detail.append(f"Presentation only, not scored ({'; '.join(why)}): "
+                              + ", ".join(f"`{nm.rpartition('__mutmut_')[2]}`" for nm, _, _ in shown))
+                detail.append("")
     denom = tot_k + tot_s
     if denom:
-        lines.append(f"| **all** | | | {tot_k} | {tot_s} | | **{100.0 * tot_k / denom:.1f} %** | |")
+        lines.append(f"| **all** | | | {tot_k} | {tot_s} | | {tot_p} | **{100.0 * tot_k / denom:.1f} %** | |")
+        lines.append("")
+        lines.append(f"Counting the {tot_p} presentation-only mutants as survivors: "
+                     f"{100.0 * tot_k / (denom + tot_p):.1f} %.")
     lines.append("")
     REPORT.write_text("\n".join(lines + detail + _coverage_section()) + "\n", encoding="utf-8")
 

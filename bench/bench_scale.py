@@ -15,13 +15,19 @@ Usage::
     .venv/bin/python bench/bench_scale.py --scenes 10 [--workers 1,2] [--resolution 1400x965] [--json]
 
 On a shared 2-core machine, run few scenes (e.g. 10-20) and extrapolate (the figure is linear
-in the scene count: every scene is the same work); say so when quoting it.
+in the scene count: every scene is the same work); say so when quoting it.  Wall seconds mean
+little when other processes share the cores, so the CPU seconds of this process and its
+worker processes (``getrusage`` self + children, the workers' GL and ray-tracing threads
+included) are reported too, per scene, with the extrapolation they give for 2 workers on 2
+otherwise idle cores (CPU seconds / 2: the best case; the pool's overheads are in the CPU
+seconds, idle waits are not).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shutil
 import sys
 import tempfile
@@ -34,6 +40,12 @@ from _machine import machine_info  # noqa: E402
 
 def folder_bytes(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its waited-for children (worker processes)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
 def main() -> int:
@@ -59,6 +71,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
             d = Path(tmp) / "ds"
             spec = spec_from_recipe(args.seed, args.scenes, resolution=(w, h))
+            c0 = cpu_seconds()
             ex = make_executor(workers, args.scheduler) if args.scheduler else make_executor(workers)
             try:
                 t0 = time.perf_counter()
@@ -72,6 +85,7 @@ def main() -> int:
                 t_render = time.perf_counter() - t0
             finally:
                 ex.close()
+            cpu = cpu_seconds() - c0  # the workers' CPU counts once they have exited (close)
             total = folder_bytes(d)
             renders = folder_bytes(d / "renders")
             per_scene = (t_gen + t_render) / args.scenes
@@ -81,6 +95,8 @@ def main() -> int:
                 "render_s_per_scene": round(t_render / args.scenes, 4),
                 "render_split_s_per_scene_cpu": {k: round(v / args.scenes, 4) for k, v in summary.seconds.items() if k != "wall"},
                 "total_s_per_scene": round(per_scene, 4),
+                "cpu_s_per_scene": round(cpu / args.scenes, 4),
+                "extrapolated_10000_scenes_h_from_cpu_on_2_cores": round(cpu / args.scenes * 10000 / 2 / 3600, 2),
                 "images_written": summary.images_written,
                 "images_derived": summary.images_derived,
                 "bytes_per_scene": round(total / args.scenes),

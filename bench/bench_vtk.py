@@ -21,6 +21,11 @@ peak RSS; then, for supersampling factors 1..4, the error against a render at ``
 (max abs, mean abs, RMSE, max relative over pixels above 5 % of the image maximum) and the run
 time.  Wall times are inflated when other processes share the cores (see the load average
 printed first); the CPU time of the process (VTK's llvmpipe threads included) is printed too.  ``--cores 1`` pins the process (and llvmpipe's and Embree's threads) to one core.
+
+``--baseline-shadows REV`` (e.g. ``4355b27``) instead compares the shadow pass of git revision REV
+(its ``render_backends/vtk_backend/shadows.py``, loaded beside today's) with today's, interleaved
+in one process on the same scenes at supersampling 1, 2 and 3: whether the renders are
+bit-identical, and the CPU seconds per render and per step (median over ``--repeats``).
 """
 
 from __future__ import annotations
@@ -289,6 +294,63 @@ def shadow_map_timing(stage: Path, supersampling: int, repeats: int, map_size: i
             "cpu_median_s": statistics.median(cpu), "map_size": map_size}
 
 
+def compare_shadows(rev: str, scenes: dict[str, Path], repeats: int, work: Path, out: Path | None) -> int:
+    """Revision ``rev``'s shadow pass against today's: bit-identity and CPU seconds (see the module docstring)."""
+    import importlib.util
+    import subprocess
+
+    import render_backends.vtk_backend.backend as bk
+    import render_backends.vtk_backend.shadows as today
+    from render_backends.base import RenderOptions
+    from render_backends.vtk_backend import VTKBackend
+
+    src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:render_backends/vtk_backend/shadows.py"],
+                         check=True, capture_output=True, text=True).stdout
+    (work / "baseline_shadows.py").write_text(src)
+    spec = importlib.util.spec_from_file_location("baseline_shadows", work / "baseline_shadows.py")
+    base = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(base)
+    mods = {"baseline": base, "today": today}
+
+    def use(mod) -> None:
+        bk.light_visibility, bk.OcclusionScene, bk.DepthUnprojector = mod.light_visibility, mod.OcclusionScene, mod.DepthUnprojector
+
+    backend = VTKBackend()
+    report: dict = {"revision": rev, "load_average_at_start": os.getloadavg(), "scenes": {}}
+    print(f"# shadow pass of {rev} vs today (CPU s per render, median of {repeats}; load {os.getloadavg()[0]:.1f})")
+    print("| scene | ss | identical | baseline CPU s | today CPU s | today/baseline | baseline shadows wall s | today shadows wall s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    try:
+        for name, stage in scenes.items():
+            for ss in (1, 2, 3):
+                opts = RenderOptions(supersampling=ss)
+                cpu = {k: [] for k in mods}
+                sh = {k: [] for k in mods}
+                imgs = {}
+                backend.render(stage, None, opts)  # warm-up (window, textures)
+                for _ in range(repeats):
+                    for key, mod in mods.items():
+                        use(mod)
+                        c = time.process_time()
+                        imgs[key] = backend.render(stage, None, opts)
+                        cpu[key].append(time.process_time() - c)
+                        sh[key].append(backend.last_timings["shadows_s"])  # wall seconds of the shadow step
+                same = imgs["baseline"].tobytes() == imgs["today"].tobytes()
+                row = {"identical": same, **{f"{k}_cpu_s": statistics.median(v) for k, v in cpu.items()},
+                       **{f"{k}_shadows_wall_s": statistics.median(v) for k, v in sh.items()}}
+                report["scenes"][f"{name}@ss{ss}"] = row
+                print(f"| {name} | {ss} | {same} | {row['baseline_cpu_s']:.3f} | {row['today_cpu_s']:.3f} | "
+                      f"{row['today_cpu_s'] / row['baseline_cpu_s']:.2f} | {row['baseline_shadows_wall_s']:.3f} | "
+                      f"{row['today_shadows_wall_s']:.3f} |", flush=True)
+    finally:
+        use(today)
+        backend.close()
+    report["load_average_at_end"] = os.getloadavg()
+    if out:
+        out.write_text(json.dumps(report, indent=2, sort_keys=True))
+    return 0 if all(r["identical"] for r in report["scenes"].values()) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cores", type=int, default=1, help="pin to this many cores (0 = no pinning; default 1)")
@@ -298,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-ss-study", action="store_true")
     ap.add_argument("--out", type=Path, help="also write the results as JSON here")
     ap.add_argument("--shadow-map-timing", nargs=2, metavar=("STAGE", "SS"), help=argparse.SUPPRESS)
+    ap.add_argument("--baseline-shadows", metavar="REV", help="compare REV's shadows.py with today's (see above)")
     args = ap.parse_args(argv)
     if args.cores > 0:
         os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[: args.cores]))
@@ -322,6 +385,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"(generated scenes skipped: {exc})", file=sys.stderr)
     for name in list(scenes):
         scenes[f"{name}_hard"] = hard_shadow_variant(scenes[name])
+    if args.baseline_shadows:
+        return compare_shadows(args.baseline_shadows, scenes, args.repeats, work, args.out)
     backend = VTKBackend()
     results: dict = {
         "machine": {"platform": platform.platform(), "python": platform.python_version(), "cpu": platform.processor() or platform.machine(),

@@ -275,8 +275,9 @@ def _opposite_fix(sel, ap1, b1, ap2, b2, prod, mc, ms, d_hp) -> None:
 #: Largest |float32 - float64| of :func:`mean_delta_e_rgb` (mean ΔE00) accepted: the float32 path's
 #: documented bound (measured on full-size renders: see docs/benchmark.md).
 FLOAT32_MEAN_BOUND = 1e-4
-#: Pixels per chunk of :func:`mean_delta_e_rgb` and :func:`lab_planes` (about 64 kB per float32 temporary).
-FUSED_CHUNK = 16384
+#: Pixels per chunk of :func:`mean_delta_e_rgb` and :func:`lab_planes` (256 kB per float32 temporary: the
+#: chain stays in L2/L3; 65536 measured ~8 % faster than 16384 at 1400x965, issue 9).
+FUSED_CHUNK = 65536
 #: Linear RGB -> XYZ / white (rows: X/Xw, Y, Z/Zw): what :func:`linear_rec709_to_lab` applies.
 RGB_TO_XYZ_WHITE: np.ndarray = RGB_TO_XYZ / WHITE_XYZ[:, None]
 RGB_TO_XYZ_WHITE.setflags(write=False)

@@ -45,13 +45,16 @@ def stats(xs: list[float]) -> dict[str, float]:
     return {"median": round(statistics.median(xs), 4), "min": round(min(xs), 4), "max": round(max(xs), 4)}
 
 
-def timed(fn, repeat: int) -> tuple[list[float], object]:
+def timed(fn, repeat: int, cpu: list[float] | None = None) -> tuple[list[float], object]:
+    """Wall seconds of ``repeat`` calls (and, into ``cpu``, the process CPU seconds: all threads)."""
     out = None
     ts = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return ts, out
 
 
@@ -101,9 +104,11 @@ def main() -> int:
             if e is None:
                 continue
             f = mat / "renders" / "vtk" / e.scene / f"{e.variant}.exr"
-            t_read, ref_img = timed(lambda: read_exr(f)[0], args.repeat)
+            c_read: list[float] = []
+            c_der: list[float] = []
+            t_read, ref_img = timed(lambda: read_exr(f)[0], args.repeat, c_read)
             ds.canonical(e.scene)
-            t_der, der = timed(lambda: ds.image(e), args.repeat)
+            t_der, der = timed(lambda: ds.image(e), args.repeat, c_der)
             assert np.array_equal(der, ref_img), "derived image differs from the materialized file"
 
             def cold():
@@ -113,6 +118,9 @@ def main() -> int:
             t_cold, _ = timed(cold, args.repeat)
             t_hash, _ = timed(lambda: hashlib.sha256(ds.image(e).tobytes()).hexdigest(), args.repeat)
             rows[label] = {"variant": e.variant, "exr_read_s": stats(t_read), "derive_s": stats(t_der),
+                           # CPU seconds of all the process's threads (the noise is drawn on several):
+                           # on a loaded machine closer to the idle wall time than the wall time is
+                           "exr_read_cpu_s": stats(c_read), "derive_cpu_s": stats(c_der),
                            "derive_cold_s": stats(t_cold), "derive_sha256_s": stats(t_hash), "bit_identical": True}
         report["reader"] = rows
 

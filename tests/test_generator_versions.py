@@ -94,3 +94,19 @@ def test_generation_does_not_depend_on_the_blas_thread_count(tmp_path: Path) -> 
                     "--seed", str(cmd["seed"]), "--resolution", "{}x{}".format(*cmd["resolution"]),
                     "--generator-version", LEGACY_GENERATOR_VERSION, "-q"], check=True, env=env)
     assert _hashes(out) == golden["sha256"]
+
+
+def test_the_default_generator_does_not_depend_on_the_blas_thread_count(tmp_path: Path) -> None:
+    """The newest generator (chroma jitter, retexturing: more float64 matrix products) makes the same
+    bytes with one BLAS thread as in this process."""
+    import os
+    import subprocess
+    import sys
+
+    args = ["generate", "--scenes", "3", "--seed", "11", "--resolution", "140x97", "-q"]
+    assert main([args[0], str(tmp_path / "a"), *args[1:]]) == 0
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "ccnord_usd", args[0], str(tmp_path / "b"), *args[1:]], check=True, env=env)
+    a, b = _hashes(tmp_path / "a"), _hashes(tmp_path / "b")
+    assert a == b
+    assert a != json.loads(GOLDEN_0_2_0.read_text())["sha256"]  # a new version: new bytes

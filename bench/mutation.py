@@ -90,7 +90,9 @@ MODULE_TESTS: dict[str, list[str]] = {
         "learned_baselines_folds_and_notes", "sample_quotas_by_largest_remainder_and_its_description",
         "ground_truth_and_dataset_errors_in_process", "a_failing_plugin_is_an_input_error_and_images_are_read_only",
         "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged",
-        "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format")],
+        "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format",
+        "a_dataset_rendered_again_is_read_again_and_other_backends_are_read",
+        "a_derived_image_with_nan_is_named_by_scene_and_variant")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (
@@ -342,6 +344,15 @@ EQUIVALENT.update({
     "ccnord_usd.manifest.x_load_manifest__mutmut_10": ('encoding="UTF-8"', "the same codec as utf-8"),
     **{f"{_B}xǁBenchmarkResultǁrows__mutmut_{k}": ("dtype=", "a list of Python bools becomes a bool array "
                                                    "whatever dtype is asked (None: inferred)") for k in (6, 8)},
+    **{f"{_B}xǁ_SharedImageǁdelta_e__mutmut_{k}": ("key = np.asarray(est", "only the memo's key: estimates are "
+                                                   "float64 already, and a miss recomputes the same value")
+       for k in (3, 5)},
+    **{f"{_B}xǁ_SharedImageǁdelta_e__mutmut_{k}": ("hit = ", "the memo never hits: every estimate's CIEDE2000 is "
+                                                   "recomputed, the same value (only slower)") for k in (6, 7)},
+    f"{_B}x__reader__mutmut_1": ('version: str = "XXXX"', "the default is part of the cache key only; every "
+                                 "caller passes the version"),
+    f"{_B}x__load__mutmut_1": ('version: str = "XXXX"', "the default is part of the cache key only; every "
+                               "caller passes the version"),
     f"{_B}x__table__mutmut_17": ("any_row = None", "None and False are both false for the final test"),
     **{f"{_B}x__table__mutmut_{k}": ("is None", "the three metrics always have the same subsets (one row per "
                                      "method, metric and subset), so one missing means all three are")

@@ -707,3 +707,61 @@ def test_report_files_have_a_fixed_format(tmp_path):
     got = run_benchmark(cl, methods="gray_world", write=False).rows()
     assert [r["subset"] for r in got if r["metric"] == "recovery"] == ["all", "cluster", "clean", "noisy"]
     assert res.reports["csv"].is_file()
+
+
+def test_a_dataset_rendered_again_is_read_again_and_other_backends_are_read(tmp_path):
+    """In one process the benchmark's reader is cached per dataset and ground-truth version: after the
+    dataset is rendered again (a new canonical image and ground truth) the numbers are those of a fresh
+    reader; a backend folder other than vtk is read from its own folder."""
+    import shutil
+
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=2, h=12, w=16)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
+    before = strip(run_benchmark(ds, methods="gray_world", write=False).rows())
+    rd = ds / "renders" / "vtk"
+    from ccnord_usd.exr import read_exr
+
+    can, _ = read_exr(rd / "scene_00000" / "canonical.exr")
+    write_exr(rd / "scene_00000" / "canonical.exr", can * np.linspace(0.2, 1.0, can.shape[1])[None, :, None])
+    gt = (rd / "ground_truth.csv").read_text()
+    (rd / "ground_truth.csv").write_text(gt.replace("scene_00001,cluster_00,", "scene_00001,cluster_01,"))
+    again = strip(run_benchmark(ds, methods="gray_world", write=False).rows())
+    fresh = tmp_path / "fresh"
+    shutil.copytree(ds, fresh)
+    assert again == strip(run_benchmark(fresh, methods="gray_world", write=False).rows()) and again != before
+    other = tmp_path / "other"
+    shutil.copytree(fresh, other)
+    (other / "renders" / "vtk").rename(other / "renders" / "blender")
+    gt_b = (other / "renders" / "blender" / "ground_truth.csv")
+    gt_b.write_text(gt_b.read_text().replace("renders/vtk/", "renders/blender/"))
+    assert strip(run_benchmark(other, backend="blender", methods="gray_world", write=False).rows()) == again
+
+
+def test_a_derived_image_with_nan_is_named_by_scene_and_variant(tmp_path):
+    """A NaN in a canonical image reaches every variant derived from it: the error names the stored file of
+    a stored image and the scene and variant of a derived one."""
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=12, w=12)
+    rd = ds / "renders" / "vtk"
+    from ccnord_usd.exr import read_exr
+
+    can, _ = read_exr(rd / "scene_00000" / "canonical.exr")
+    can[3, 4, 1] = np.nan
+    write_exr(rd / "scene_00000" / "canonical.exr", can)
+    rows = _read_csv(rd / "ground_truth.csv")
+    for r in rows:
+        if r["variant"] != "canonical":
+            r["file"] = ""  # derived from the canonical image
+    with open(rd / "ground_truth.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with pytest.raises(InputError) as info:
+        run_benchmark(ds, methods="gray_world", write=False)
+    assert str(info.value) == "scene_00000 cluster_00: image contains NaN or Inf"
+    stored = write_synthetic_dataset(tmp_path / "st", scenes=1, h=12, w=12)
+    img = np.full((12, 12, 3), 0.5, np.float32)
+    img[0, 0, 0] = np.inf
+    write_exr(stored / "renders" / "vtk" / "scene_00000" / "cluster_00.exr", img)
+    with pytest.raises(InputError) as info:
+        run_benchmark(stored, methods="gray_world", write=False)
+    assert str(info.value) == f"{(stored / 'renders' / 'vtk' / 'scene_00000' / 'cluster_00.exr').resolve()}: image contains NaN or Inf"

@@ -397,8 +397,10 @@ def _subpixel_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: De
     flat = np.flatnonzero(shade)
     if flat.size == 0:
         return vis.reshape(sh, sw)
-    yy, xx = np.divmod(flat, sw)
-    place = (yy % s) * s + xx % s
+    if s > 1:
+        yy, xx = np.divmod(flat, sw)
+        place = (yy % s) * s + xx % s
+        del yy, xx
     rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
     probe_grid = np.full(sh * sw, np.nan, dtype=np.float32)

@@ -127,8 +127,8 @@ def _edge_weights(
     ``S^2 = ((inv . dx)^2 + (inv . dy)^2) / 3`` and ``|grad|^2 = inv^2 . mag2`` per pixel
     (``S <= |grad|`` by Cauchy-Schwarz; the cap at 1 only removes round-off).  Computed per
     chunk of :data:`WEIGHT_CHUNK` pixels with the same element-wise operations as on whole
-    rows, so the chain of temporaries stays in cache instead of streaming ~15 full-size
-    arrays through memory per iteration (about 3x faster at 1400x965).
+    rows (the same bits), so the chain of temporaries stays in cache instead of streaming ~15
+    full-size arrays through memory per iteration.
     """
     if wexp is None:
         out.fill(1.0)

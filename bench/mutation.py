@@ -461,20 +461,28 @@ _NOT_KILLED = ("survived", "no tests", "not checked")
 
 def rerun_survivors(module: str, previous: dict, max_children: int) -> dict:
     """Run again only the mutants of ``previous`` (an earlier entry) that were not killed, on the current
-    commit's tests, and merge: valid only if the module's source is unchanged since that entry's commit
-    (mutant names and diffs are then the same)."""
+    commit, and merge.  If the module's source changed since that entry's commit, a mutant's new verdict
+    is taken only when its diff (the whole mutated function) is still the same text, i.e. the same mutant
+    of an unchanged function; the others keep their old verdict (listed in ``stale``)."""
     same = subprocess.run(["git", "diff", "--quiet", previous["commit"], COMMIT, "--", module], cwd=REPO).returncode == 0
-    if not same:
-        raise SystemExit(f"mutation: error: {module} changed since {previous['commit']}: run it in full")
     names = [n for n, st in previous["status"].items() if st in _NOT_KILLED]
     if not names:
         return previous
     fresh = run_module(module, max_children, names)
+    work = Path(os.environ.get("CCNORD_MUTATION_DIR", "/tmp/ccnord-mutation")) / (_slug(module) + "-rerun")
+    new_diffs = fresh["diffs"] if same else _diffs(work, names)
     status = dict(previous["status"])
-    status.update({n: fresh["status"][n] for n in names if n in fresh["status"]})
-    diffs = {n: d for n, d in {**previous["diffs"], **fresh["diffs"]}.items() if status.get(n) not in ("killed", "timeout", "segfault")}
+    stale = []
+    for n in names:
+        if n not in fresh["status"]:
+            stale.append(n)
+        elif same or new_diffs.get(n) == previous["diffs"].get(n):
+            status[n] = fresh["status"][n]
+        else:
+            stale.append(n)
+    diffs = {n: d for n, d in previous["diffs"].items() if status.get(n) not in ("killed", "timeout", "segfault")}
     return {**previous, "status": status, "diffs": diffs, "tests": MODULE_TESTS[module], "commit": COMMIT[:12],
-            "source_commit": previous.get("source_commit", previous["commit"]),
+            "source_commit": previous.get("source_commit", previous["commit"]), "stale": sorted(stale),
             "rerun_s": round(previous.get("rerun_s", 0.0) + fresh["wall_s"], 1), "rerun_mutants": len(names)}
 
 

@@ -92,7 +92,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged",
         "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format",
         "a_dataset_rendered_again_is_read_again_and_other_backends_are_read",
-        "a_derived_image_with_nan_is_named_by_scene_and_variant")],
+        "a_derived_image_with_nan_is_named_by_scene_and_variant",
+        "run_times_are_durations_and_the_sample_seed_defaults_to_0")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (
@@ -353,6 +354,16 @@ EQUIVALENT.update({
                                  "caller passes the version"),
     f"{_B}x__load__mutmut_1": ('version: str = "XXXX"', "the default is part of the cache key only; every "
                                "caller passes the version"),
+    **{f"{_B}x__measure_scene__mutmut_{k}": ('or "', "every learned spec has a model name, so the default "
+                                              "is never used (and features do not depend on the model)")
+       for k in (10, 11)},
+    f"{_B}x__measure_scene__mutmut_9": ('sp.model and "ridge"', "only the regressor's features are used here, "
+                                        "which do not depend on the model kind"),
+    f"{_B}x__measure_scene__mutmut_35": ("shared_image_work(None)", "no shared per-image work: each method "
+                                         "computes its own intermediates, bit-identical (issue 9's tests), only slower"),
+    f"{_B}x_run_benchmark__mutmut_3": ("quiet: bool = False", "only shows progress bars on stderr"),
+    f"{_B}x_run_benchmark__mutmut_49": ("setdefault(None", "one job for all scenes instead of one per scene: the "
+                                        "same measurements (the grouping only spreads the work over workers)"),
     f"{_B}x__table__mutmut_17": ("any_row = None", "None and False are both false for the final test"),
     **{f"{_B}x__table__mutmut_{k}": ("is None", "the three metrics always have the same subsets (one row per "
                                      "method, metric and subset), so one missing means all three are")

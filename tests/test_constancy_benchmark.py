@@ -765,3 +765,35 @@ def test_a_derived_image_with_nan_is_named_by_scene_and_variant(tmp_path):
     with pytest.raises(InputError) as info:
         run_benchmark(stored, methods="gray_world", write=False)
     assert str(info.value) == f"{(stored / 'renders' / 'vtk' / 'scene_00000' / 'cluster_00.exr').resolve()}: image contains NaN or Inf"
+
+
+def test_run_times_are_durations_and_the_sample_seed_defaults_to_0(tmp_path):
+    """Per-image seconds are durations (>= 0, within the run's wall time), the learned baselines' too;
+    sample without a seed is sample_seed 0; the images.json hashes are part of the reader's version."""
+    import shutil
+    import time as _time
+
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=2, h=12, w=16)
+    t0 = _time.perf_counter()
+    res = run_benchmark(ds, methods="gray_world,lch_ridge", write=False)
+    wall = _time.perf_counter() - t0
+    for mr in res.methods:
+        assert len(mr.seconds) == len(res.images) and all(0.0 <= s <= wall for s in mr.seconds), mr.spec.name
+        assert 0.0 <= mr.runtime_s <= wall
+    a = run_benchmark(ds, methods="gray_world", write=False, sample=5)
+    b = run_benchmark(ds, methods="gray_world", write=False, sample=5, sample_seed=0)
+    assert [(r.scene, r.variant) for r in a.images] == [(r.scene, r.variant) for r in b.images]
+    # a re-render that changes a stored image and its recorded hash (images.json), not the ground truth
+    rd = ds / "renders" / "vtk"
+    (rd / "images.json").write_text('{"images": {"a": "1"}}')
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "runtime_s"} for r in rows]  # noqa: E731
+    before = strip(run_benchmark(ds, methods="gray_world", write=False).rows())
+    from ccnord_usd.exr import read_exr
+
+    can, _ = read_exr(rd / "scene_00001" / "canonical.exr")
+    write_exr(rd / "scene_00001" / "canonical.exr", can * np.linspace(1.0, 0.1, can.shape[0])[:, None, None])
+    (rd / "images.json").write_text('{"images": {"a": "2"}}')
+    again = strip(run_benchmark(ds, methods="gray_world", write=False).rows())
+    fresh = tmp_path / "fresh"
+    shutil.copytree(ds, fresh)
+    assert again == strip(run_benchmark(fresh, methods="gray_world", write=False).rows()) and again != before

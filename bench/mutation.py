@@ -93,7 +93,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format",
         "a_dataset_rendered_again_is_read_again_and_other_backends_are_read",
         "a_derived_image_with_nan_is_named_by_scene_and_variant",
-        "run_times_are_durations_and_the_sample_seed_defaults_to_0")],
+        "run_times_are_durations_and_the_sample_seed_defaults_to_0",
+        "learned_baselines_records_training_and_ciede2000_against_the_canonical")],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (
@@ -364,6 +365,27 @@ EQUIVALENT.update({
     f"{_B}x_run_benchmark__mutmut_3": ("quiet: bool = False", "only shows progress bars on stderr"),
     f"{_B}x_run_benchmark__mutmut_49": ("setdefault(None", "one job for all scenes instead of one per scene: the "
                                         "same measurements (the grouping only spreads the work over workers)"),
+    **{f"{_B}x_run_benchmark__mutmut_{k}": ("progress(ex.map_unordered(_measure_scene, jobs)", "a progress bar's "
+                                            "total, label or quietness: display on stderr only")
+       for k in (94, 95, 96, 98, 99, 100, 105, 106)},
+    **{f"{_B}x_run_benchmark__mutmut_{k}": ("progress(images", "a progress bar's total, label or quietness: display "
+                                            "on stderr only") for k in (215, 216, 217, 219, 220, 221, 222, 223)},
+    f"{_B}x_run_benchmark__mutmut_87": ("(executor is None) or True", "a given executor is then not used: a new one "
+                                        "for the same workers gives the same measurements"),
+    **{f"{_B}x_run_benchmark__mutmut_{k}": ("n_folds >", "with one fold the fold test removes every image and the "
+                                            "fallback right after restores is_cluster, the else branch's value (the "
+                                            "note tests n_folds == 1 first)") for k in (153, 156)},
+    f"{_B}x_run_benchmark__mutmut_159": ("fallbacks = 1", "a fold falls back only when every cluster image is in it, "
+                                         "so at most one fold does: = 1 and += 1 agree"),
+    **{f"{_B}x_run_benchmark__mutmut_{k}": ('or "', "every learned spec names its model: the default is never used")
+       for k in (172, 173)},
+    **{f"{_B}x_run_benchmark__mutmut_{k}": ("_load(root_s, backend, rec", "the learned phase's reader key then differs "
+                                            "from the measuring phase's: the dataset is opened again (slower), the "
+                                            "same images") for k in (228, 232)},
+    f"{_B}x_run_benchmark__mutmut_256": ("_evaluate(mr, None", "_evaluate does not use its rec argument"),
+    f"{_B}xǁ_SharedImageǁ__init____mutmut_1": ("self.rec = None", "_SharedImage.rec is never read"),
+    **{f"{_B}x__float__mutmut_{k}": ("", "dead code: benchmark._float is never called (the reader parses the CSV)")
+       for k in range(1, 8)},
     f"{_B}x__table__mutmut_17": ("any_row = None", "None and False are both false for the final test"),
     **{f"{_B}x__table__mutmut_{k}": ("is None", "the three metrics always have the same subsets (one row per "
                                      "method, metric and subset), so one missing means all three are")

@@ -797,3 +797,55 @@ def test_run_times_are_durations_and_the_sample_seed_defaults_to_0(tmp_path):
     fresh = tmp_path / "fresh"
     shutil.copytree(ds, fresh)
     assert again == strip(run_benchmark(fresh, methods="gray_world", write=False).rows()) and again != before
+
+
+def test_learned_baselines_records_training_and_ciede2000_against_the_canonical(tmp_path, monkeypatch):
+    """The records carry the ground truth's fields; a fold with no cluster image elsewhere is fit on every
+    cluster image (not on off-CTC ones); the two learned models differ; their CIEDE2000 uses the canonical
+    image, as every method's; their training time is a duration."""
+    import time as _time
+
+    from ccnord_usd.constancy import benchmark as B
+    from ccnord_usd.constancy.metrics import delta_e_corrected
+    from ccnord_usd.exr import read_exr
+
+    ds = write_synthetic_dataset(tmp_path / "ds", scenes=2, h=12, w=16)
+    gt = {(r["scene"], r["variant"]): r for r in _read_csv(ds / "renders" / "vtk" / "ground_truth.csv")}
+    t0 = _time.perf_counter()
+    res = run_benchmark(ds, methods="lch_ridge,lch_trees", write=False)
+    wall = _time.perf_counter() - t0
+    for rec in res.images:
+        g = gt[(rec.scene, rec.variant)]
+        # colours as the reader keeps them: float32 (the renders' precision)
+        assert rec.rgb == pytest.approx([float(g[c]) for c in "rgb"], rel=1e-7)
+        assert rec.noise_variance == pytest.approx(float(g["noise_variance"]), rel=1e-7)
+        assert rec.noise_seed == (int(g["noise_seed"]) if g["noise_seed"] else None)
+        assert rec.setup is None and rec.lights == ()  # no manifest, one light
+    ridge, trees = res.methods
+    assert any(not np.allclose(a, b) for a, b in zip(ridge.estimates, trees.estimates))
+    for mr in res.methods:
+        assert 0.0 < mr.training_s <= wall
+    canon = {s: read_exr(ds / "renders" / "vtk" / s / "canonical.exr")[0] for s in ("scene_00000", "scene_00001")}
+    for i, rec in enumerate(res.images[:4]):
+        img, _ = read_exr(rec.path)
+        want = delta_e_corrected(img, ridge.estimates[i], np.asarray(rec.rgb), canon[rec.scene])
+        assert ridge.errors["ciede2000"][i] == pytest.approx(want, abs=1e-9)
+    # only scene 1 has cluster images: scene 1's fold falls back to every cluster image, off-CTC ones never
+    path = ds / "renders" / "vtk" / "ground_truth.csv"
+    rows = [r for r in _read_csv(path) if r["variant"] == "canonical" or r["scene"] == "scene_00001"
+            or r["variant"].startswith("offctc")]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    fits: list[int] = []
+    real_fit = B.HistogramRegressor.fit
+
+    def spy(self, features, illuminants):
+        fits.append(len(illuminants))
+        return real_fit(self, features, illuminants)
+
+    monkeypatch.setattr(B.HistogramRegressor, "fit", spy)
+    run_benchmark(ds, methods="lch_ridge", write=False)
+    n_cluster = sum(1 for r in rows if r["variant"].startswith("cluster"))
+    assert sorted(fits) == [n_cluster, n_cluster]  # fold 0: scene 1's clusters; fold 1 (fallback): the same

@@ -497,7 +497,8 @@ def rerun_survivors(module: str, previous: dict, max_children: int) -> dict:
     commit, and merge.  If the module's source changed since that entry's commit, a mutant's new verdict
     is taken only when its diff (the whole mutated function) is still the same text, i.e. the same mutant
     of an unchanged function; the others keep their old verdict (listed in ``stale``)."""
-    same = subprocess.run(["git", "diff", "--quiet", previous["commit"], COMMIT, "--", module], cwd=REPO).returncode == 0
+    base = previous.get("source_commit", previous["commit"])  # the source the stored diffs come from
+    same = subprocess.run(["git", "diff", "--quiet", base, COMMIT, "--", module], cwd=REPO).returncode == 0
     names = [n for n, st in previous["status"].items() if st in _NOT_KILLED]
     if not names:
         return previous

@@ -239,24 +239,18 @@ def instance_table_of_stage(stage) -> tuple[Instance, ...]:
     points or faces skipped), so ids follow the stage's namespace order and are the same for
     every backend and every run.
     """
-    from pxr import Usd, UsdGeom
+    from pxr import UsdGeom
+
+    from render_backends.usd_scene import renderable_mesh_prims
 
     out: list[Instance] = []
-    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
-    for prim in it:
-        img = UsdGeom.Imageable(prim)
-        if img and prim.IsA(UsdGeom.Imageable):
-            purpose = img.GetPurposeAttr().Get()
-            if purpose in ("guide", "proxy") or img.ComputeVisibility() == UsdGeom.Tokens.invisible:
-                it.PruneChildren()
-                continue
-        if prim.IsA(UsdGeom.Mesh):
-            mesh = UsdGeom.Mesh(prim)
-            points, counts = mesh.GetPointsAttr().Get(), mesh.GetFaceVertexCountsAttr().Get()
-            if points is None or counts is None or len(points) == 0 or len(counts) == 0:
-                continue
-            label = _class_label(prim)
-            out.append(Instance(len(out) + 1, str(prim.GetPath()), label, class_id(label)))
+    for prim in renderable_mesh_prims(stage):
+        mesh = UsdGeom.Mesh(prim)
+        points, counts = mesh.GetPointsAttr().Get(), mesh.GetFaceVertexCountsAttr().Get()
+        if points is None or counts is None or len(points) == 0 or len(counts) == 0:
+            continue
+        label = _class_label(prim)
+        out.append(Instance(len(out) + 1, str(prim.GetPath()), label, class_id(label)))
     return tuple(out)
 
 

@@ -634,6 +634,37 @@ def _settings_prim(stage):
     return None
 
 
+def renderable_mesh_prims(stage):
+    """Every ``UsdGeom.Mesh`` prim a backend renders, in the stage's traversal order.
+
+    Instance proxies are included; prims of purpose ``guide`` or ``proxy`` and invisible prims are
+    pruned with their children.  The one traversal :func:`read_scene` and the instance-id table of
+    the passes (:mod:`render_backends.passes`) share, so ids and meshes line up.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+        A composed stage (variant already selected).
+
+    Yields
+    ------
+    Usd.Prim
+        Mesh prims, including ones without points or faces (callers skip those).
+    """
+    from pxr import Usd, UsdGeom
+
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
+    for prim in it:
+        img = UsdGeom.Imageable(prim)
+        if img and prim.IsA(UsdGeom.Imageable):
+            purpose = img.GetPurposeAttr().Get()
+            if purpose in ("guide", "proxy") or img.ComputeVisibility() == UsdGeom.Tokens.invisible:
+                it.PruneChildren()
+                continue
+        if prim.IsA(UsdGeom.Mesh):
+            yield prim
+
+
 def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
                texture_loader: TextureLoader | None = None) -> SceneData:
     """Compose ``stage_path`` with ``variant`` selected and extract the scene.
@@ -680,18 +711,10 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     lights = _read_lights(stage, xf_cache, stage_path)
     light = lights[0]
     meshes = []
-    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
-    for prim in it:
-        img = UsdGeom.Imageable(prim)
-        if img and prim.IsA(UsdGeom.Imageable):
-            purpose = img.GetPurposeAttr().Get()
-            if purpose in ("guide", "proxy") or img.ComputeVisibility() == UsdGeom.Tokens.invisible:
-                it.PruneChildren()
-                continue
-        if prim.IsA(UsdGeom.Mesh):
-            m = _read_mesh(prim, xf_cache, stage_path, loader)
-            if m is not None:
-                meshes.append(m)
+    for prim in renderable_mesh_prims(stage):
+        m = _read_mesh(prim, xf_cache, stage_path, loader)
+        if m is not None:
+            meshes.append(m)
     width, height = None, None
     if settings is not None:
         res = settings.GetAttribute("resolution").Get()

@@ -323,18 +323,7 @@ class BlenderBackend:
             (after one retry with a fresh subprocess) or exceeds ``options.timeout_s``.
         """
         stage_path = Path(stage_path)
-        what = f"{stage_path} (variant {variant if variant is not None else 'as authored'})"
-        facts = read_stage_facts(stage_path, variant)
-        resolution = options.resolution or facts.resolution
-        if resolution is None:
-            raise BackendError(f"blender: cannot render {what}: no resolution in the stage's render settings or options")
-        width, height = (int(v) for v in resolution)
-        if width <= 0 or height <= 0:
-            raise BackendError(f"blender: cannot render {what}: resolution {width}x{height}")
-        extra = {**EXTRA_DEFAULTS, **{k: v for k, v in options.extra.items() if k in EXTRA_DEFAULTS}}
-        pixel_filter = str(extra["pixel_filter"]).upper()
-        if pixel_filter not in _PIXEL_FILTERS:
-            raise BackendError(f"blender: cannot render {what}: pixel_filter {pixel_filter!r} not one of {sorted(_PIXEL_FILTERS)}")
+        what, facts, (width, height), extra, pixel_filter = _job_settings(stage_path, variant, options, "render")
         with self._lock:
             if not self._finalizer.alive:
                 raise BackendError(f"blender: cannot render {what}: backend is closed")
@@ -368,15 +357,7 @@ class BlenderBackend:
         from ccnord_usd.atomic import atomic_path
 
         stage_path = Path(stage_path)
-        what = f"{stage_path} (variant {variant if variant is not None else 'as authored'})"
-        facts = read_stage_facts(stage_path, variant)
-        width, height = (int(v) for v in (options.resolution or facts.resolution))
-        if width <= 0 or height <= 0:
-            raise BackendError(f"blender: cannot export {what}: resolution {width}x{height}")
-        extra = {**EXTRA_DEFAULTS, **{k: v for k, v in options.extra.items() if k in EXTRA_DEFAULTS}}
-        pixel_filter = str(extra["pixel_filter"]).upper()
-        if pixel_filter not in _PIXEL_FILTERS:
-            raise BackendError(f"blender: cannot export {what}: pixel_filter {pixel_filter!r} not one of {sorted(_PIXEL_FILTERS)}")
+        what, facts, (width, height), extra, pixel_filter = _job_settings(stage_path, variant, options, "export")
         blend_path = Path(blend_path)
         with self._lock, atomic_path(blend_path) as tmp:
             if not self._finalizer.alive:
@@ -455,6 +436,36 @@ class BlenderBackend:
             return ""
         lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
         return " | ".join(lines[-3:])[-_LOG_TAIL_CHARS:]
+
+
+def _job_settings(stage_path: Path, variant: str | None, options: RenderOptions, verb: str,
+                  what_suffix: str = "") -> tuple[str, StageFacts, tuple[int, int], dict, str]:
+    """The checked settings every Blender job starts from (render, passes, export).
+
+    Returns ``(what, facts, (width, height), extra, pixel_filter)``: ``what`` names the stage and
+    variant for messages, ``extra`` is :data:`EXTRA_DEFAULTS` updated by the options' known keys.
+
+    Raises
+    ------
+    StageInputError
+        When the stage cannot be read or lacks the variant.
+    BackendError
+        ``blender: cannot <verb> <what>: ...`` for a missing or non-positive resolution or an
+        unknown pixel filter.
+    """
+    what = f"{stage_path} (variant {variant if variant is not None else 'as authored'}){what_suffix}"
+    facts = read_stage_facts(stage_path, variant)
+    resolution = options.resolution or facts.resolution
+    if resolution is None:
+        raise BackendError(f"blender: cannot {verb} {what}: no resolution in the stage's render settings or options")
+    width, height = (int(v) for v in resolution)
+    if width <= 0 or height <= 0:
+        raise BackendError(f"blender: cannot {verb} {what}: resolution {width}x{height}")
+    extra = {**EXTRA_DEFAULTS, **{k: v for k, v in options.extra.items() if k in EXTRA_DEFAULTS}}
+    pixel_filter = str(extra["pixel_filter"]).upper()
+    if pixel_filter not in _PIXEL_FILTERS:
+        raise BackendError(f"blender: cannot {verb} {what}: pixel_filter {pixel_filter!r} not one of {sorted(_PIXEL_FILTERS)}")
+    return what, facts, (width, height), extra, pixel_filter
 
 
 def _job_message(

@@ -69,28 +69,19 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
         No Blender, Blender failed, or the imported objects do not match the stage's meshes.
     """
     from render_backends.blender_backend.backend import (
-        _PIXEL_FILTERS,
-        EXTRA_DEFAULTS,
         _job_message,
+        _job_settings,
         _WorkerCrashed,
         _WorkerTimeout,
     )
-    from render_backends.blender_backend.stage_facts import read_stage_facts, write_override_layer
+    from render_backends.blender_backend.stage_facts import write_override_layer
 
     unknown = [n for n in names if n not in BACKEND_PASSES]
     if unknown:
         raise BackendError(f"blender: no pass {unknown[0]!r} (renders {', '.join(BACKEND_PASSES)})")
     stage_path = Path(stage_path)
-    what = f"{stage_path} (variant {variant if variant is not None else 'as authored'}) passes"
-    facts = read_stage_facts(stage_path, variant)
+    what, facts, (width, height), extra, pixel_filter = _job_settings(stage_path, variant, options, "render", " passes")
     table = instance_table(stage_path, variant)
-    width, height = (int(v) for v in (options.resolution or facts.resolution))
-    if width <= 0 or height <= 0:
-        raise BackendError(f"blender: cannot render {what}: resolution {width}x{height}")
-    extra = {**EXTRA_DEFAULTS, **{k: v for k, v in options.extra.items() if k in EXTRA_DEFAULTS}}
-    pixel_filter = str(extra["pixel_filter"]).upper()
-    if pixel_filter not in _PIXEL_FILTERS:
-        raise BackendError(f"blender: cannot render {what}: pixel_filter {pixel_filter!r} not one of {sorted(_PIXEL_FILTERS)}")
     with backend._lock:
         if not backend._finalizer.alive:
             raise BackendError(f"blender: cannot render {what}: backend is closed")

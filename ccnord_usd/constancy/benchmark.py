@@ -206,16 +206,6 @@ class BenchmarkResult:
         return out
 
 
-def _float(row: dict[str, str], key: str, where: str) -> float:
-    try:
-        v = float(row[key])
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: column {key!r} is not a number ({row.get(key)!r})") from None
-    if not math.isfinite(v):
-        raise InputError(f"{where}: column {key!r} is not finite ({row[key]!r})")
-    return v
-
-
 def read_ground_truth(render_dir: Path) -> tuple[list[ImageRecord], dict[str, Path | None]]:
     """Test images (non-canonical, sorted by scene then variant) and each scene's canonical file.
 

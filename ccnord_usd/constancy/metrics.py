@@ -65,6 +65,17 @@ CHANNEL_FLOOR = 1e-6
 LUMINANCE_FLOOR = 1e-3
 
 
+def _counted_indices(ref_y: np.ndarray, finite: np.ndarray) -> np.ndarray:
+    """Flat indices of the counted pixels: finite, and reference luminance ``ref_y`` strictly above
+    ``LUMINANCE_FLOOR`` times its largest finite value; every finite pixel when none is (or when the
+    reference is black everywhere).  ``finite`` must have at least one True entry."""
+    top = float(ref_y[finite].max())
+    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
+    if not counted.any():
+        counted = finite
+    return np.flatnonzero(counted)
+
+
 def _as_vectors(v: np.ndarray, name: str) -> np.ndarray:
     a = np.asarray(v, dtype=np.float64)
     if a.shape[-1:] != (3,):
@@ -234,11 +245,7 @@ def counted_pixels(canonical: np.ndarray) -> tuple[np.ndarray, float]:
     if not finite.any():
         raise ValueError("no finite pixels to compare")
     ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
-    top = float(ref_y[finite].max())
-    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
-    if not counted.any():
-        counted = finite
-    idx = np.flatnonzero(counted)
+    idx = _counted_indices(ref_y, finite)
     return idx, float(ref_y[idx].mean())
 
 
@@ -285,11 +292,7 @@ def reference_for(
         ref_y = rec709_luminance(np.where(finite[:, None], refimg, 0.0))
     else:  # the ground-truth-corrected image is the reference
         ref_y = rec709_luminance(np.where(finite[:, None], flat, 0.0) / t)
-    top = float(ref_y[finite].max())
-    counted = finite & (ref_y > LUMINANCE_FLOOR * top) if top > 0 else finite
-    if not counted.any():
-        counted = finite
-    idx = np.flatnonzero(counted)
+    idx = _counted_indices(ref_y, finite)
     target_y = float(ref_y[idx].mean())
     px64 = flat[idx].astype(np.float64)
     return _reference_from_counted(px64, idx, target_y, t, dtype)

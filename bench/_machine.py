@@ -31,3 +31,17 @@ def machine_info() -> dict[str, object]:
         "numpy": numpy.__version__,
         "scipy": scipy.__version__,
     }
+
+
+def write_report(out: dict, json_path=None, *, echo: bool = True) -> int:
+    """Add :func:`machine_info` to ``out`` as ``machine``, print it as JSON (``echo``) and write it
+    to ``json_path`` when given; returns exit code 0 for ``main``."""
+    import json
+
+    out["machine"] = machine_info()
+    text = json.dumps(out, indent=1)
+    if echo:
+        print(text)
+    if json_path:
+        json_path.write_text(text + "\n")
+    return 0

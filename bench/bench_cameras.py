@@ -22,7 +22,6 @@ Run::
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -33,7 +32,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench._machine import machine_info  # noqa: E402
+from bench._machine import write_report  # noqa: E402
 
 MEASURED = ("A", "D50", "D65", "D75", *(f"FL{i}" for i in range(1, 13)), "LED-B1", "LED-B2", "LED-B3", "LED-B4", "LED-B5",
             "LED-BH1", "LED-RGB1", "LED-V1", "LED-V2", "HP1")
@@ -71,11 +70,13 @@ def make_scene(seed: int, index: int, width: int, height: int, palette, neutral:
 
 
 def _summary(v: list[float]) -> dict[str, float]:
-    """mean, median, trimean and worst-25 % mean of a list of angular errors (degrees)."""
-    a = np.sort(np.asarray(v))
-    q1, q2, q3 = np.percentile(a, [25, 50, 75])
-    return {"mean": round(float(a.mean()), 3), "median": round(float(q2), 3), "trimean": round(float((q1 + 2 * q2 + q3) / 4), 3),
-            "worst25": round(float(a[a >= q3].mean()), 3)}
+    """mean, median, trimean and worst-25 % mean of a list of angular errors (degrees), rounded for the report
+    (the benchmark's own :func:`ccnord_usd.constancy.statistics.summarize`)."""
+    from ccnord_usd.constancy.statistics import summarize
+
+    s = summarize(np.asarray(v, dtype=np.float64))
+    return {"mean": round(s.mean, 3), "median": round(s.median, 3), "trimean": round(s.trimean, 3),
+            "worst25": round(s.worst25, 3)}
 
 
 def main(argv=None) -> int:
@@ -120,10 +121,8 @@ def main(argv=None) -> int:
                 errors[cam.name][m.name].append(float(recovery_angular_error(est, truth)))
     t1 = time.perf_counter()
 
-    summary = _summary
-
     out: dict[str, object] = {"scenes": args.scenes, "resolution": [w, h], "seed": args.seed, "cameras": [c.name for c in cams]}
-    out["methods"] = {c.name: {m: summary(v) for m, v in errors[c.name].items()} for c in cams}
+    out["methods"] = {c.name: {m: _summary(v) for m, v in errors[c.name].items()} for c in cams}
     # ground-truth spread per camera: angle of each light's white response from the mean direction (the scale
     # an angular error in that camera's raw space is to be read against)
     spread = {}
@@ -131,7 +130,7 @@ def main(argv=None) -> int:
         t = np.stack(truths[c.name])
         t = t / np.linalg.norm(t, axis=1, keepdims=True)
         mean_dir = t.mean(axis=0)
-        spread[c.name] = summary([float(recovery_angular_error(mean_dir, v)) for v in t])
+        spread[c.name] = _summary([float(recovery_angular_error(mean_dir, v)) for v in t])
     out["ground_truth_spread_deg"] = spread
     half = args.scenes // 2
     learned: dict[str, dict[str, dict[str, float]]] = {}
@@ -142,15 +141,10 @@ def main(argv=None) -> int:
         for test in cams:
             est = reg.predict(np.stack([reg.features(im) for im in images[test.name][half:]]))
             errs = [float(recovery_angular_error(e, t)) for e, t in zip(est, truths[test.name][half:])]
-            learned[train.name][test.name] = summary(errs)
+            learned[train.name][test.name] = _summary(errs)
     out["lch_ridge_train_rows_test_columns"] = learned
     out["seconds"] = round(t1 - t0, 1)
-    out["machine"] = machine_info()
-    text = json.dumps(out, indent=1)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
-    return 0
+    return write_report(out, args.json)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ Run::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -28,7 +27,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench._machine import machine_info  # noqa: E402
+from bench._machine import write_report  # noqa: E402
 from bench.bench_cameras import _summary  # noqa: E402
 
 CAMERAS = ("nikon-5100", "sigma-sdmerill", "cie1931-rec709")
@@ -90,12 +89,7 @@ def main(argv=None) -> int:
             learned[train][test] = _summary([float(recovery_angular_error(e, t)) for e, t in zip(est, truths[test][half:])])
     out["lch_ridge_train_rows_test_columns"] = learned
     out["seconds"] = round(time.perf_counter() - t0, 1)
-    out["machine"] = machine_info()
-    text = json.dumps(out, indent=1)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
-    return 0
+    return write_report(out, args.json)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -33,7 +32,7 @@ import numpy as np  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench._machine import machine_info  # noqa: E402
+from bench._machine import write_report  # noqa: E402
 
 
 def _time(fn, repeats: int) -> dict[str, float]:
@@ -76,12 +75,7 @@ def main(argv=None) -> int:
         results[f"relight_palette_k{k}"] = _time(lambda: relight_palette(shading, idx, wts, resp), args.repeats)
     spectra = ps.spectra[rng.integers(0, ps.spectra.shape[0], size=(h, w))].astype(np.float32)
     results["relight_spectra_float32_input"] = _time(lambda: relight_spectra(shading, spectra, cam.sensitivities, spd), max(1, args.repeats // 2))
-    results["machine"] = machine_info()
-    text = json.dumps(results, indent=1)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
-    return 0
+    return write_report(results, args.json)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench._machine import machine_info  # noqa: E402
+from bench._machine import write_report  # noqa: E402
 
 LIGHTS = ("D65", "A", "FL11", "LED-B3", "fit:offctc_03")
 
@@ -84,10 +84,7 @@ def main(argv=None) -> int:
             r = compare(light, args.samples, res, Path(tmp))
             print(json.dumps(r), flush=True)
             out["results"].append(r)
-    out["machine"] = machine_info()
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
-    return 0
+    return write_report(out, args.json, echo=False)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench._machine import machine_info  # noqa: E402
+from bench._machine import write_report  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -60,10 +60,7 @@ def main(argv=None) -> int:
                  "spectral_s": round(t1 - t0, 1), "rgb_s": round(t2 - t1, 1)}
             print(json.dumps(r), flush=True)
             out["variants"].append(r)
-    out["machine"] = machine_info()
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
-    return 0
+    return write_report(out, args.json, echo=False)
 
 
 if __name__ == "__main__":

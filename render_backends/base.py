@@ -76,19 +76,9 @@ class Backend(Protocol):
         ...
 
 
-#: Backends shipped in this repository that an install made before they existed has no entry point for
-#: (an editable install reads pyproject.toml's entry points only when reinstalled); entry points win.
-BUILTIN_BACKENDS: dict[str, str] = {
-    "mitsuba": "render_backends.mitsuba_backend:MitsubaBackend",
-    "mitsuba-spectral": "render_backends.mitsuba_backend:MitsubaSpectralBackend",
-}
-
-
 def available_backends() -> dict[str, str]:
     """Registered backend names mapped to their entry-point targets."""
-    found = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
-    merged = {**BUILTIN_BACKENDS, **found}
-    return {name: merged[name] for name in sorted(merged)}
+    return {ep.name: ep.value for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)}
 
 
 def get_backend(name: str) -> type:
@@ -102,11 +92,6 @@ def get_backend(name: str) -> type:
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == name:
             return ep.load()
-    if name in BUILTIN_BACKENDS:
-        import importlib
-
-        module_name, _, attr = BUILTIN_BACKENDS[name].partition(":")
-        return getattr(importlib.import_module(module_name), attr)
     raise KeyError(f"unknown backend {name!r}; registered: {', '.join(available_backends()) or 'none'}")
 
 

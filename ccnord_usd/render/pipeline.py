@@ -356,7 +356,6 @@ def _light_renders(backend: Any, job: SceneJob, options: RenderOptions, out_dir:
     import tempfile
 
     from ccnord_usd.exr import read_exr, write_exr
-    from ccnord_usd.render.jobs import open_stage_for_reading
     from ccnord_usd.render.mixing import light_render_name, scene_light_paths, write_solo_layer
 
     assert job.base is not None

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,19 +25,39 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     file is removed and ``path`` is untouched.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + target.stem + "-", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
+    with temporary_beside(target) as tmp_path:
         yield tmp_path
-        # mkstemp creates 0600; give the file the permissions an ordinary open() would.
+        # The file was created 0600; give it the permissions an ordinary open() would.
         os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
-        raise
+
+
+@contextlib.contextmanager
+def temporary_beside(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Create an empty ``.tmp-<stem>-<random><suffix>`` file (mode 0600) beside ``path``; remove it on exit.
+
+    Unless the body renamed it away, the file is gone when the block ends, however it ends.
+    The name is chosen before the file exists, so an interrupt (Ctrl-C, or SIGTERM raised as
+    ``cli_errors.Terminated``) at any bytecode leaves nothing behind: before the file is
+    created the unlink finds nothing, after, it removes the file.  (``tempfile.mkstemp``
+    creates the file before it returns its name, which leaves a window.)
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp_path: Path | None = None
+    try:
+        while tmp_path is None:
+            candidate = target.parent / f"{TMP_PREFIX}{target.stem}-{secrets.token_hex(8)}{target.suffix}"
+            tmp_path = candidate
+            try:
+                os.close(os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            except FileExistsError:  # another writer's temporary: never ours to remove
+                tmp_path = None
+        yield tmp_path
+    finally:
+        if tmp_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                tmp_path.unlink()
 
 
 def _umask() -> int:

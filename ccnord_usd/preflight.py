@@ -7,10 +7,9 @@ problem (the CLI maps it onto exit 2).
 from __future__ import annotations
 
 import errno
-import os
-import tempfile
 from pathlib import Path
 
+from ccnord_usd.atomic import temporary_beside
 from ccnord_usd.errors import InputError
 
 
@@ -23,9 +22,8 @@ def check_writable_folder(folder: str | Path, what: str = "output folder") -> Pa
     d = Path(folder)
     try:
         d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-probe-", dir=d)
-        os.close(fd)
-        os.unlink(tmp)
+        with temporary_beside(d / "probe"):
+            pass
     except OSError as exc:
         reason = {errno.EROFS: "read-only file system", errno.ENOTDIR: "a part of the path is a file, not a folder",
                   errno.ENOSPC: "no space left on the device"}.get(exc.errno or 0, exc.strerror or str(exc))

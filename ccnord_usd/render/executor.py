@@ -106,8 +106,11 @@ def _die_with_parent() -> None:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         PR_SET_PDEATHSIG = 1
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    # Ctrl-C goes to the parent, which cancels the pool; workers should not print tracebacks.
+    # Ctrl-C (and a SIGTERM sent to the whole process group) goes to the parent, which cancels
+    # the pool and waits for the jobs in flight: a worker killed mid-write would leave a temporary
+    # file, and workers should not print tracebacks.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 class ProcessExecutor:

@@ -69,7 +69,7 @@ from ccnord_usd.preflight import check_finite_non_negative, check_writable_folde
 from ccnord_usd.stage_deps import checked_stage_sha256
 from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
 from ccnord_usd.errors import InputError
-from ccnord_usd.render.executor import make_executor, worker_backend
+from ccnord_usd.render.executor import ProcessExecutor, SerialExecutor, make_executor, worker_backend
 from ccnord_usd.render.jobs import (
     CANONICAL,
     STRATEGIES,
@@ -731,6 +731,7 @@ def render_dataset(
     own_executor = executor is None
     ex = make_executor(workers, scheduler) if own_executor else executor
     results: dict[str, SceneResult] = {}
+    interrupted = False
     try:
         finished = ex.map_unordered(run_scene_job, jobs)
         for _, res in progress(finished, total=len(jobs), desc=f"render {backend_name}", quiet=quiet):
@@ -739,9 +740,16 @@ def render_dataset(
                 on_scene(res)
     except BrokenProcessPool as exc:
         raise RenderFailed(f"{folder}: a worker process died (crashed or was killed) after {len(results)} of {len(jobs)} scenes; rerun to resume") from exc
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (cli_errors.Terminated)
+        interrupted = True
+        raise
     finally:
         if own_executor:
             ex.close()
+        if interrupted and own_executor and isinstance(ex, (SerialExecutor, ProcessExecutor)) and folder.is_dir():
+            # The local workers have stopped (close waits for them) and the folder is locked: any
+            # temporary left now is an orphan of this run.
+            remove_stale_temporaries(folder)
 
     records = [results[job.scene].record for job in jobs]
     versions = next(iter(results.values())).versions if results else {}

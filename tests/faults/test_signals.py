@@ -66,3 +66,54 @@ def test_kill9_verify_folder_removed_by_the_next_verify(tmp_path, generated):
                        env={**os.environ, **env})
     assert r.returncode == 0, r.stderr
     assert not list(tmp.glob("ccnord-verify-*")), left
+
+
+def _raise_terminated(signum, frame):
+    from ccnord_usd.cli_errors import Terminated
+
+    raise Terminated()
+
+
+def test_sigterm_just_after_the_temporary_is_created_leaks_nothing(tmp_path, monkeypatch):
+    """A SIGTERM raised the moment the temporary file exists (before any other bytecode) leaves no file behind."""
+    import pytest
+
+    import ccnord_usd.atomic as atomic
+
+    real_open = os.open
+
+    def open_then_signal(path, flags, *args, **kwargs):
+        fd = real_open(path, flags, *args, **kwargs)
+        if ".tmp-" in str(path):
+            os.kill(os.getpid(), signal.SIGTERM)  # its Python handler raises at the next bytecode, in the caller
+        return fd
+
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    monkeypatch.setattr(atomic.os, "open", open_then_signal)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            atomic.atomic_write_text(tmp_path / "out.txt", "x")
+    finally:
+        monkeypatch.undo()
+        signal.signal(signal.SIGTERM, previous)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_render_removes_the_temporaries_of_its_run(tmp_path, generated):
+    """An interrupt during a local render (here raised by the progress callback) leaves no ``.tmp-*`` file behind."""
+    import pytest
+
+    from ccnord_usd.render.pipeline import render_dataset
+
+    d = tmp_path / "ds"
+    shutil.copytree(generated, d)
+    orphan = d / "renders" / "vtk" / "scene_00000" / ".tmp-canonical-orphan.exr"
+
+    def interrupt(result):
+        orphan.parent.mkdir(parents=True, exist_ok=True)
+        orphan.write_bytes(b"half")  # as a worker killed mid-write would leave it
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        render_dataset(d, workers=1, quiet=True, on_scene=interrupt)
+    assert not orphan.exists() and not list(d.rglob(".tmp-*"))

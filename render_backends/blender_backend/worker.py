@@ -302,6 +302,24 @@ def save_blend(job: dict) -> dict:
     return {"ok": True, "fixed": fixed, "seconds": {"export": time.perf_counter() - t0}}
 
 
+def _save_coverage() -> None:
+    """Save the coverage data of this process, when the test suite measures it.
+
+    Coverage starts in the worker by itself (the ``.pth`` file of ``coverage`` in the Blender
+    venv, with the configuration that ``patch = subprocess`` passes in the environment) but
+    saves only at interpreter exit, which ``os._exit`` skips; this saves it first. A no-op
+    where coverage is not installed or not running.
+    """
+    try:
+        import coverage
+    except ImportError:
+        return
+    cov = coverage.Coverage.current()
+    if cov is not None:
+        cov.stop()
+        cov.save()
+
+
 def main(argv: list[str]) -> int:
     if "--" in argv:  # blender -b --python worker.py -- --reply-fd N
         argv = argv[argv.index("--") + 1 :]
@@ -353,5 +371,6 @@ if __name__ == "__main__":
     code = main(sys.argv)
     sys.stdout.flush()
     sys.stderr.flush()
+    _save_coverage()
     # bpy's atexit handlers can be slow or noisy; the parent only needs the exit code.
     os._exit(code)

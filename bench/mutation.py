@@ -401,6 +401,28 @@ EQUIVALENT.update({
                                        "correction of them is unscaled (y = 0 in _correction_matrix) whatever target_y"),
 })
 
+# The method ports (issue 16, judged on the session-B runs).
+_G = "ccnord_usd.constancy.methods.general.x_general_cc__mutmut_"
+_SHARE = ("share only decides whether the derivative planes are cached inside shared_image_work: the same "
+          "correlations give the same values either way (the caller only reads them)")
+_INPLACE = ("only whether minkowski_mean may compute in place in `data`: here it is a temporary or a boolean-indexed "
+            "copy (or no longer overwritten at all), so the values are the same")
+EQUIVALENT.update({
+    f"{_G}48": ("if not peak >= 0.0", "a black image then takes the general path: all-zero planes or derivatives give "
+                "the zero estimate, which finish() turns into the same neutral vector"),
+    **{f"{_G}{k}": ("everything = ", "every pixel is then taken through data[keep] with keep all True: the same "
+                    "values in the same (row-major) order, a copy") for k in (53, 54)},
+    **{f"{_G}{k}": ("share=", _SHARE) for k in (69, 77, 106, 114, 120, 128, 134, 142)},
+    **{f"{_G}{k}": (frag, _SHARE) for k, frag in ((74, "0, 0, )"), (111, "2, 0, )"), (125, "0, 2, )"), (139, "1, 1, )"))},
+    f"{_G}151": ("if (sigma == 0) and False", "at sigma 0 the planes are abs_planes64 (|I| already): abs() of them is "
+                 "the same values"),
+    **{f"{_G}{k}": ("own = ", _INPLACE) for k in (183, 185)},
+    **{f"{_G}{k}": ("overwrite=", _INPLACE) for k in (193, 199)},
+    f"{_G}196": ("p, )", _INPLACE),
+    f"{_G}197": ("if (everything) and False", "every pixel is then taken through data[keep] with keep all True: the "
+                 "same values in the same order"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

@@ -594,3 +594,115 @@ def test_weighted_gray_edge_without_edges_is_neutral_and_its_maximum_norm_on_a_g
     np.testing.assert_array_equal(M.weighted_gray_edge(flat), _NEUTRAL)
     img = under(LIGHT, mondrian(gray=True))
     assert angle_deg(M.weighted_gray_edge(img, p=np.inf), LIGHT) < 1e-4
+
+
+# --- properties that the mutation run of the method ports asked for (issue 16) -----------------------------
+
+
+def _dilate_by_hand(sat):
+    """3x3 dilation written as the OR of the nine shifts (outside the image: False)."""
+    h, w = sat.shape
+    p = np.zeros((h + 2, w + 2), bool)
+    p[1:-1, 1:-1] = sat
+    out = np.zeros_like(sat)
+    for dy in range(3):
+        for dx in range(3):
+            out |= p[dy : dy + h, dx : dx + w]
+    return out
+
+
+def _without_border(keep, b):
+    keep = keep.copy()
+    keep[:b, :] = keep[-b:, :] = keep[:, :b] = keep[:, -b:] = False
+    return keep
+
+
+def test_general_cc_defaults_are_gray_world_with_the_saturation_level_1():
+    """general_cc(image) alone is (njet 0, p 1, sigma 0, saturation level 1.0): the plain mean of the pixels
+    that are neither in the 1-pixel border nor next to (3x3) a pixel whose largest channel is >= 1.0.  The
+    clipped patch (1.5 in every channel) is white: left in, it would pull the mean toward gray."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="defaults")).astype(np.float64)
+    img[10:16, 20:30] = 1.5
+    img[30, 5] = (0.2, 1.0, 0.1)  # exactly the level: removed too
+    keep = _without_border(~_dilate_by_hand(img.max(axis=2) >= 1.0), 1)
+    want = _unit(img[keep].mean(axis=0))
+    np.testing.assert_allclose(M.general_cc(img), want, atol=1e-12)
+    assert angle_deg(M.general_cc(img, saturation_level=None), want) > 1.0  # the mask matters here
+
+
+def test_kept_pixels_is_mask_and_unsaturated_and_inside_the_border():
+    """kept_pixels (DoCC's mask) on (3, H, W) planes that are the image divided by `scale`: the user mask,
+    minus the 3x3-dilated pixels whose largest channel reaches level / scale, minus `border` pixels; all
+    pixels when that removes everything."""
+    from ccnord_usd.constancy.methods.general import kept_pixels
+
+    g = np.random.Generator(np.random.PCG64(16))
+    planes = g.uniform(0.0, 0.45, (3, 20, 24))
+    planes[1, 5, 7] = 0.6  # >= 1.0 / 2 (scale 2) but < 1.0 (scale 1)
+    planes[0, 14, 16] = 1.2  # >= 1.0 at any scale here
+    mask = np.ones((20, 24), bool)
+    mask[:, 18:] = False
+    cmax = planes.max(axis=0)
+    for scale in (1.0, 2.0):
+        want = _without_border(mask & ~_dilate_by_hand(cmax >= 1.0 / scale), 2)
+        np.testing.assert_array_equal(kept_pixels(planes, mask, 1.0, 2, scale), want)
+    np.testing.assert_array_equal(kept_pixels(planes, mask, 1.0, 2), _without_border(mask & ~_dilate_by_hand(cmax >= 1.0), 2))
+    np.testing.assert_array_equal(kept_pixels(planes, None, None, 0), np.ones((20, 24), bool))
+    np.testing.assert_array_equal(kept_pixels(planes, np.zeros((20, 24), bool), 1.0, 1), np.ones((20, 24), bool))
+
+
+def test_general_cc_smoothing_uses_the_absolute_value_at_any_sigma():
+    """A constant image with a negative channel: Gaussian smoothing (any sigma, 1.0 included) keeps the
+    constant and the estimate is its absolute value, normalised."""
+    img = np.ones((16, 18, 3)) * np.array([-0.3, 0.6, 0.2])
+    for sigma in (0.5, 1.0, 2.0):
+        for p in (1.0, 3.0):
+            np.testing.assert_allclose(M.general_cc(img, 0, p, sigma, saturation_level=None), _unit([0.3, 0.6, 0.2]),
+                                       atol=1e-12)
+
+
+def test_tiny_images_inside_shared_work_use_every_pixel_and_leave_the_shared_planes_intact():
+    """A 2x2 image: the 1-pixel border removes every pixel, so every pixel is used (the documented
+    fallback).  Inside shared_image_work the |I| planes are shared read-only: Gray World and Shades of Gray
+    must not compute in place in them, and give the closed forms twice in a row."""
+    from ccnord_usd.constancy._image import shared_image_work
+
+    img = np.array([[[0.2, 0.4, 0.1], [0.6, 0.1, 0.3]], [[0.4, 0.7, 0.2], [-0.2, 0.2, 0.6]]])
+    img.setflags(write=False)
+    x = np.abs(img).reshape(-1, 3)
+    with shared_image_work(img):
+        for _ in range(2):
+            np.testing.assert_allclose(M.gray_world(img), _unit(x.mean(axis=0)), atol=1e-14)
+            np.testing.assert_allclose(M.shades_of_gray(img, p=3.0), _unit((x**3).mean(axis=0) ** (1 / 3)), atol=1e-14)
+            np.testing.assert_allclose(M.general_cc(img, 0, 2.0, 0.0), _unit((x**2).mean(axis=0) ** 0.5), atol=1e-14)
+
+
+@pytest.mark.parametrize("fn, njet, p, sigma", [(M.gray_world, 0, 1.0, 0.0), (M.shades_of_gray, 0, 5.0, 0.0),
+                                                (M.gray_edge_1, 1, 5.0, 2.0), (M.gray_edge_2, 2, 5.0, 2.0)],
+                         ids=["gray_world", "shades_of_gray", "gray_edge_1", "gray_edge_2"])
+def test_the_general_cc_methods_pass_their_mask_and_saturation_level_on(fn, njet, p, sigma):
+    """Each is general_cc(njet, p, sigma) with the caller's mask and saturation level (default 1.0).  The
+    scene is built so that the mask (the left 32 columns) and the clipped patch (1.5, removed at level 1.0,
+    kept at 2.0 or None) each move the estimate; for njet 0 the estimate is the closed-form Minkowski mean."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="wrappers")).astype(np.float64)
+    img[12:20, 8:20] = np.array([1.5, 1.5, 0.3])
+    mask = np.zeros(img.shape[:2], bool)
+    mask[:, :32] = True
+    b = int(sigma) + 1
+    runs = {
+        "mask": (fn(img, mask), M.general_cc(img, njet, p, sigma, mask, saturation_level=1.0)),
+        "default": (fn(img), M.general_cc(img, njet, p, sigma, None, saturation_level=1.0)),
+        "none": (fn(img, mask, saturation_level=None), M.general_cc(img, njet, p, sigma, mask, saturation_level=None)),
+        "2.0": (fn(img, saturation_level=2.0), M.general_cc(img, njet, p, sigma, None, saturation_level=2.0)),
+    }
+    for got, want in runs.values():
+        np.testing.assert_array_equal(got, want)
+    got = [g for g, _ in runs.values()]
+    for i in range(len(got)):
+        for j in range(i):
+            assert angle_deg(got[i], got[j]) > 0.05  # each setting matters on this scene
+    if njet == 0:
+        unsat = ~_dilate_by_hand(img.max(axis=2) >= 1.0)
+        for m, key in ((mask & unsat, "mask"), (unsat, "default"), (mask, "none")):
+            x = img[_without_border(m, b)]
+            np.testing.assert_allclose(runs[key][0], _unit((x**p).mean(axis=0) ** (1 / p)), atol=1e-12)

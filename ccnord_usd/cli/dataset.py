@@ -128,15 +128,15 @@ def run_inspect(args: argparse.Namespace) -> int:
     if "camera" in info:
         c = info["camera"]
         print(f"camera     {c['path']} at {_fmt(c['position'])}, focal {c['focalLength']} mm, aperture {c['horizontalAperture']}x{c['verticalAperture']:.3f} mm")
-    if "light" in info:
-        lt = info["light"]
+    for lt in info.get("lights", []):
         print(f"light      {lt['path']} ({lt['type']}) at {_fmt(lt['position'])}, intensity {lt['intensity']:.4g}, radius {lt['radius']}, treatAsPoint {lt['treatAsPoint']}")
     print(f"prims      {len(info['prims'])}")
     print(f"variants   {len(info['variants'])} (default {info.get('defaultVariant')})")
     for v in info["variants"]:
         noise = f"  noise var {v['noise']['variance']:g} seed {v['noise']['seed']}" if v.get("noise") else ""
         cct = f"  CCT {v['cct']:.0f} K Duv {v['duv']:+.4f}" if v.get("cct") else ""
-        print(f"  {v['name']:<11} rgb {_fmt(v.get('color') or [])}{cct}{noise}")
+        others = "".join(f"  {lt['path'].rsplit('/', 1)[-1]} rgb {_fmt(lt.get('color') or [])}" for lt in v.get("lights", [])[1:])
+        print(f"  {v['name']:<11} rgb {_fmt(v.get('color') or [])}{cct}{noise}{others}")
     return 0
 
 

@@ -104,6 +104,25 @@ def read_png16(path: Path):
     return codes / PNG16_MAX
 
 
+def _holds_user_files(out_dir: Path) -> bool:
+    """Whether ``out_dir`` holds anything but the CLI's lock, atomic temporaries and empty folders.
+
+    Those are all an export leaves when it fails before its record (``export.json``) is written,
+    so such a folder is written into without ``--force``; any other file is somebody's data.
+    """
+    from ccnord_usd.atomic import TMP_PREFIX
+
+    for p in out_dir.rglob("*"):
+        if p.is_dir() and not p.is_symlink():
+            continue
+        if p.parent == out_dir and p.name in _OWN_NAMES:
+            continue
+        if p.name.startswith(TMP_PREFIX) and p.is_file():
+            continue
+        return True
+    return False
+
+
 def export_dataset(
     dataset: str | Path,
     out: str | Path,
@@ -165,9 +184,8 @@ def export_dataset(
         if {k: prior.get(k) for k in wanted} != wanted and not force:
             raise InputError(f"{record_path}: holds another export ({prior.get('format')}, --variants {prior.get('variants')!r}, "
                              f"--scenes {prior.get('scenes')!r}); use another OUT or --force")
-    elif out_dir.is_dir() and any(p.name not in _OWN_NAMES for p in out_dir.iterdir()) and not force:
+    elif out_dir.is_dir() and _holds_user_files(out_dir) and not force:
         raise InputError(f"{out_dir}: not empty and not an export folder (use --force to write into it)")
-    removed = remove_stale_temporaries(out_dir) if out_dir.is_dir() else 0
     files: dict[str, str] = dict(prior.get("files", {})) if not force else {}
     written = skipped = 0
     from ccnord_usd.exr import write_exr
@@ -177,6 +195,10 @@ def export_dataset(
         from ccnord_usd.render.passes import check_passes_rendered, parse_passes_option
 
         check_passes_rendered(ds.root / "renders" / backend, ds.scenes(), parse_passes_option(passes))
+    removed = remove_stale_temporaries(out_dir) if out_dir.is_dir() else 0
+    # The record goes first: an export that fails after its first file leaves a folder that its
+    # rerun recognises (same selection: resumed) instead of "not an export folder".
+    atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
     for entry in progress(ds.entries, total=len(ds), desc=f"export {fmt}", quiet=quiet):
         rel = f"{entry.scene}/{entry.variant}{ext}"
         path = out_dir / rel

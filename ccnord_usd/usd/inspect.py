@@ -9,10 +9,15 @@ from ccnord_usd.errors import InputError
 
 
 def inspect_stage(stage_path: Path) -> dict[str, Any]:
-    """Summary of a stage: setup, prims, camera, light, the illuminant variants with colours and noise.
+    """Summary of a stage: setup, prims, camera, lights, the illuminant variants with colours and noise.
 
     Each variant is composed in turn (selection in the session layer, the file is
-    never modified) and its light colour, illuminant metadata and noise read back.
+    never modified) and its light colours, illuminant metadata and noise read back.
+
+    Every light of the stage (every prim with ``UsdLux.LightAPI``, in traversal order, the key
+    light ``/Scene/Light`` first in generated stages) is listed under ``lights``, and each
+    variant's colours and illuminant metadata per light under the variant's ``lights``. The
+    single-light keys (``light``; a variant's ``color``, ``cct``, ...) stay, for the first light.
     """
     from pxr import Usd, UsdGeom, UsdLux
 
@@ -70,10 +75,9 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
         res = settings.GetAttribute("resolution").Get()
         info["resolution"] = [int(res[0]), int(res[1])] if res is not None else None
     lights = [x for x in stage.Traverse() if x.HasAPI(UsdLux.LightAPI)]
-    if lights:
-        light = lights[0]
+    def _light_summary(light) -> dict[str, Any]:
         m = UsdGeom.Xformable(light).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
-        info["light"] = {
+        return {
             "path": str(light.GetPath()),
             "type": str(light.GetTypeName()),
             "position": list(m.ExtractTranslation()),
@@ -82,6 +86,21 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
             "radius": _get(light, "inputs:radius"),
             "treatAsPoint": _get(light, "treatAsPoint"),
         }
+
+    def _light_colour(light) -> dict[str, Any]:
+        colour = light.GetAttribute("inputs:color").Get()
+        entry: dict[str, Any] = {"path": str(light.GetPath()),
+                                 "color": [float(c) for c in colour] if colour is not None else None}
+        for key in ("family", "cluster", "cct", "duv", "source"):
+            entry[key] = _get(light, f"ccnord:illuminant:{key}")
+        for key in ("xy", "uv"):
+            v = _get(light, f"ccnord:illuminant:{key}")
+            entry[key] = [float(c) for c in v] if v is not None else None
+        return entry
+
+    if lights:
+        info["lights"] = [_light_summary(light) for light in lights]
+        info["light"] = info["lights"][0]
     variants = []
     vsets = root.GetVariantSets()
     if vsets.HasVariantSet("illuminant"):
@@ -93,14 +112,9 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
                 vset.SetVariantSelection(name)
                 entry: dict[str, Any] = {"name": name}
                 if lights:
-                    light = stage.GetPrimAtPath(lights[0].GetPath())
-                    colour = light.GetAttribute("inputs:color").Get()
-                    entry["color"] = [float(c) for c in colour] if colour is not None else None
-                    for key in ("family", "cluster", "cct", "duv", "source"):
-                        entry[key] = _get(light, f"ccnord:illuminant:{key}")
-                    for key in ("xy", "uv"):
-                        v = _get(light, f"ccnord:illuminant:{key}")
-                        entry[key] = [float(c) for c in v] if v is not None else None
+                    per_light = [_light_colour(stage.GetPrimAtPath(x.GetPath())) for x in lights]
+                    entry.update({k: v for k, v in per_light[0].items() if k != "path"})
+                    entry["lights"] = per_light
                 r = stage.GetPrimAtPath(root.GetPath())
                 entry["noise"] = ({"variance": _get(r, "ccnord:noise:variance"), "seed": _get(r, "ccnord:noise:seed")}
                                   if "CCNordNoiseAPI" in r.GetAppliedSchemas() else None)

@@ -76,11 +76,21 @@ MODULE_TESTS: dict[str, list[str]] = {
     # the method ports: their in-process tests (the VTK-rendered scene costs ~7 s per mutant and checks
     # every method only to 0.5 deg: deselected here)
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_methods.py", *_NO_RENDER]
-       for m in ("gray_world", "shades_of_gray", "general", "gray_edge", "_derivatives", "weighted_gray_edge",
+       for m in ("gray_world", "shades_of_gray", "general", "gray_edge", "weighted_gray_edge",
                  "pca", "lsrs", "bb_cc", "docc")},
+    "ccnord_usd/constancy/methods/_derivatives.py": [
+        "tests/test_constancy_methods.py", *_NO_RENDER,
+        "tests/test_constancy_shared_work.py::test_derivative_planes_equal_gaussian_derivative_per_channel"],
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py",
                                                *_NO_RENDER]
        for m in ("grayness_index", "msgp", "_grayness")},
+    # the shared helpers of every port: the in-process method tests and the shared-work tests that are quick
+    "ccnord_usd/constancy/_image.py": ["tests/test_constancy_methods.py", "tests/test_constancy_gray_pixels.py", *_NO_RENDER,
+                                       *(f"tests/test_constancy_shared_work.py::test_{t}" for t in (
+                                           "parameters_are_part_of_the_key",
+                                           "cached_arrays_are_read_only_and_only_for_that_image",
+                                           "a_writeable_image_shares_nothing",
+                                           "derivative_planes_equal_gaussian_derivative_per_channel"))],
     # the in-process tests (the CLI ones run in subprocesses, which mutmut's per-test selection cannot see)
     "ccnord_usd/constancy/benchmark.py": [f"tests/test_constancy_benchmark.py::test_{t}" for t in (
         "exact_methods_on_scaled_canonical_images", "learning_baselines_are_cross_fitted_on_cluster_images",

@@ -706,3 +706,80 @@ def test_the_general_cc_methods_pass_their_mask_and_saturation_level_on(fn, njet
         for m, key in ((mask & unsat, "mask"), (unsat, "default"), (mask, "none")):
             x = img[_without_border(m, b)]
             np.testing.assert_allclose(runs[key][0], _unit((x**p).mean(axis=0) ** (1 / p)), atol=1e-12)
+
+
+def _wge_saturation(arr, level=1.0, where=None):
+    from ccnord_usd.constancy.methods.weighted_gray_edge import _ReferenceSaturation
+
+    where = np.arange(arr.shape[0] * arr.shape[1]) if where is None else where
+    return _ReferenceSaturation(arr, level, where, arr.reshape(-1, 3).max(axis=0))
+
+
+def test_weighted_gray_edge_saturation_is_max_equal_level_of_the_cumulatively_divided_image():
+    """weightedGE.m's saturation test, iteration by iteration: the image is divided by sqrt(3) e of each
+    iteration's estimate e (cumulatively) and a pixel whose largest channel then *equals* the level is removed
+    with its 3x3 neighbours.  The estimates are chosen so that sqrt(3) e is a power of two per channel (exact
+    divisions): (1, 1, 1), then (2, 1, 4), then (0.5, 4, 4)."""
+    inv = 1.0 / np.sqrt(3.0)
+    assert np.sqrt(3.0) * inv == 1.0  # the first divisor is exactly 1 (and so are its power-of-two multiples)
+    arr = np.full((12, 14, 3), 0.25)
+    arr[2, 3] = (1.0, 0.3, 0.2)  # max == 1 in the input: iteration 1
+    arr[2, 10] = (0.3, 1.0, 0.2)  # the same through the green channel (and again in iteration 2: / 1)
+    arr[6, 6] = (1.2, 0.2, 0.1)  # above the level but never equal to it: kept (the test is ==)
+    arr[9, 3] = (2.0, 0.5, 1.2)  # / (2, 1, 4): red == 1 in iteration 2
+    arr[9, 10] = (0.8, 0.9, 4.0)  # / (2, 1, 4): blue == 1 in iteration 2
+    arr[5, 12] = (1.0, 2.0, 2.0)  # / (2, 1, 4) / (0.5, 4, 4) = (1, 0.5, 0.125): red == 1 in iteration 3 only
+    sat = _wge_saturation(arr)
+    # (2, 3) is back at the level in iteration 3: (1, .3, .2) / (2, 1, 4) / (0.5, 4, 4) = (1, .075, .0125)
+    for ill, pixels in (((1, 1, 1), [(2, 3), (2, 10)]), ((2, 1, 4), [(9, 3), (9, 10), (2, 10)]),
+                        ((0.5, 4, 4), [(5, 12), (2, 3)])):
+        seed = np.zeros(arr.shape[:2], bool)
+        for yx in pixels:
+            seed[yx] = True
+        with np.errstate(divide="raise", invalid="raise"):
+            got = sat.drop(np.array(ill, float) * inv)
+        np.testing.assert_array_equal(got, _dilate_by_hand(seed).ravel())
+
+
+def test_weighted_gray_edge_saturation_builds_the_corrected_image_once_a_pixel_can_reach_the_level():
+    """An image below the level: nothing is removed until the cumulative divisors bring a channel up to it
+    (here red: 0.5 / 0.5 = 1 in iteration 2, after a first divisor of 1); a removal that would take every
+    candidate pixel is ignored (None); a zero channel of the estimate divides by 0 without a warning."""
+    inv = 1.0 / np.sqrt(3.0)
+    arr = np.full((10, 12, 3), 0.2)
+    arr[4, 5] = (0.5, 0.1, 0.1)
+    sat = _wge_saturation(arr)
+    assert sat.drop(np.array([1.0, 1.0, 1.0]) * inv) is None
+    seed = np.zeros(arr.shape[:2], bool)
+    seed[4, 5] = True
+    got = sat.drop(np.array([0.5, 4.0, 4.0]) * inv)
+    np.testing.assert_array_equal(got, _dilate_by_hand(seed).ravel())
+    # only candidates given by `where` are reported, in that order
+    where = np.array([4 * 12 + 5, 0, 3 * 12 + 4, 9 * 12 + 11])
+    sat = _wge_saturation(arr, where=where)
+    sat.drop(np.array([1.0, 1.0, 1.0]) * inv)
+    np.testing.assert_array_equal(sat.drop(np.array([0.5, 4.0, 4.0]) * inv), [True, False, True, False])
+    # every candidate next to a clipped pixel: nothing is removed
+    flat = np.full((6, 6, 3), 0.4)
+    flat[::2, ::2] = 1.0
+    assert _wge_saturation(flat).drop(np.array([1.0, 1.0, 1.0]) * inv) is None
+    # a zero channel of the estimate (the reference divides by 0 as well): x / 0 = inf and 0 / 0 = NaN never
+    # equal the level, without a floating-point warning; the other channels are still divided
+    for blue in (0.3, 0.0):
+        zero = np.full((8, 8, 3), 0.3)
+        zero[..., 2] = blue
+        zero[3, 3, :2] = (0.25, 0.1)
+        sat = _wge_saturation(zero)
+        with np.errstate(divide="raise", invalid="raise"):
+            assert sat.drop(np.array([1.0, 1.0, 1.0]) * inv) is None
+            assert sat.drop(np.array([0.25, 0.5, 0.0]) * inv) is None
+
+
+def test_weighted_gray_edge_without_weighting_is_gray_edge():
+    """kappa = 0: every edge weight is 1, so the first iteration is the 1st-order Gray-Edge (same p, sigma,
+    border) and the second one sees a white corrected image and stops: the estimate is Gray-Edge's (no pixel
+    is clipped here)."""
+    img = under(LIGHT, mondrian(48, 60, 8, purpose="kappa0")).astype(np.float64)
+    for p in (2.0, 5.0):
+        np.testing.assert_allclose(M.weighted_gray_edge(img, kappa=0.0, p=p), M.gray_edge_1(img, p=p), atol=1e-10)
+    assert angle_deg(M.weighted_gray_edge(img), M.gray_edge_1(img)) > 0.05  # the weighting matters here

@@ -783,3 +783,74 @@ def test_weighted_gray_edge_without_weighting_is_gray_edge():
     for p in (2.0, 5.0):
         np.testing.assert_allclose(M.weighted_gray_edge(img, kappa=0.0, p=p), M.gray_edge_1(img, p=p), atol=1e-10)
     assert angle_deg(M.weighted_gray_edge(img), M.gray_edge_1(img)) > 0.05  # the weighting matters here
+
+
+def test_weighted_gray_edge_uses_only_the_pixels_of_the_user_mask():
+    """A gray Mondrian, its left part under LIGHT and its right part under a blue light: on a gray scene every
+    channel's gradient is L_c times the same one and the specular weight is shared by the channels, so a
+    mask that keeps only one side (away from the seam by more than the kernel radius 6) gives that side's
+    light."""
+    refl = mondrian(48, 80, 8, gray=True, purpose="wge-mask")
+    blue = np.array([0.3, 0.5, 0.9])
+    img = under(LIGHT, refl)
+    img[:, 40:] = under(blue, refl[:, 40:])
+    left = np.zeros(img.shape[:2], bool)
+    left[:, :32] = True
+    right = np.zeros_like(left)
+    right[:, 48:] = True
+    assert angle_deg(M.weighted_gray_edge(img, left), LIGHT) < 1e-4
+    assert angle_deg(M.weighted_gray_edge(img, right), blue) < 1e-4
+    assert angle_deg(M.weighted_gray_edge(img), LIGHT) > 1.0  # the blue side's edges dominate without a mask
+
+
+@pytest.mark.parametrize("shape", [(6, 9), (9, 6), (6, 6), (7, 30)])
+def test_weighted_gray_edge_on_images_no_larger_than_twice_the_border(shape):
+    """sigma 2: a border of 3 pixels.  With 6 rows or columns (or fewer) the border removes every pixel and
+    every pixel is used (the documented fallback); a gray image under LIGHT still gives LIGHT."""
+    refl = np.repeat(rng_for(0, 0, "tests:wge-tiny").uniform(0.1, 0.9, (*shape, 1)), 3, axis=2)
+    assert angle_deg(M.weighted_gray_edge(refl * LIGHT), LIGHT) < 1e-6
+
+
+def test_weighted_gray_edge_one_iteration_and_p_1_without_weighting_are_gray_edge():
+    img = under(LIGHT, mondrian(48, 60, 8, purpose="kappa0")).astype(np.float64)
+    np.testing.assert_allclose(M.weighted_gray_edge(img, kappa=0.0, max_iterations=1), M.gray_edge_1(img), atol=1e-10)
+    np.testing.assert_allclose(M.weighted_gray_edge(img, kappa=0.0, p=1.0), M.gray_edge_1(img, p=1.0), atol=1e-10)
+
+
+@pytest.mark.parametrize("channel", [0, 1, 2])
+def test_weighted_gray_edge_with_edges_in_one_channel_only(channel):
+    """Only one channel varies: the other two have no gradient anywhere, so the estimate is that channel's
+    axis (the pixels whose only edge is in that channel count)."""
+    img = np.full((40, 48, 3), 0.3)
+    img[..., channel] = mondrian(40, 48, 8, purpose="one-channel")[..., 0]
+    np.testing.assert_allclose(M.weighted_gray_edge(img), np.eye(3)[channel], atol=1e-12)
+
+
+def test_weighted_gray_edge_first_iteration_drops_clipped_pixels_like_a_mask_on_hdr_images():
+    """In the first iteration the image is not yet divided: the pixels whose largest channel equals the
+    level, with their 3x3 neighbours, are removed exactly as if a user mask removed them, also when the
+    image peaks above twice the level (2.2 here: HDR)."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="wge-hdr")).astype(np.float64)
+    img[8:14, 10:22] = (1.0, 1.0, 0.96)  # exactly at the level; nearly white edges weigh most
+    img[25:30, 30:40] = (2.2, 0.3, 0.1)  # above it: kept (the test is ==)
+    clipped = _dilate_by_hand(img.max(axis=2) == 1.0)
+    once = M.weighted_gray_edge(img, max_iterations=1)
+    np.testing.assert_allclose(once, M.weighted_gray_edge(img, ~clipped, max_iterations=1, saturation_level=None),
+                               atol=1e-12)
+    assert angle_deg(once, M.weighted_gray_edge(img, max_iterations=1, saturation_level=None)) > 0.05
+
+
+def test_weighted_gray_edge_chunking_with_and_without_zero_gradients(monkeypatch):
+    """The per-chunk passes give the same bits for any chunk size, also when pixels without any gradient
+    (a black region wider than the kernel) are dropped first."""
+    import importlib
+
+    wge = importlib.import_module("ccnord_usd.constancy.methods.weighted_gray_edge")
+    img = under(LIGHT, mondrian(40, 50, 7, purpose="chunks")).astype(np.float64)
+    dark = img.copy()
+    dark[5:35, 5:30] = 0.0
+    for im in (img, dark):
+        whole = wge.weighted_gray_edge(im)
+        monkeypatch.setattr(wge, "WEIGHT_CHUNK", 97)
+        assert np.array_equal(wge.weighted_gray_edge(im), whole)
+        monkeypatch.setattr(wge, "WEIGHT_CHUNK", 1 << 14)

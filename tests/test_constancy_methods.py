@@ -854,3 +854,47 @@ def test_weighted_gray_edge_chunking_with_and_without_zero_gradients(monkeypatch
         monkeypatch.setattr(wge, "WEIGHT_CHUNK", 97)
         assert np.array_equal(wge.weighted_gray_edge(im), whole)
         monkeypatch.setattr(wge, "WEIGHT_CHUNK", 1 << 14)
+
+
+def _wge_first_iteration_by_hand(img, kappa, p, sigma=2.0):
+    """Gijsenij et al.'s first iteration written out: gDer derivatives of each channel, the specular
+    variant S = |sum_c grad I_c| / sqrt(3), the colour gradient |grad| = sqrt(sum_c |grad I_c|^2), weight
+    w = (S / |grad|)^kappa; e_c = (sum (w |grad I_c|)^p)^(1/p) (p = inf: the maximum) over the pixels inside
+    the floor(sigma) + 1 border with some gradient."""
+    k0, k1 = _gder(sigma, 0), _gder(sigma, 1)
+    b = int(np.floor(sigma)) + 1
+    dx = np.stack([_correlate(img[..., c], k1, k0) for c in range(3)])[:, b:-b, b:-b].reshape(3, -1)
+    dy = np.stack([_correlate(img[..., c], k0, k1) for c in range(3)])[:, b:-b, b:-b].reshape(3, -1)
+    grad_c = np.sqrt(dx**2 + dy**2)
+    grad = np.sqrt((grad_c**2).sum(axis=0))
+    s = np.hypot(dx.sum(axis=0), dy.sum(axis=0)) / np.sqrt(3.0)
+    keep = grad > 0
+    w = (s[keep] / grad[keep]) ** kappa
+    v = w * grad_c[:, keep]
+    e = v.max(axis=1) if np.isinf(p) else ((v**p).sum(axis=1)) ** (1.0 / p)
+    return _unit(e)
+
+
+@pytest.mark.parametrize("kappa, p", [(10.0, 5.0), (3.0, 2.0), (10.0, np.inf), (1.5, np.inf)])
+def test_weighted_gray_edge_first_iteration_by_hand(kappa, p):
+    img = specular_scene(40, 52, purpose="wge-hand") * LIGHT
+    got = M.weighted_gray_edge(img, kappa=kappa, p=p, max_iterations=1, saturation_level=None)
+    np.testing.assert_allclose(got, _wge_first_iteration_by_hand(img, kappa, p), atol=1e-9)
+
+
+def test_weighted_gray_edge_is_invariant_under_power_of_two_exposures():
+    """Every step uses ratios of derivatives: an exposure 2^k (exact) changes no estimate, however far it
+    moves the gradients from 1 (squares of 2^+-300 would overflow or underflow without the rescaling)."""
+    img = specular_scene(40, 52, purpose="wge-scale") * LIGHT
+    base = M.weighted_gray_edge(img, saturation_level=None)
+    for k in (-300, -20, 6, 300):
+        np.testing.assert_allclose(M.weighted_gray_edge(img * 2.0**k, saturation_level=None), base, atol=1e-12)
+
+
+def test_weighted_gray_edge_falls_back_to_neutral_when_every_weight_underflows():
+    """Edges in one channel only: S / |grad| = 1 / sqrt(3) everywhere, and with kappa 1000 every weight
+    (1/3)^2500 is 0 in float64: no usable estimate, the documented neutral fallback (not NaN)."""
+    img = np.full((30, 36, 3), 0.3)
+    img[..., 0] = mondrian(30, 36, 6, purpose="underflow")[..., 0]
+    with np.errstate(under="ignore"):
+        np.testing.assert_array_equal(M.weighted_gray_edge(img, kappa=1000.0), _NEUTRAL)

@@ -433,6 +433,51 @@ EQUIVALENT.update({
                  "same values in the same order"),
 })
 
+_W = "ccnord_usd.constancy.methods.weighted_gray_edge.x_weighted_gray_edge__mutmut_"
+_WE = "ccnord_usd.constancy.methods.weighted_gray_edge.x__edge_weights__mutmut_"
+_WS = "ccnord_usd.constancy.methods.weighted_gray_edge.x\u01c1_ReferenceSaturation\u01c1"
+_UNIFORM = ("a factor common to every pixel's weight (or every channel): the normalised estimate and the stopping "
+            "test only see directions")
+_CAP = ("S <= |grad| by Cauchy-Schwarz (S^2 = (sum_c d_c)^2 / 3 <= sum_c d_c^2): the cap at 1 only removes "
+        "round-off, so no cap or a cap at 2 gives the same weights to round-off")
+_XMAX = ("weighted_gray_edge always passes xmax (the same per-channel maxima of the same input, float64): "
+         "the fallback that computes them is never used, or computes the same values")
+_RECT = ("the rectangle slice and the boolean-indexed interior give the same pixels in the same (row-major) "
+         "order: only the faster path is not taken")
+_LAZY = ("the corrected image is then built earlier (also when no pixel can reach the level yet): "
+         "the test itself is on the image, so the same pixels are removed, only slower")
+EQUIVALENT.update({
+    f"{_WE}3": ("out.fill(2.0)", _UNIFORM),
+    f"{_WE}15": ("b = None", "each chunk then runs to the end and the next one overwrites the overlap with the same "
+                 "element-wise values: only slower"),
+    f"{_WE}33": ("1.0 / 4.0", _UNIFORM + " (S^2 scaled by 3/4 everywhere; the cap at 1 is not reached, see the cap)"),
+    **{f"{_WE}{k}": ("np.minimum(s2", _CAP) for k in (43, 46, 47)},
+    **{f"{_WE}{k}": ("integer_power(s2, wexp", "s2 is a temporary of this chunk: computing in place or not gives the "
+                     "same products") for k in (51, 54, 55)},
+    **{f"{_W}{k}": ("rect = ", _RECT) for k in (33, 39, 42)},
+    **{f"{_W}{k}": ("xmax = shared(", "the input's maxima are computed again or cached under another key: the same "
+                    "values (no other caller uses that key)") for k in (77, 78, 83, 84)},
+    f"{_W}85": ("lambda: None", _XMAX),
+    f"{_W}87": ("max(axis=None)", _LAZY + " (the largest channel's maximum bounds every channel)"),
+    f"{_W}94": ("reshape(3, -2)", "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)"),
+    f"{_W}173": ("2.0 / top", _UNIFORM + " (|grad|^2 doubled for every pixel and channel)"),
+    **{f"{_W}{k}": ("integer_power(mag, p", "mag is a temporary of this chunk: computing in place or not gives the same "
+                    "products") for k in (190, 193, 194)},
+    **{f"{_W}{k}": ("where, None)" if k == 214 else "where, )", _XMAX) for k in (214, 218)},
+    f"{_W}238": ("2.0 / np.maximum", _UNIFORM + " (inv doubled: the specular ratio S^2 / |grad|^2 is homogeneous of "
+                 "degree 0 in inv and the estimate is normalised)"),
+    f"{_W}295": (">= cos_tol", "an iteration whose estimate is exactly at the tolerance: one more iteration multiplies "
+                 "the total by a near-white estimate that the max-normalisation undoes to round-off"),
+    **{f"{_WS}__init____mutmut_{k}": ("xmax", _XMAX) for k in (3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 16, 18)},
+    f"{_WS}drop__mutmut_19": ("nan=0.0), )", "np.nan_to_num's default for NaN is 0.0"),
+    **{f"{_WS}drop__mutmut_{k}": (frag, _LAZY) for k, frag in ((26, "nan=1.0"), (31, "(2.0 + 1e-9)"),
+                                                                (32, "(1.0 + 1.000000001)"))},
+    f"{_WS}drop__mutmut_33": ("> self.level", "bound * (1 + 1e-9) == level exactly means bound < level: no pixel of "
+                              "the image can equal the level then, so building it or not removes nothing"),
+    **{f"{_WS}drop__mutmut_{k}": ("order=", "the memory layout of the copy (C or the transposed strides): the same values "
+                                  "divided element-wise") for k in (37, 40, 51)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

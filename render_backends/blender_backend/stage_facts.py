@@ -215,6 +215,11 @@ def write_override_layer(path: Path, stage_path: Path, facts: StageFacts, varian
     (an importer reads them from the root layer) and authors the ``illuminant``
     variant selection on the default prim; a sublayer's own asset paths still
     resolve relative to that sublayer, so the stage's relative references work.
+
+    Raises
+    ------
+    BackendError
+        One line naming ``path`` when the layer cannot be written.
     """
     from pxr import Sdf
 
@@ -226,5 +231,15 @@ def write_override_layer(path: Path, stage_path: Path, facts: StageFacts, varian
     if variant is not None:
         spec = Sdf.PrimSpec(layer.pseudoRoot, facts.default_prim, Sdf.SpecifierOver)
         spec.variantSelections["illuminant"] = variant
-    if not layer.Export(str(path)):
+    try:
+        exported = layer.Export(str(path))
+    except Exception as exc:  # pxr's Tf errors (an unwritable folder): one line naming the file
+        raise BackendError(f"{path}: cannot write the override layer for {stage_path} ({_first_line(exc)})") from None
+    if not exported:
         raise BackendError(f"{path}: cannot write the override layer for {stage_path}")
+
+
+def _first_line(exc: Exception) -> str:
+    """The first non-empty line of a (pxr, multi-line) error message, tabs stripped."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[0] if lines else type(exc).__name__

@@ -478,6 +478,24 @@ EQUIVALENT.update({
                                   "divided element-wise") for k in (37, 40, 51)},
 })
 
+_D = "ccnord_usd.constancy.methods._derivatives.x_"
+_CACHE = ("only whether or under which key the derivative is cached inside shared_image_work (the key is used by "
+          "no one else): the same correlations give the same values")
+_NEWARR = "the result is written to a new array instead of in place: the same values (the input is not used after)"
+EQUIVALENT.update({
+    f"{_D}_x_pass__mutmut_10": ("gder_kernel(sigma, order), mode=", "correlate1d's default axis is -1, which is axis 2 "
+                                "of the (3, H, W) planes"),
+    f"{_D}gaussian_derivative__mutmut_10": ("gder_kernel(sigma, dx), mode=", "correlate1d's default axis is -1, which "
+                                            "is axis 1 of a 2-D channel"),
+    **{f"{_D}_x_pass__mutmut_{k}": ("return shared(", _CACHE) for k in (19, 25, 26)},
+    **{f"{_D}derivative_planes__mutmut_{k}": ("share", _CACHE) for k in (1, 40)},
+    **{f"{_D}derivative_planes__mutmut_{k}": ("return shared(", _CACHE) for k in (41, 47, 48)},
+    **{f"{_D}gaussian_derivative__mutmut_{k}": ("mode=\"nearest\", ", _NEWARR) for k in (23, 28)},
+    f"{_D}gaussian_derivative__mutmut_53": ("np.array(out, )", "np.array copies by default"),
+    **{f"{_D}gradient_magnitude__mutmut_{k}": ("np.sqrt(gx, ", _NEWARR) for k in (38, 40)},
+    **{f"{_D}second_order_magnitude__mutmut_{k}": ("np.sqrt(gxx, ", _NEWARR) for k in (61, 63)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

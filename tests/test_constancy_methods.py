@@ -898,3 +898,45 @@ def test_weighted_gray_edge_falls_back_to_neutral_when_every_weight_underflows()
     img[..., 0] = mondrian(30, 36, 6, purpose="underflow")[..., 0]
     with np.errstate(under="ignore"):
         np.testing.assert_array_equal(M.weighted_gray_edge(img, kappa=1000.0), _NEUTRAL)
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.0, 1.7])
+def test_gaussian_derivatives_below_and_above_sigma_1_are_gder_correlations(sigma):
+    """For every sigma > 0 (below 1 too) gaussian_derivative and derivative_planes are gDer's separable
+    correlations with replicated edges (written out by hand here), not central differences."""
+    from ccnord_usd.constancy.methods._derivatives import derivative_planes, gaussian_derivative
+
+    from ccnord_usd.constancy._image import signed_planes64
+
+    img = mondrian(18, 22, 3, purpose="gder-small") ** 3  # a cubic-ish texture: central differences differ
+    scale = signed_planes64(img)[1]  # derivative_planes works on the image / 2**k (exact)
+    k = [_gder(sigma, o) for o in (0, 1, 2)]
+    for dx, dy in ((1, 0), (0, 1), (2, 0), (0, 2), (1, 1)):
+        planes = derivative_planes(img, sigma, dx, dy) * scale
+        for c in range(3):
+            want = _correlate(img[..., c], k[dx], k[dy])
+            np.testing.assert_allclose(gaussian_derivative(img[..., c], sigma, dx, dy), want, atol=1e-13)
+            np.testing.assert_allclose(planes[c], want, atol=1e-13)
+
+
+def test_central_differences_of_axes_of_length_1_and_2():
+    """sigma 0: an axis of length 2 has the one difference as its derivative at both pixels; an axis of
+    length 1 has none (0, with the input's shape)."""
+    from ccnord_usd.constancy.methods._derivatives import gaussian_derivative
+
+    two = np.array([[1.0, 4.0], [2.0, 7.0]])
+    np.testing.assert_array_equal(gaussian_derivative(two, 0.0, 1, 0), [[3.0, 3.0], [5.0, 5.0]])
+    np.testing.assert_array_equal(gaussian_derivative(two, 0.0, 0, 1), [[1.0, 3.0], [1.0, 3.0]])
+    one = gaussian_derivative(np.arange(5.0)[None, :], 0.0, 0, 1)
+    assert one.shape == (1, 5) and not one.any()
+
+
+def test_second_order_magnitude_squares_each_term():
+    """sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2) with second derivatives other than 1: x^2 + 1.5 y^2 has Lxx = 2 and
+    Lyy = 3 (sqrt 13); 1.5 x y has Lxy = 1.5 (sqrt(4 * 2.25) = 3)."""
+    from ccnord_usd.constancy.methods._derivatives import second_order_magnitude
+
+    yy, xx = np.mgrid[0:40, 0:50].astype(float)
+    inner = (slice(8, -8), slice(8, -8))
+    np.testing.assert_allclose(second_order_magnitude(xx**2 + 1.5 * yy**2, 2.0)[inner], np.sqrt(13.0), atol=1e-9)
+    np.testing.assert_allclose(second_order_magnitude(1.5 * xx * yy, 2.0)[inner], 3.0, atol=1e-9)

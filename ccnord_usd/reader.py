@@ -487,8 +487,15 @@ def open_dataset(
     scenes: Any = None,
     variants: str | None = None,
     include_canonical: bool = True,
+    camera: str | None = None,
 ) -> CCNordDataset:
     """Open ``root/renders/<backend>`` as a :class:`CCNordDataset` (see the module docstring).
+
+    ``camera`` (a built-in camera name or the CSV file a spectral render used; issue 15) opens that
+    camera's raw images instead, ``root/renders/<backend>-spectral-<camera>`` (``ccnord render DIR
+    --spectral --camera NAME``; :mod:`ccnord_usd.spectral.dataset`): the same records, with ``image``
+    the camera-raw image, ``canonical`` the raw canonical variant and ``illuminant`` the camera's
+    response to a perfect white under the variant's light.
 
     Raises
     ------
@@ -496,5 +503,9 @@ def open_dataset(
         For a missing folder or ground truth, a malformed ground-truth row (named by file and
         line), a stored file that is missing, or a bad filter.
     """
+    if camera is not None:
+        from ccnord_usd.spectral.dataset import camera_render_folder
+
+        backend = camera_render_folder(root, backend, camera)
     ds = CCNordDataset(root, backend)
     return ds.filter(setup=setup, family=family, noise=noise, scenes=scenes, variants=variants, include_canonical=include_canonical)

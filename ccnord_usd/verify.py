@@ -131,7 +131,12 @@ def verify_renders(d: Path, backend: str, record: dict, report: VerifyReport) ->
     except InputError as exc:
         report.differing.append(f"{gt_rel} ({exc})")
         return
-    _check_rows_against_stages(d, entries, gt_rel, report)
+    if record.get("spectral"):  # issue 15: rows hold the camera's white response, not the stage colour
+        from ccnord_usd.spectral.dataset import check_spectral_rows
+
+        check_spectral_rows(d, record, entries, gt_rel, report)
+    else:
+        _check_rows_against_stages(d, entries, gt_rel, report)
     by_key = {(e.scene, e.variant): e for e in entries}
     derived = record.get("derived", {})
     listed: set[tuple[str, str]] = set()

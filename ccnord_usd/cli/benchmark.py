@@ -21,6 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("dataset", metavar="DIR", nargs="?", help="dataset folder")
     p.add_argument("--backend", default="vtk", help="which renders to evaluate (default: vtk)")
+    p.add_argument("--camera", default=None, metavar="NAME|FILE.csv",
+                   help="evaluate the camera-raw renders of this camera (ccnord render --spectral; renders/BACKEND-spectral-NAME)")
     p.add_argument("--methods", default=None, help="comma-separated method names (default: every built-in method)")
     p.add_argument("--list-methods", action="store_true", help="list the available methods and exit")
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
@@ -53,8 +55,13 @@ def run(args: argparse.Namespace) -> int:
     if not args.dataset:
         raise InputError("give the dataset folder DIR (or --list-methods)")
 
+    backend = args.backend
+    if args.camera:  # issue 15: the camera's raw images and its white responses as ground truth
+        from ccnord_usd.spectral.dataset import camera_render_folder
+
+        backend = camera_render_folder(args.dataset, args.backend, args.camera)
     result = run_benchmark(
-        args.dataset, backend=args.backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
+        args.dataset, backend=backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
         workers=args.workers, sample=args.sample, sample_seed=args.sample_seed, scheduler=args.scheduler,
     )
     if args.json:

@@ -45,6 +45,8 @@ def _run_render(args: argparse.Namespace) -> int:
         raise InputError("missing DIR (the dataset folder)")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     quiet = args.json and not sys.stderr.isatty()
+    if args.spectral or args.camera:
+        return _run_render_spectral(args, workers, quiet)
     _refuse_replacing(args)
     try:
         summary = render_dataset(
@@ -68,6 +70,38 @@ def _run_render(args: argparse.Namespace) -> int:
             f"{summary.scenes} scenes: {summary.images_written} images written, {summary.images_skipped} already done, "
             f"{summary.images_derived} derived (not stored) -> {summary.folder} ({summary.seconds['wall']:.1f} s)"
         )
+    return 0
+
+
+def _run_render_spectral(args: argparse.Namespace, workers: int, quiet: bool) -> int:
+    """``ccnord render DIR --spectral --camera NAME|FILE.csv`` (issue 15; ccnord_usd.spectral.dataset)."""
+    from ccnord_usd.overwrite import check_render_replaces_nothing
+    from ccnord_usd.render.pipeline import load_backend_class, options_to_dict
+    from ccnord_usd.spectral.cameras import load_camera
+    from ccnord_usd.spectral.dataset import render_spectral_dataset, spectral_folder_name
+    from render_backends.base import BackendError
+
+    if not args.spectral:
+        raise InputError("--camera needs --spectral (camera-raw images of the dataset)")
+    if not args.camera:
+        raise InputError("--spectral needs --camera NAME|FILE.csv (see 'ccnord cameras')")
+    for flag, given in (("--strategy render", args.strategy != "relight"), ("--materialize", args.materialize), ("--passes", args.passes)):
+        if given:
+            raise InputError(f"--spectral does not take {flag} (every variant is stored; albedo and shading are always written)")
+    name = str(getattr(load_backend_class(args.backend), "name", args.backend))
+    folder = spectral_folder_name(name, load_camera(args.camera).name)
+    check_render_replaces_nothing(args.dataset, folder, options_to_dict(_options(args)), "spectral", args.force)
+    try:
+        summary = render_spectral_dataset(args.dataset, args.camera, backend=args.backend, variants=args.variants,
+                                          options=_options(args), workers=workers, quiet=quiet, scheduler=args.scheduler)
+    except BackendError as exc:  # a backend failed (message names stage, scene, variant): exit 2
+        raise InputError(str(exc)) from exc
+    if args.json:
+        print(json.dumps(summary.to_dict(), sort_keys=True, indent=1))
+    else:
+        print(f"{summary.scenes} scenes: {summary.images_written} camera-raw images written, {summary.images_skipped} already done "
+              f"({summary.camera}; {summary.outside_texels} albedo texels outside the palette's hull) -> {summary.folder} "
+              f"({summary.seconds['wall']:.1f} s)")
     return 0
 
 
@@ -121,6 +155,10 @@ def register(subparsers) -> None:
     p.add_argument("--passes", default=None, metavar="LIST",
                    help="intrinsic passes per scene: all, none or any of albedo,shading,depth,normals,instance,class "
                         "(EXR files beside the images, declared in passes.usda; docs/passes.md); default none")
+    p.add_argument("--spectral", action="store_true",
+                   help="camera-raw images through --camera (single-light scenes): renders/<backend>-spectral-<camera>/ "
+                        "(docs/spectral.md)")
+    p.add_argument("--camera", default=None, metavar="NAME|FILE.csv", help="camera of --spectral (see 'ccnord cameras')")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="worker processes (default: the number of cores)")
     add_scheduler_argument(p)
     p.add_argument("--list-backends", action="store_true", help="list the registered backends and exit")

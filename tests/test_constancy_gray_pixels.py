@@ -292,3 +292,38 @@ def test_grayness_kernel_error_and_box7_of_images_smaller_than_its_wrap():
         want = sliding_window_view(np.pad(a, 3, mode="wrap"), (7, 7)).mean(axis=(-2, -1))
         np.testing.assert_allclose(box7(a), want, rtol=1e-13, atol=0)
     assert (box7(np.zeros((2, 2))) == 0.0).all()
+
+
+# --- properties that the mutation run asked for (issue 16) ---
+
+
+def test_squared_derivative_at_every_pixel_edges_included():
+    """At every pixel, the corners and edges (replicated) included, squared_derivative_at is conv2's
+    ax^2 + ay^2 in the reference's order, bit for bit."""
+    a = rng("gp:every").uniform(0.0, 1.0, (9, 11))
+    k = _reference_kernel(0.5)
+    p = np.pad(a, 2, mode="edge")
+    full = _conv2_valid_octave_order(p, k) ** 2 + _conv2_valid_octave_order(p, k.T) ** 2
+    np.testing.assert_array_equal(G.squared_derivative_at(a, np.arange(a.size)), full.ravel())
+
+
+def test_log_chroma_grayness_flags_a_zero_in_any_channel_and_is_low_contrast_only_where_flat():
+    """`zero`: pixels where any one channel is exactly 0 after the 7x7 mean (its whole window black in that
+    channel).  `low` with the default delta 0: only pixels whose filtered channels have no derivative at all
+    (a flat region), not the gently shaded ones."""
+    h, w = 30, 40
+    yy, xx = np.mgrid[0:h, 0:w]
+    base = 0.3 + 0.2 * np.sin(xx / 5.0) * np.cos(yy / 6.0)
+    for c in range(3):
+        planes = np.stack([base * f for f in (1.0, 0.8, 0.6)])
+        planes[c, 5:20, 5:20] = 0.0  # a black 15x15 block in one channel: windows inside it are all 0
+        _, _, zero = G.log_chroma_grayness(planes)
+        want = np.zeros((h, w), bool)
+        want[8:17, 8:17] = True  # 7x7 windows that lie inside the block
+        np.testing.assert_array_equal(zero, want)
+    flat = np.stack([base * f for f in (1.0, 0.8, 0.6)])
+    flat[:, :, 12:32] = 0.4  # a flat band: every derivative inside it is 0 exactly
+    _, low, _ = G.log_chroma_grayness(flat)
+    # columns 17..26: the 7x7 filter (3 each side) and then the 5x5 derivative kernel (2) stay in the band
+    np.testing.assert_array_equal(low.any(axis=0), (np.arange(w) >= 17) & (np.arange(w) <= 26))
+    assert low[:, 17:27].all()

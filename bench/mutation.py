@@ -692,13 +692,16 @@ def write_report(results: dict[str, dict]) -> None:
         score = f"{100.0 * killed / denom:.1f} %" if denom else "-"
         tot_k += killed
         tot_s += len(survived)
-        tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in e["tests"] if not t.startswith("-"))
+        # the selected tests: options and the node ids they take (--deselect X) left out
+        sel = [t for i, t in enumerate(e["tests"]) if not t.startswith("-") and not (i and e["tests"][i - 1] == "--deselect")]
+        tests = ", ".join(t.split("::")[-1] if "::" in t else Path(t).name for t in sel)
+        if len(tests) > 60:
+            files = [Path(t).name for t in sel if "::" not in t]
+            ids = [t for t in sel if "::" in t]
+            tests = ", ".join(files + ([f"{len(ids)} tests of " + ", ".join(sorted({Path(t.split('::')[0]).name for t in ids}))]
+                                       if ids else []))
         if "--deselect" in e["tests"]:
             tests += " (less the rendered-scene test)"
-        if len(tests) > 60:
-            ids = [t for t in e["tests"] if not t.startswith("-") and "::" in t]
-            files = sorted({Path(t.split("::")[0]).name for t in ids})
-            tests = f"{len(ids)} tests of {', '.join(files)}"
         lines.append(f"| `{module}` @{e.get('commit', '?')} | {tests} | {n} | {killed} | {len(survived)} | {len(equivalent)} | {len(shown) or ''} | {score} "
                      f"| {e['wall_s']}" + (f" + {e['rerun_s']} (rerun of {e['rerun_mutants']} unkilled)" if "rerun_s" in e else "")
                      + " |")

@@ -940,3 +940,117 @@ def test_second_order_magnitude_squares_each_term():
     inner = (slice(8, -8), slice(8, -8))
     np.testing.assert_allclose(second_order_magnitude(xx**2 + 1.5 * yy**2, 2.0)[inner], np.sqrt(13.0), atol=1e-9)
     np.testing.assert_allclose(second_order_magnitude(1.5 * xx * yy, 2.0)[inner], 3.0, atol=1e-9)
+
+
+_SYMMETRIC = [M.gray_world, M.shades_of_gray, M.gray_edge_1, M.gray_edge_2, M.weighted_gray_edge, M.pca, lsrs,
+              M.msgp, M.docc, M.bb_cc]
+
+
+@pytest.mark.parametrize("fn", _SYMMETRIC, ids=lambda f: f.__name__)
+def test_methods_that_treat_the_channels_alike_are_equivariant_under_channel_permutations(fn):
+    """Every method except Grayness Index (its log-chroma uses r and b against the sum) treats R, G and B
+    alike: permuting the input's channels permutes the estimate."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="perm")).astype(np.float64)
+    img[20:24, 30:36] = 1.0  # a few clipped pixels: the masks must treat the channels alike too
+    base = fn(img)
+    for perm in ((1, 2, 0), (2, 0, 1), (0, 2, 1)):
+        np.testing.assert_allclose(fn(np.ascontiguousarray(img[..., perm])), base[list(perm)], atol=1e-9)
+
+
+@pytest.mark.parametrize("fn", [M.gray_world, M.shades_of_gray, M.gray_edge_1, M.gray_edge_2, M.docc, M.bb_cc],
+                         ids=lambda f: f.__name__)
+def test_methods_without_absolute_thresholds_are_invariant_under_power_of_two_exposures(fn):
+    """Without a saturation level (None) these methods use only ratios: an exposure 2^k (exact in binary)
+    leaves the estimate unchanged, from subnormal-threatening to overflow-threatening scales."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="exposure")).astype(np.float64)
+    base = fn(img, saturation_level=None)
+    for k in (-300, -12, 9, 300):
+        np.testing.assert_allclose(fn(img * 2.0**k, saturation_level=None), base, atol=1e-10)
+
+
+def test_pca_and_lsrs_saturation_level_removes_pixels_like_a_mask():
+    """saturation_level (off by default, as the references): pixels whose largest channel reaches it are
+    removed before ranking (PCA) or from the sums and block maxima (LSRS), exactly as a mask removing them."""
+    img = under(LIGHT, mondrian(48, 64, 8, purpose="pca-sat")).astype(np.float64)
+    img[10:20, 10:30] = (0.95, 0.9, 0.2)
+    unsat = img.max(axis=2) < 0.8
+    user = np.ones(img.shape[:2], bool)
+    user[:, 50:] = False
+    for fn, kw in ((M.pca, {}), (lsrs, {"patch_size": 9})):
+        got = fn(img, saturation_level=0.8, **kw)
+        np.testing.assert_allclose(got, fn(img, unsat, **kw), atol=1e-12)
+        np.testing.assert_allclose(fn(img, user, saturation_level=0.8, **kw), fn(img, user & unsat, **kw), atol=1e-12)
+        assert angle_deg(got, fn(img, **kw)) > 0.05
+
+
+def test_lsrs_one_block_is_white_patch_and_blocks_of_1_are_gray_world():
+    """Blocks larger than the image: one block, R_c = I_c / max I_c, so e_c = sum I_c / sum R_c = max I_c
+    (White Patch); blocks of 1 pixel: R = 1 and e = the channel means (Gray World, no border)."""
+    img = under(LIGHT, mondrian(30, 41, 5, purpose="lsrs-limits")).astype(np.float64)
+    np.testing.assert_allclose(lsrs(img, patch_size=31), _unit(img.reshape(-1, 3).max(axis=0)), atol=1e-12)
+    np.testing.assert_allclose(lsrs(img, patch_size=101), _unit(img.reshape(-1, 3).max(axis=0)), atol=1e-12)
+    np.testing.assert_allclose(lsrs(img, patch_size=1), _unit(img.reshape(-1, 3).mean(axis=0)), atol=1e-12)
+    # a channel that is 0 in some blocks: those blocks add nothing to that channel's sum of R (no 0/0)
+    img[:10, :10, 2] = 0.0
+    e = lsrs(img, patch_size=5)
+    assert np.isfinite(e).all() and e[2] > 0
+
+
+def _bb_cc_by_hand(img, block, k_std, keep):
+    """BB-CC's steps as documented: per block the kept pixels whose brightness R+G+B deviates from the block
+    mean by more than k_std standard deviations (all kept pixels if none), their mean RGB; the estimate is
+    the block chromaticities weighted by their mean brightness, i.e. the sum of those block means."""
+    h, w = keep.shape
+    total = np.zeros(3)
+    for y in range(0, h, block):
+        for x in range(0, w, block):
+            k = keep[y : y + block, x : x + block]
+            if not k.any():
+                continue
+            px = img[y : y + block, x : x + block][k]
+            b = px.sum(axis=1)
+            sal = np.abs(b - b.mean()) > k_std * b.std()
+            if not sal.any():
+                sal[:] = True
+            m = px[sal].mean(axis=0)
+            if m.sum() > 0:
+                total += m
+    return _unit(total)
+
+
+@pytest.mark.parametrize("block, k_std", [(16, 1.0), (16, 0.5), (11, 2.0), (64, 1.0)])
+def test_bb_cc_follows_its_documented_steps(block, k_std):
+    img = under(LIGHT, mondrian(40, 52, 4, purpose="bbcc")).astype(np.float64)
+    img[5:9, 5:9] = 1.0  # clipped: removed (max >= 1.0, not dilated)
+    img[30:, 40:] = 0.3 * LIGHT  # a flat corner block: no salient pixel, all of them count
+    keep = img.max(axis=2) < 1.0
+    got = M.bb_cc(img, block_size=block, k_std=k_std)
+    np.testing.assert_allclose(got, _bb_cc_by_hand(img, block, k_std, keep), atol=1e-12)
+    user = np.ones(keep.shape, bool)
+    user[:, :20] = False
+    np.testing.assert_allclose(M.bb_cc(img, user, block_size=block, k_std=k_std),
+                               _bb_cc_by_hand(img, block, k_std, keep & user), atol=1e-12)
+    np.testing.assert_allclose(M.bb_cc(img, block_size=block, k_std=k_std, saturation_level=None),
+                               _bb_cc_by_hand(img, block, k_std, np.ones_like(keep)), atol=1e-12)
+
+
+def test_docc_pools_the_centre_surround_response_as_documented():
+    """A constant image: without the surround (weight 0) the cells answer with the constant itself, so the
+    estimate is the constant's colour for any p; with the balanced surround (weight 1) uniform regions give 0
+    (neutral).  A removed (user-masked or clipped, 3x3 dilated) region does not count."""
+    img = np.ones((24, 30, 3)) * np.array([0.2, 0.5, 0.3])
+    for p in (1.0, 2.0, 6.0):
+        np.testing.assert_allclose(M.docc(img, surround_weight=0.0, p=p), _unit([0.2, 0.5, 0.3]), atol=1e-6)
+    np.testing.assert_allclose(M.docc(img), _NEUTRAL, atol=1e-6)
+    two = img.copy()
+    two[:, 15:] = np.array([0.6, 0.2, 0.1])
+    left = np.zeros(two.shape[:2], bool)
+    left[:, :6] = True  # farther from the seam than the centre's 3 sigma: the left colour only
+    np.testing.assert_allclose(M.docc(two, left, surround_weight=0.0), _unit([0.2, 0.5, 0.3]), atol=1e-6)
+    clipped = two.copy()
+    clipped[10:14, 20:26] = 1.0  # max >= 1: removed with its 3x3 neighbours, as a mask would remove them
+    by_hand = ~_dilate_by_hand(clipped.max(axis=2) >= 1.0)
+    for sw in (0.0, 1.0):
+        got = M.docc(clipped, surround_weight=sw)
+        np.testing.assert_allclose(got, M.docc(clipped, by_hand, surround_weight=sw, saturation_level=None), atol=1e-12)
+        assert angle_deg(got, M.docc(clipped, surround_weight=sw, saturation_level=None)) > 0.05

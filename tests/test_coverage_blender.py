@@ -95,3 +95,27 @@ def test_the_real_worker_reports_bad_requests_and_stays_usable():
         again = worker.receive(60.0)
         assert again["ok"] is True and again["versions"] == {k: v for k, v in versions.items() if k != "cycles_device"}
         assert worker.alive()
+
+
+@needs_blender
+def test_the_blender_worker_is_measured_by_coverage(monkeypatch, tmp_path):
+    """The suite's coverage claim (.coveragerc): coverage starts inside the real worker and its data is saved."""
+    import coverage
+
+    rc = tmp_path / "rc"
+    rc.write_text(f"[run]\nbranch = True\nparallel = True\ndata_file = {tmp_path / 'data' / '.coverage'}\n"
+                  f"source = {WORKER_SCRIPT.parent}\n")
+    (tmp_path / "data").mkdir()
+    for var in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_FILE"):  # the suite's own measurement, if any
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("COVERAGE_PROCESS_START", str(rc))
+    with BlenderBackend() as b:
+        b.versions()
+    files = list((tmp_path / "data").glob(".coverage.*"))
+    assert len(files) == 1  # one worker process, its data saved before its os._exit
+    data = coverage.CoverageData(str(files[0]))
+    data.read()
+    lines = data.lines(str(WORKER_SCRIPT))
+    source = WORKER_SCRIPT.read_text().splitlines()
+    ready = next(i for i, ln in enumerate(source, 1) if '"ready": True' in ln)
+    assert lines and ready in lines

@@ -132,6 +132,10 @@ class PaletteHull:
         ``(GRID_CELLS**3,)`` int64 start tetrahedron of each grid cell's walk: the one holding the cell's centre
         (or, for a centre outside the hull, one at the nearest palette colour).  The grid is uniform in
         ``cbrt(rgb)`` (:func:`_cells`), where the palette's colours are spread more evenly than in linear RGB.
+    palette_indices
+        ``(T, 4)`` int32 palette index of each tetrahedron vertex (0 for black).
+    palette_vertex
+        ``(T, 4)`` float64: 1 for a palette vertex, 0 for black (its weight is dropped).
     """
 
     points: np.ndarray
@@ -140,6 +144,8 @@ class PaletteHull:
     neighbors: np.ndarray
     hull_triangles: np.ndarray
     cell_start: np.ndarray
+    palette_indices: np.ndarray
+    palette_vertex: np.ndarray
 
 
 def _transforms(corners: np.ndarray) -> np.ndarray:
@@ -161,11 +167,16 @@ def _transforms(corners: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([inv.reshape(-1, 9), v3], axis=1).T)
 
 
-def _cells(x: np.ndarray, g: int) -> np.ndarray:
-    """Grid cell of each point: ``floor(cbrt(x) * g)`` per axis (negative values in cell 0, > 1 in the last)."""
-    q = np.floor(np.cbrt(np.clip(x, 0.0, 1.0)) * g).astype(np.int64)
-    np.clip(q, 0, g - 1, out=q)
-    return (q[:, 0] * g + q[:, 1]) * g + q[:, 2]
+def _cells(xs: np.ndarray, g: int) -> np.ndarray:
+    """Grid cell of each point of ``xs`` ``(3, n)``: ``floor(cbrt(x) * g)`` per axis (negative values in cell 0,
+    values > 1 in the last)."""
+    cell = np.zeros(xs.shape[1], dtype=np.int64)
+    for c in range(3):
+        q = np.floor(np.cbrt(np.clip(xs[c], 0.0, 1.0)) * g).astype(np.int64)
+        np.clip(q, 0, g - 1, out=q)
+        cell *= g
+        cell += q
+    return cell
 
 
 def _centres(g: int) -> np.ndarray:
@@ -182,7 +193,9 @@ def _build_hull(points: np.ndarray) -> PaletteHull:
     partial = PaletteHull(points=points, simplices=simplices, columns=_transforms(points[simplices]),
                           neighbors=np.asarray(tri.neighbors, dtype=np.int64),
                           hull_triangles=np.asarray(tri.convex_hull, dtype=np.int64),
-                          cell_start=np.zeros(0, dtype=np.int64))
+                          cell_start=np.zeros(0, dtype=np.int64),
+                          palette_indices=np.maximum(simplices - 1, 0).astype(np.int32),
+                          palette_vertex=(simplices != 0).astype(np.float64))
     used = np.unique(simplices)  # Qhull leaves duplicate points out of every tetrahedron
     vertex_simplex = np.asarray(tri.vertex_to_simplex, dtype=np.int64)
     g = 4
@@ -196,9 +209,10 @@ def _build_hull(points: np.ndarray) -> PaletteHull:
             break
         coarse, g = g, min(2 * g, GRID_CELLS)
         centres = _centres(g)
-        start = start[_cells(centres, coarse)]
+        start = start[_cells(centres.T, coarse)]
     hull = dataclasses.replace(partial, cell_start=start)
-    for arr in (hull.points, hull.simplices, hull.columns, hull.neighbors, hull.hull_triangles, hull.cell_start):
+    for arr in (hull.points, hull.simplices, hull.columns, hull.neighbors, hull.hull_triangles, hull.cell_start,
+                hull.palette_indices, hull.palette_vertex):
         arr.setflags(write=False)
     return hull
 
@@ -268,7 +282,7 @@ def _lookup(hull: PaletteHull, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
         ``found``: tetrahedron index, ``-1`` when not found (outside, or left for :func:`_search_all`);
         ``outside``: True where the walk left the hull; ``bary``: ``(4, n)`` coordinates where found.
     """
-    return _walk(hull, xs, hull.cell_start[_cells(xs.T, GRID_CELLS)])
+    return _walk(hull, xs, hull.cell_start[_cells(xs, GRID_CELLS)])
 
 
 def _walk(hull: PaletteHull, xs: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -289,23 +303,29 @@ def _walk(hull: PaletteHull, xs: np.ndarray, current: np.ndarray) -> tuple[np.nd
             if not todo.size:
                 break
             b = _barycentric(hull, current, xs[0].take(todo), xs[1].take(todo), xs[2].take(todo))
-        worst = np.argmin(b, axis=0)  # NaN (a flat tetrahedron) gives its index: not a hit, no step below
-        low = np.take_along_axis(b, worst[None, :], axis=0)[0]
-        hit = low >= -INSIDE_TOLERANCE
-        step = steps.take(current * 4 + worst)
-        go = ~hit & ~np.isnan(low)
-        left = go & (step < 0)
+        hit = b[0] >= -INSIDE_TOLERANCE  # NaN (a flat tetrahedron) is never a hit
+        for k in (1, 2, 3):
+            hit &= b[k] >= -INSIDE_TOLERANCE
+        miss = np.flatnonzero(~hit)
+        bm = b[:, miss]
+        worst = np.argmin(bm, axis=0)  # NaN gives its index; its step is not taken below
+        low = np.take_along_axis(bm, worst[None, :], axis=0)[0]
+        cur_miss = current[miss]
+        step = steps.take(cur_miss * 4 + worst)
+        walkable = ~np.isnan(low)
+        left = walkable & (step < 0)
+        go = walkable & (step >= 0)  # a flat tetrahedron stops the walk: _search_all
         if todo is None:  # the first step covers every point: whole-array writes
             found = np.where(hit, current, -1)
-            bary = b  # rows of points not found here are overwritten below or never read
-            outside = left
+            bary = b  # columns of points not found here are overwritten below or never read
+            outside[miss[left]] = True
+            todo = miss[go]
         else:
             at = todo[hit]
             found[at] = current[hit]
             bary[:, at] = b[:, hit]
-            outside[todo[left]] = True
-        go &= step >= 0  # a flat tetrahedron stops the walk: _search_all
-        todo = np.flatnonzero(go) if todo is None else todo[go]
+            outside[todo[miss[left]]] = True
+            todo = todo[miss[go]]
         current = step[go]
     return found, outside, bary
 
@@ -405,40 +425,43 @@ def decompose_albedo(albedo: np.ndarray, palette_rgb: np.ndarray | None = None) 
     a = np.asarray(albedo)
     if a.ndim < 1 or a.shape[-1] != 3:
         raise ValueError(f"albedo must be (..., 3), got shape {a.shape}")
-    x = np.ascontiguousarray(a.reshape(-1, 3), dtype=np.float64)
-    bad = ~np.all(np.isfinite(x), axis=1)
-    if bad.any():
-        raise ValueError(f"albedo holds {int(bad.sum())} texel(s) with NaN or infinite values")
+    shape = a.shape[:-1]
+    n = int(np.prod(shape, dtype=np.int64))
+    flat = a.reshape(n, 3)
+    xs = np.empty((3, n), dtype=np.float64)  # one contiguous row per channel
+    for c in range(3):
+        xs[c] = flat[:, c]
+    if not np.isfinite(xs).all():
+        bad = int((~np.isfinite(xs)).any(axis=0).sum())
+        raise ValueError(f"albedo holds {bad} texel(s) with NaN or infinite values")
     hull = palette_hull(palette_rgb)
-    n = x.shape[0]
-    xs = np.ascontiguousarray(x.T)  # (3, n): one contiguous row per channel
+    x = xs.T  # (n, 3) view
     simplex, left, bary_t = _lookup(hull, xs)
     missing = np.flatnonzero((simplex < 0) & ~left)
     if missing.size:  # a flat tetrahedron on the way, or more than MAX_WALK steps
         simplex[missing] = _search_all(hull, x[missing])
         again = missing[simplex[missing] >= 0]
         bary_t[:, again] = _barycentric(hull, simplex[again], xs[0, again], xs[1, again], xs[2, again])
-    bary = np.ascontiguousarray(bary_t.T)
-    np.clip(bary, 0.0, None, out=bary)  # coordinates >= -1e-9 on shared faces; their sum stays 1 within 4e-9
+    np.clip(bary_t, 0.0, None, out=bary_t)  # coordinates >= -1e-9 on shared faces; their sum stays 1 within 4e-9
     inside = simplex >= 0
-    verts = hull.simplices[np.where(inside, simplex, 0)]  # point indices (0 = black)
+    where = np.where(inside, simplex, 0)
+    indices = hull.palette_indices.take(where, axis=0)  # (n, 4) int32
+    bary = np.empty((n, MAX_ENTRIES), dtype=np.float64)
+    np.multiply(bary_t.T, hull.palette_vertex.take(where, axis=0), out=bary)  # black carries no spectrum
     outside = ~inside
     distance = np.zeros(n, dtype=np.float64)
     out = np.flatnonzero(outside)
     if out.size:
         v3, w3, d = _project_to_hull(hull, x[out])
-        verts[out, :3] = v3
-        verts[out, 3] = 0
-        bary[out, :3] = w3
+        indices[out, :3] = np.maximum(v3 - 1, 0)
+        indices[out, 3] = 0
+        bary[out, :3] = w3 * (v3 != 0)
         bary[out, 3] = 0.0
         distance[out] = d
-    black = np.flatnonzero(~np.any(x, axis=1))
+    black = np.flatnonzero((xs[0] == 0.0) & (xs[1] == 0.0) & (xs[2] == 0.0))
     bary[black] = 0.0  # exact black: every weight 0 (also when a face's rounding gave a palette entry 1e-17)
-    bary *= verts != 0  # black carries no spectrum
     total = bary.sum(axis=1)
     over = np.flatnonzero(total > 1.0)  # clipping and rounding (<= 4e-9): keep sum <= 1 exactly
     bary[over] *= (1.0 - 1e-15) / total[over, None]  # the product's rounding cannot reach 1 + ulp again
-    indices = np.maximum(verts - 1, 0).astype(np.int32)
-    shape = a.shape[:-1]
     return PaletteDecomposition(indices=indices.reshape(*shape, MAX_ENTRIES), weights=bary.reshape(*shape, MAX_ENTRIES),
                                 outside=outside.reshape(shape), distance=distance.reshape(shape))

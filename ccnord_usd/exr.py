@@ -83,17 +83,26 @@ def read_exr(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, object
     if not p.is_file():
         raise InputError(f"{p}: no such image")
     try:
-        with OpenEXR.File(str(p)) as f:
-            header = dict(f.header())
-            channels = f.channels()
-            if "RGB" in channels:
-                rgb = np.asarray(channels["RGB"].pixels)
-            elif all(c in channels for c in "RGB"):
-                rgb = np.stack([np.asarray(channels[c].pixels) for c in "RGB"], axis=-1)
-            else:
-                raise InputError(f"{p}: OpenEXR file has no R, G, B channels (has {sorted(channels)})")
+        try:
+            rgb, header = _read_rgb(OpenEXR.File(str(p)), p)
+        except ValueError:  # R, G, B of different pixel types (valid OpenEXR) cannot be read as one RGB group
+            rgb, header = _read_rgb(OpenEXR.File(str(p), separate_channels=True), p)
     except InputError:
         raise
     except Exception as exc:  # OpenEXR raises bare RuntimeError/IOError on malformed files
         raise InputError(f"{p}: not a readable OpenEXR file ({exc})") from exc
     return rgb.astype(np.float32, copy=False), header
+
+
+def _read_rgb(exr_file, p: Path) -> tuple[np.ndarray, dict[str, object]]:
+    """(H, W, 3) pixels and the header of an open ``OpenEXR.File`` (closed here)."""
+    with exr_file as f:
+        header = dict(f.header())
+        channels = f.channels()
+        if "RGB" in channels:
+            rgb = np.asarray(channels["RGB"].pixels)
+        elif all(c in channels for c in "RGB"):
+            rgb = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in "RGB"], axis=-1)
+        else:
+            raise InputError(f"{p}: OpenEXR file has no R, G, B channels (has {sorted(channels)})")
+    return rgb, header

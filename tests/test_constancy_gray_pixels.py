@@ -327,3 +327,45 @@ def test_log_chroma_grayness_flags_a_zero_in_any_channel_and_is_low_contrast_onl
     # columns 17..26: the 7x7 filter (3 each side) and then the 5x5 derivative kernel (2) stay in the band
     np.testing.assert_array_equal(low.any(axis=0), (np.arange(w) >= 17) & (np.arange(w) <= 26))
     assert low[:, 17:27].all()
+
+
+@pytest.mark.parametrize("fn", [M.grayness_index, M.msgp], ids=["grayness_index", "msgp"])
+def test_gray_pixel_methods_use_only_the_pixels_of_the_user_mask(fn):
+    """Two gray, shaded halves under two lights: a mask keeping one half (away from the seam, which is not
+    gray) gives that half's light; without the mask both lights' gray pixels compete."""
+    yy, xx = np.mgrid[0:60, 0:100].astype(float)
+    shade = 0.25 + 0.5 * (xx + yy) / 160.0
+    blue = np.array([0.3, 0.5, 0.9])
+    img = np.empty((60, 100, 3))
+    img[:, :50] = shade[:, :50, None] * 0.6 * LIGHT
+    img[:, 50:] = shade[:, 50:, None] * 0.6 * blue
+    left = np.zeros(img.shape[:2], bool)
+    left[:, :40] = True
+    right = np.zeros_like(left)
+    right[:, 60:] = True
+    assert angle_deg(fn(img, left), LIGHT) < 1e-6
+    assert angle_deg(fn(img, right), blue) < 1e-6
+
+
+@pytest.mark.parametrize("fn", [M.grayness_index, M.msgp], ids=["grayness_index", "msgp"])
+def test_gray_pixel_methods_drop_saturated_and_dark_pixels_at_their_levels(fn):
+    """A gray shaded region under LIGHT and another under a blue light made either too bright (largest
+    channel at or above the saturation level) or too dark (channel sum at or below the dark level): it is
+    masked at the default levels, and wins when the levels let it in (the LIGHT half carries a red log-chroma
+    gradient of 3e-9 per pixel: far above float64 round-off, so the exactly gray blue region is grayer)."""
+    yy, xx = np.mgrid[0:60, 0:100].astype(float)
+    shade = 1.0 + 0.5 * (xx + yy) / 160.0
+    blue = np.array([0.3, 0.5, 0.9])
+    for region in ("bright", "dark"):
+        img = np.empty((60, 100, 3))
+        img[:, :50] = shade[:, :50, None] * 0.3 * LIGHT
+        img[:, :50, 0] *= 1.0 + 3e-9 * xx[:, :50]
+        if region == "bright":  # largest channel in [0.96, 1.4]: at or above 0.95 everywhere
+            img[:, 50:] = shade[:, 50:, None] * (0.96 / 0.9) * blue / 1.0
+        else:  # channel sums in [0.02, 0.03]: at or below the dark level everywhere
+            img[:, 50:] = shade[:, 50:, None] * (0.02 / 1.7) * blue
+        assert angle_deg(fn(img), LIGHT) < 1e-5, region
+        # (GI's low-contrast mask, |d| <= 1e-4, would also remove the dark region's gentle shading: delta 0)
+        extra = {"delta": 0.0} if fn is M.grayness_index else {}
+        lifted = fn(img, saturation_level=None) if region == "bright" else fn(img, dark_level=0.0, **extra)
+        assert angle_deg(lifted, LIGHT) > 1.0, region

@@ -85,7 +85,8 @@ MODULE_TESTS: dict[str, list[str]] = {
                                                *_NO_RENDER]
        for m in ("grayness_index", "msgp", "_grayness")},
     # the shared helpers of every port: the in-process method tests and the shared-work tests that are quick
-    "ccnord_usd/constancy/_image.py": ["tests/test_constancy_methods.py", "tests/test_constancy_gray_pixels.py", *_NO_RENDER,
+    "ccnord_usd/constancy/_image.py": ["tests/test_constancy_image.py", "tests/test_constancy_methods.py",
+                                       "tests/test_constancy_gray_pixels.py", *_NO_RENDER,
                                        *(f"tests/test_constancy_shared_work.py::test_{t}" for t in (
                                            "parameters_are_part_of_the_key",
                                            "cached_arrays_are_read_only_and_only_for_that_image",

@@ -40,8 +40,9 @@ to 0).  tests/test_spectral_decompose.py checks it, and bench/bench_spectral_dec
 Speed: ``scipy.spatial.Delaunay.find_simplex`` took 1.4 s (points sorted) to 10 s (random order) for
 1.35 M points here, and its ``transform`` 6.6 s, so the lookup is done here: the barycentric transforms are
 computed directly (:func:`_transforms`), and every point walks (vectorised over all points, one step per
-iteration) from the tetrahedron holding the centre of its cell of a uniform grid (:data:`GRID_CELLS` per
-axis) to the tetrahedron holding it.  Points the walk does not settle within :data:`MAX_WALK` steps, or that
+iteration) from the tetrahedron holding the centre of its cell of a grid uniform in cube-root RGB
+(:data:`GRID_CELLS` per axis) to the tetrahedron holding it (about 2 steps per texel on a generated albedo;
+0.85-1.1 CPU s at 1400x965 on this loaded machine, docs/spectral.md).  Points the walk does not settle within :data:`MAX_WALK` steps, or that
 meet a flat tetrahedron, are tested against every tetrahedron.
 """
 
@@ -69,9 +70,6 @@ MAX_WALK = 64
 
 #: Points per block of the hull projection (memory: block x triangles x 3 float64).
 _PROJECT_BLOCK = 1024
-
-#: Points per block of the grid lookup.
-_LOOKUP_BLOCK = 1 << 18
 
 
 @dataclass(frozen=True)

@@ -369,3 +369,57 @@ def test_gray_pixel_methods_drop_saturated_and_dark_pixels_at_their_levels(fn):
         extra = {"delta": 0.0} if fn is M.grayness_index else {}
         lifted = fn(img, saturation_level=None) if region == "bright" else fn(img, dark_level=0.0, **extra)
         assert angle_deg(lifted, LIGHT) > 1.0, region
+
+
+def _angular_map_by_hand(planes):
+    """GetGreyidx_angular.m written out: log (zeros -> eps), DerivGauss magnitudes per channel (conv2 with
+    replicated edges), zeros -> eps, angle to (1, 1, 1); flat pixels (all three < eps) get the largest angle;
+    returns (raw angles, flat mask, 7x7 circular mean of the map)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    eps = np.finfo(float).eps
+    k = _reference_kernel(0.5)
+    w = k.shape[0] // 2
+    m = []
+    for c in range(3):
+        lg = np.log(np.where(planes[c] == 0.0, eps, planes[c]))
+        p = np.pad(lg, w, mode="edge")
+        m.append(np.hypot(_conv2_valid_octave_order(p, k), _conv2_valid_octave_order(p, k.T)))
+    m = np.stack(m)
+    flat = (m < eps).all(axis=0)
+    m = np.where(m == 0.0, eps, m)
+    cosang = m.sum(axis=0) / (np.sqrt(3.0) * np.sqrt((m * m).sum(axis=0)))
+    raw = np.arccos(np.clip(cosang, -1.0, 1.0))
+    angle = raw.copy()
+    angle[flat] = raw.max()
+    return raw, flat, sliding_window_view(np.pad(angle, 3, mode="wrap"), (7, 7)).mean(axis=(-2, -1))
+
+
+def test_angular_grayness_fast_and_reference_order_paths_are_the_written_out_map():
+    """The three ways the port computes MSGP's angular map (the whole map, the fast unfiltered form used for
+    ranking, and the reference-order recomputation at chosen pixels) all equal the map written out from its
+    definition, on an image with texture, a flat region (all derivatives 0) and black pixels (log eps)."""
+    img = _shaded_pair(40, 60) + rng("gp:angular").uniform(0.0, 0.05, (40, 60, 3))
+    img[5:20, 35:55] = 0.4  # flat: every derivative 0 there, the map's largest angle
+    img[30:34, 5:9, 1] = 0.0  # black in one channel: log(eps)
+    planes = G.gray_pixel_planes(img)
+    raw, flat, want = _angular_map_by_hand(planes)
+    assert flat.any() and not flat.all()
+    np.testing.assert_allclose(G.angular_grayness(planes), want, rtol=0, atol=1e-12)
+    fast, fast_raw = G.angular_grayness(planes, unfiltered=True)
+    np.testing.assert_allclose(fast, want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast_raw[~flat], raw[~flat], rtol=0, atol=1e-9)
+    ref = G.ReferenceOrderGrayness(planes)
+    rows, cols = np.nonzero(np.ones(planes.shape[1:], bool))
+    got_raw, got_flat = ref.raw_angle_at(rows, cols)
+    np.testing.assert_array_equal(got_flat.reshape(flat.shape), flat)
+    np.testing.assert_allclose(got_raw.reshape(raw.shape), raw, rtol=0, atol=1e-12)
+    ref.flat_value = float(raw.max())
+    np.testing.assert_allclose(ref.angle_at(rows, cols).reshape(raw.shape), np.where(flat, raw.max(), raw), atol=1e-12)
+    np.testing.assert_allclose(ref.filtered_at(rows, cols).reshape(want.shape), want, rtol=0, atol=1e-12)
+    some = (np.array([0, 39, 17, 3]), np.array([59, 0, 30, 3]))  # corners wrap around in the 7x7 mean
+    np.testing.assert_allclose(ref.filtered_at(*some), want[some], rtol=0, atol=1e-12)
+    logs = G.log_planes(planes)
+    np.testing.assert_array_equal(logs, np.log(np.where(planes == 0.0, np.finfo(float).eps, planes)))
+    assert logs is not planes and planes.min() == 0.0  # the input is not changed
+    np.testing.assert_array_equal(G.angular_grayness(planes, logs=logs), G.angular_grayness(planes))

@@ -8,12 +8,23 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
-from tests.conftest import REPO, run_ccnord
+from tests.conftest import REPO
 
 LIGHT_PATHS_3 = ["/Scene/Light", "/Scene/Light_1", "/Scene/Light_2"]
+
+
+def run_ccnord(capsys, *args: str) -> SimpleNamespace:
+    """``ccnord ARGS`` in this process (the CLI's own ``main``): exit code, standard output and error."""
+    from ccnord_usd.cli import main
+
+    capsys.readouterr()
+    code = main(list(args))
+    out = capsys.readouterr()
+    return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
 
 
 @pytest.fixture(scope="module")
@@ -38,10 +49,10 @@ def _pxr_colours(stage_path: Path, variant: str) -> dict[str, tuple[float, ...]]
             for p in stage.Traverse() if p.IsA(UsdLux.SphereLight)}
 
 
-def test_inspect_lists_every_light_with_its_own_values(three_light_stage):
+def test_inspect_lists_every_light_with_its_own_values(three_light_stage, capsys):
     from pxr import Usd
 
-    r = run_ccnord("inspect", str(three_light_stage), "--json")
+    r = run_ccnord(capsys, "inspect", str(three_light_stage), "--json")
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert [lt["path"] for lt in info["lights"]] == LIGHT_PATHS_3
@@ -55,8 +66,8 @@ def test_inspect_lists_every_light_with_its_own_values(three_light_stage):
     assert len({tuple(lt["position"]) for lt in info["lights"]}) == 3  # three different places
 
 
-def test_inspect_reports_each_lights_colour_in_every_variant(three_light_stage):
-    info = json.loads(run_ccnord("inspect", str(three_light_stage), "--json").stdout)
+def test_inspect_reports_each_lights_colour_in_every_variant(three_light_stage, capsys):
+    info = json.loads(run_ccnord(capsys, "inspect", str(three_light_stage), "--json").stdout)
     by_name = {v["name"]: v for v in info["variants"]}
     assert len(by_name) == len(info["variants"]) > 2
     differing = 0
@@ -73,8 +84,8 @@ def test_inspect_reports_each_lights_colour_in_every_variant(three_light_stage):
     assert differing >= 3
 
 
-def test_inspect_text_has_one_line_per_light(three_light_stage):
-    r = run_ccnord("inspect", str(three_light_stage))
+def test_inspect_text_has_one_line_per_light(three_light_stage, capsys):
+    r = run_ccnord(capsys, "inspect", str(three_light_stage))
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("light ")]
     assert [ln.split()[1] for ln in lines] == LIGHT_PATHS_3
@@ -82,8 +93,8 @@ def test_inspect_text_has_one_line_per_light(three_light_stage):
     assert len(cluster) == 1 and "Light_1 rgb" in cluster[0] and "Light_2 rgb" in cluster[0]
 
 
-def test_inspect_of_a_one_light_stage_lists_that_light_only():
-    r = run_ccnord("inspect", str(REPO / "stages" / "examples" / "plane_point_light.usda"), "--json")
+def test_inspect_of_a_one_light_stage_lists_that_light_only(capsys):
+    r = run_ccnord(capsys, "inspect", str(REPO / "stages" / "examples" / "plane_point_light.usda"), "--json")
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert len(info["lights"]) == 1 and info["lights"][0] == info["light"]
@@ -104,44 +115,44 @@ def rendered(tmp_path_factory) -> Path:
     return root
 
 
-def _export(rendered: Path, out: Path, *extra: str):
-    return run_ccnord("export", str(rendered), str(out), "--variants", "canonical,cluster_00", "--json", *extra)
+def _export(capsys, rendered: Path, out: Path, *extra: str):
+    return run_ccnord(capsys, "export", str(rendered), str(out), "--variants", "canonical,cluster_00", "--json", *extra)
 
 
 def _files(folder: Path) -> dict[str, bytes]:
     return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def test_a_failed_export_is_rerun_without_force(rendered, tmp_path):
+def test_a_failed_export_is_rerun_without_force(rendered, tmp_path, capsys):
     broken = rendered / "renders" / "vtk" / "scene_00001" / "canonical.exr"
     good = broken.read_bytes()
     out = tmp_path / "out"
     try:
         broken.write_bytes(good[: len(good) // 2])  # a truncated stored image: the export stops at scene 1
-        r = _export(rendered, out)
+        r = _export(capsys, rendered, out)
         assert r.returncode == 2 and "canonical.exr" in r.stderr.strip().splitlines()[-1]
         assert (out / "scene_00000" / "canonical.exr").is_file()  # it had written scene 0 already
     finally:
         broken.write_bytes(good)
-    r = _export(rendered, out)
+    r = _export(capsys, rendered, out)
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["images"] == info["written"] + info["skipped"] == 4
     # the result is the one an uninterrupted export gives, byte for byte
     fresh = tmp_path / "fresh"
-    assert _export(rendered, fresh).returncode == 0
+    assert _export(capsys, rendered, fresh).returncode == 0
     assert _files(out) == _files(fresh)
     # and the folder is an export folder now: another selection is still refused
-    r = run_ccnord("export", str(rendered), str(out), "--variants", "canonical", "--format", "png16")
+    r = run_ccnord(capsys, "export", str(rendered), str(out), "--variants", "canonical", "--format", "png16")
     assert r.returncode == 2 and "another export" in r.stderr
 
 
-def test_a_folder_with_only_leftovers_is_written_a_users_file_is_not(rendered, tmp_path):
+def test_a_folder_with_only_leftovers_is_written_a_users_file_is_not(rendered, tmp_path, capsys):
     leftovers = tmp_path / "left"
     (leftovers / "scene_00000").mkdir(parents=True)
     (leftovers / "scene_00001").mkdir()
     (leftovers / "scene_00000" / ".tmp-canonical-0123456789abcdef.exr").write_bytes(b"partial")
-    r = _export(rendered, leftovers)
+    r = _export(capsys, rendered, leftovers)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["temporaries_removed"] == 1
     assert not list(leftovers.rglob(".tmp-*"))
@@ -151,7 +162,7 @@ def test_a_folder_with_only_leftovers_is_written_a_users_file_is_not(rendered, t
         user = tmp_path / rel.replace("/", "_")
         (user / rel).parent.mkdir(parents=True, exist_ok=True)
         (user / rel).write_bytes(b"my data")
-        r = _export(rendered, user)
+        r = _export(capsys, rendered, user)
         assert r.returncode == 2 and "not an export folder" in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and str(user) in r.stderr
         assert _files(user) == {rel: b"my data"}

@@ -423,3 +423,14 @@ def test_angular_grayness_fast_and_reference_order_paths_are_the_written_out_map
     np.testing.assert_array_equal(logs, np.log(np.where(planes == 0.0, np.finfo(float).eps, planes)))
     assert logs is not planes and planes.min() == 0.0  # the input is not changed
     np.testing.assert_array_equal(G.angular_grayness(planes, logs=logs), G.angular_grayness(planes))
+
+
+def test_number_of_gray_pixels_and_the_grayest_threshold_by_hand():
+    assert G.number_of_gray_pixels(0.1, 120, 160) == 19  # floor(19.2)
+    assert G.number_of_gray_pixels(1.0, 100, 100) == 100
+    assert G.number_of_gray_pixels(100.0, 3, 4) == 12
+    assert G.number_of_gray_pixels(0.5, 10, 10) == 1  # floor(0.5) = 0: at least one pixel
+    assert G.number_of_gray_pixels(2.5, 4, 10) == 1  # exactly 1.0
+    v = np.array([[0.3, 0.1], [0.2, 0.4]])
+    assert [G.grayest_threshold(v, k) for k in (1, 2, 3, 4)] == [0.1, 0.2, 0.3, 0.4]
+    assert G.grayest_threshold(v, 0) == 0.1 and G.grayest_threshold(v, 9) == 0.4  # clamped to 1..size

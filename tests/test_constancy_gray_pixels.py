@@ -402,13 +402,19 @@ def test_angular_grayness_fast_and_reference_order_paths_are_the_written_out_map
     img = _shaded_pair(40, 60) + rng("gp:angular").uniform(0.0, 0.05, (40, 60, 3))
     img[5:20, 35:55] = 0.4  # flat: every derivative 0 there, the map's largest angle
     img[30:34, 5:9, 1] = 0.0  # black in one channel: log(eps)
+    # constant in some channels only (their derivative is ~0 there): not flat, unless all three are
+    for chans, (y, x) in (((0,), (22, 2)), ((2,), (22, 14)), ((1, 2), (22, 26)), ((0, 2), (28, 40))):
+        for c in chans:
+            img[y : y + 9, x : x + 9, c] = 0.3
     planes = G.gray_pixel_planes(img)
     raw, flat, want = _angular_map_by_hand(planes)
     assert flat.any() and not flat.all()
+    assert not flat[22:37, 2:49].any()  # the partly constant blocks are not flat
     np.testing.assert_allclose(G.angular_grayness(planes), want, rtol=0, atol=1e-12)
     fast, fast_raw = G.angular_grayness(planes, unfiltered=True)
     np.testing.assert_allclose(fast, want, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast_raw[~flat], raw[~flat], rtol=0, atol=1e-9)
+    assert (fast_raw[flat] < 1e-6).all()  # before the replacement: the angle of (eps, eps, eps), 0
     ref = G.ReferenceOrderGrayness(planes)
     rows, cols = np.nonzero(np.ones(planes.shape[1:], bool))
     got_raw, got_flat = ref.raw_angle_at(rows, cols)
@@ -434,3 +440,58 @@ def test_number_of_gray_pixels_and_the_grayest_threshold_by_hand():
     v = np.array([[0.3, 0.1], [0.2, 0.4]])
     assert [G.grayest_threshold(v, k) for k in (1, 2, 3, 4)] == [0.1, 0.2, 0.3, 0.4]
     assert G.grayest_threshold(v, 0) == 0.1 and G.grayest_threshold(v, 9) == 0.4  # clamped to 1..size
+
+
+def _box7_by_hand(a):
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    return sliding_window_view(np.pad(a, 3, mode="wrap"), (7, 7)).mean(axis=(-2, -1))
+
+
+def _derivgauss_sq_by_hand(a, sigma):
+    k = _reference_kernel(sigma)
+    p = np.pad(a, k.shape[0] // 2, mode="edge")
+    return _conv2_valid_octave_order(p, k) ** 2 + _conv2_valid_octave_order(p, k.T) ** 2
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.0])
+def test_log_chroma_grayness_written_out(sigma):
+    """GPconstancy_GI.m's map from its definition: the 7x7 circular mean of each channel (exact zeros ->
+    eps), GI = sqrt(|d log(r / s)|^2 + |d log(b / s)|^2) with s = r + g + b, and `low` = every channel's
+    squared derivative of the filtered image <= delta^2, for the pixels of `need` (the full-image and the
+    pixel-by-pixel paths)."""
+    h, w = 40, 48
+    g = rng("gp:gi-hand")
+    planes = np.stack([np.full((h, w), 0.4), g.uniform(0.2, 0.8, (h, w)), g.uniform(0.2, 0.8, (h, w))])
+    planes[1, :, :24] = 0.5  # green flat on the left half, blue flat on the top half: low on the top left only
+    planes[2, :20, :] = 0.3
+    sm = np.stack([_box7_by_hand(planes[c]) for c in range(3)])
+    s = sm.sum(axis=0)
+    gi_want = np.sqrt(_derivgauss_sq_by_hand(np.log(sm[0] / s), sigma) + _derivgauss_sq_by_hand(np.log(sm[2] / s), sigma))
+    delta = 1e-9
+    low_want = np.all([_derivgauss_sq_by_hand(sm[c], sigma) <= delta**2 for c in range(3)], axis=0)
+    assert low_want.any() and not low_want[:, 30:].any() and not low_want[26:, :].any()
+    gi, low, zero = G.log_chroma_grayness(planes, sigma, delta=delta)
+    np.testing.assert_allclose(gi, gi_want, rtol=1e-9, atol=1e-13)
+    np.testing.assert_array_equal(low, low_want)
+    assert not zero.any()
+    few = np.zeros((h, w), bool)
+    few[::5, ::4] = True  # under 1/8 of the pixels: the later channels are tested pixel by pixel
+    np.testing.assert_array_equal(G.log_chroma_grayness(planes, sigma, delta=delta, need=few)[1], low_want & few)
+    # green and blue flat only in a small square (under 1/8 of the pixels): blue is tested pixel by pixel
+    corner = planes.copy()
+    corner[1:] = g.uniform(0.2, 0.8, (2, h, w))
+    corner[1:, 4:24, 4:24] = 0.5
+    sm = np.stack([_box7_by_hand(corner[c]) for c in range(3)])
+    low_want = np.all([_derivgauss_sq_by_hand(sm[c], sigma) <= delta**2 for c in range(3)], axis=0)
+    assert low_want.any()
+    np.testing.assert_array_equal(G.log_chroma_grayness(corner, sigma, delta=delta)[1], low_want)
+
+
+def test_derivgauss_kernel_widths_at_the_ends_of_its_search():
+    """DerivGauss.m searches the half-width in 1..50: the largest whose Gaussian factor exceeds 1e-6, 1
+    when none does (tiny sigma), 50 at most (large sigma)."""
+    assert G.derivative_kernels(0.5)[0].size == 5
+    assert G.derivative_kernels(0.1)[0].size == 3 and G.derivative_kernels(0.1)[1].size == 3
+    assert G.derivative_kernels(10.0)[0].size == 101 and G.derivative_kernels(40.0)[1].size == 101
+    assert G.derivative_kernels(2.0)[0].size == 2 * 10 + 1  # exp(-100 / 8) = 3.7e-6 > 1e-6 > exp(-121 / 8)

@@ -497,6 +497,72 @@ EQUIVALENT.update({
     **{f"{_D}second_order_magnitude__mutmut_{k}": ("np.sqrt(gxx, ", _NEWARR) for k in (61, 63)},
 })
 
+_GR = "ccnord_usd.constancy.methods._grayness.x_"
+_GRO = "ccnord_usd.constancy.methods._grayness.x\u01c1ReferenceOrderGrayness\u01c1"
+_SCRATCH = ("only scratch memory (out= / work= / a new array instead of in place): the same values are computed "
+            "into other arrays")
+_F64 = "the planes are float64 already (gray_pixel_planes): the same array and values"
+_SQ = "only squared responses (ax^2 + ay^2) are used: the sign of the derivative kernel or of the sum cannot show"
+_DEFAULT_SIGMA = "every caller passes sigma (0.5, DerivGauss's): the default is never used"
+EQUIVALENT.update({
+    **{f"{_GR}_angle_from_magnitudes__mutmut_{k}": ("<= EPS", "a derivative magnitude exactly equal to eps (2^-52): "
+       "no such value arises from the sums of kernel products here") for k in (5, 7, 9)},
+    **{f"{_GR}angular_grayness__mutmut_{k}": ("<= EPS", "a derivative magnitude exactly equal to eps (2^-52): no such "
+       "value arises from the sums of kernel products here") for k in (26, 28, 30)},
+    **{f"{_GR}_angle_from_magnitudes__mutmut_{k}": ("np.clip(cosang, ", "the cosine of two non-negative vectors is "
+       ">= 0: the lower clip bound (-1, -2 or none) never acts") for k in (44, 52)},
+    **{f"{_GR}angular_grayness__mutmut_{k}": ("work", _SCRATCH) for k in (8, 17, 21)},
+    f"{_GR}angular_grayness__mutmut_19": ("logs[c], out=m[c]", "every caller uses angular_grayness's default sigma "
+                                          "0.5, which is also derivative_magnitude's default"),
+    **{f"{_GR}angular_grayness__mutmut_{k}": ("np.arccos(cosang, ", _SCRATCH) for k in (74, 76)},
+    f"{_GR}angular_grayness__mutmut_81": ("(unfiltered) or True", "the filtered path then returns angle from a copy "
+                                          "it does not use: the same map"),
+    **{f"{_GR}box7__mutmut_{k}": ("h >= 3 and wd >= 3" if k < 26 else "wd >", "at 3 rows (columns) the manual wrap "
+       "padding and numpy's wrap padding give the same padded products") for k in (24, 25, 26, 27)},
+    **{f"{_GR}box7__mutmut_{k}": ("np.asarray(a, ", _F64 + " (the tiny-image path)") for k in (67, 69)},
+    f"{_GR}box7__mutmut_83": ("range(0, h, )", "bands of one row start (each still up to BOX7_BAND rows long): the "
+                              "overlaps are written again with the same sums, only slower"),
+    **{f"{_GR}box7__mutmut_{k}": ("7 +", "a slice one element longer that numpy clips at the array's end, or one "
+                                  "extra row summed and not used: the same output") for k in (93, 113, 140)},
+    **{f"{_GR}derivative_kernels__mutmut_{k}": ("arange(", "float64 either way / a start of 0 or 2 instead of 1 "
+       "changes no largest width (0 and 1 always pass the die-off test when 2 does; none passing gives 1 anyway)")
+       for k in (12, 13, 15, 16, 37, 40)},
+    f"{_GR}derivative_kernels__mutmut_26": (">= GAUSSIAN_DIE_OFF", "exp(-p^2 / (2 sigma^2)) exactly equal to 1e-6 "
+                                            "for an integer p: no sigma used here gives it"),
+    f"{_GR}derivative_kernels__mutmut_53": ("return +x", _SQ),
+    f"{_GR}reference_kernel__mutmut_32": ("return +x", _SQ),
+    f"{_GR}derivative_magnitude__mutmut_1": ("sigma: float = 1.5", _DEFAULT_SIGMA),
+    **{f"{_GR}derivative_magnitude__mutmut_{k}": ("np.asarray(channel, ", _F64) for k in (7, 9)},
+    f"{_GR}derivative_magnitude__mutmut_17": ("or True", _SCRATCH),
+    **{f"{_GR}derivative_magnitude__mutmut_{k}": ("output=", "convolve1d's default axis is -1, axis 1 of a 2-D array")
+       for k in (41, 54)},
+    **{f"{_GR}derivative_magnitude__mutmut_{k}": ("np.sqrt(ax, ", _SCRATCH) for k in (90, 92)},
+    **{f"{_GR}log_chroma_grayness__mutmut_{k}": ("dtype", _F64) for k in (5, 7)},
+    **{f"{_GR}log_chroma_grayness__mutmut_{k}": ("None", _SCRATCH) for k in (27, 31, 42, 43, 47, 48, 70, 71, 75, 76,
+                                                                           97, 100, 107, 108, 111, 112, 131, 133)},
+    **{f"{_GR}log_chroma_grayness__mutmut_{k}": ("low.size", "the full filter and the pixel-by-pixel sums give the "
+       "same low-contrast mask (tested): the 1/8 threshold only chooses the faster path") for k in (62, 63, 64)},
+    **{f"{_GR}log_planes__mutmut_{k}": ("logs = np.array(planes", _F64 + "; np.array copies by default")
+       for k in (3, 6, 7)},
+    **{f"{_GR}log_planes__mutmut_{k}": ("np.log(logs, ", _SCRATCH) for k in (13, 15)},
+    f"{_GR}reference_kernel__mutmut_1": ("sigma: float = 1.5", "every caller passes sigma"),
+    f"{_GR}reference_kernel__mutmut_5": ("[1].size", "both factors of the separable kernel have the same length"),
+    f"{_GR}reference_kernel__mutmut_22": ("w + 2.0", "the extra kernel column (x = w + 1) is never read: the sums "
+                                          "index the first 2 w + 1 rows and columns"),
+    f"{_GRO}__init____mutmut_6": ("shape[1] // 2", "the kernel is square"),
+    **{f"{_GRO}__init____mutmut_{k}": ("self.flat_value = ", "every caller sets flat_value before asking for angles")
+       for k in (46, 47)},
+    **{f"{_GRO}filtered_at__mutmut_{k}": ("np.asarray(", "the pixel indices come from np.nonzero (intp already)")
+       for k in (4, 6, 9, 11)},
+    **{f"{_GRO}filtered_at__mutmut_{k}": ("range(8)", "an eighth offset only marks more pixels to compute; the sum "
+                                          "loops read the first seven") for k in (19, 26)},
+    **{f"{_GRO}filtered_at__mutmut_{k}": ("need = np.zeros(h * w", "a float 0/1 array instead of bool: flatnonzero "
+                                          "gives the same pixels") for k in (29, 31)},
+    f"{_GRO}raw_angle_at__mutmut_11": ("np.empty((4,", "the fourth row is never read (m[0..2] only; eps replacement "
+                                       "on it changes nothing)"),
+    **{f"{_GRO}raw_angle_at__mutmut_{k}": ("-= b * nb", _SQ) for k in (30, 35)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

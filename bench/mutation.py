@@ -563,6 +563,13 @@ EQUIVALENT.update({
     **{f"{_GRO}raw_angle_at__mutmut_{k}": ("-= b * nb", _SQ) for k in (30, 35)},
 })
 
+_GI = "ccnord_usd.constancy.methods.grayness_index.x_grayness_index__mutmut_"
+EQUIVALENT.update({
+    **{f"{_GI}{k}": ("need=", "need only limits which pixels' low-contrast status is computed; the excluded ones "
+                     "are excluded whatever it says") for k in (33, 36)},
+    f"{_GI}45": ("excluded[:] = None", "None stored into a bool array is False"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

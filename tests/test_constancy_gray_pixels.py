@@ -495,3 +495,66 @@ def test_derivgauss_kernel_widths_at_the_ends_of_its_search():
     assert G.derivative_kernels(0.1)[0].size == 3 and G.derivative_kernels(0.1)[1].size == 3
     assert G.derivative_kernels(10.0)[0].size == 101 and G.derivative_kernels(40.0)[1].size == 101
     assert G.derivative_kernels(2.0)[0].size == 2 * 10 + 1  # exp(-100 / 8) = 3.7e-6 > 1e-6 > exp(-121 / 8)
+
+
+def _tinted_blue_and_gray_patch(h=100, w=100, patch=(38, 62, 38, 62)):
+    """A shaded scene under a blue light with a red log-chroma gradient of 3e-9 per pixel (nearly gray) and
+    one exactly gray 24x24 patch under LIGHT: its 8x8 core (less 3 + 2 + 3 pixels each side for the 7x7
+    filter, the 5x5 derivative and the 7x7 filter of the map) is the grayest."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    shade = 0.3 + 0.4 * (xx + yy) / (h + w)
+    img = shade[..., None] * np.array([0.3, 0.5, 0.9])
+    img[..., 0] *= 1.0 + 3e-9 * xx
+    y0, y1, x0, x1 = patch
+    img[y0:y1, x0:x1] = shade[y0:y1, x0:x1, None] * 0.8 * LIGHT
+    return img
+
+
+def test_grayness_index_averages_its_default_0_1_percent():
+    """100 x 100 pixels: N = 10 at the default 0.1 %, all inside the gray patch's 64 core pixels; at
+    1.1 % (110) the nearly gray blue surround joins."""
+    img = _tinted_blue_and_gray_patch()
+    assert angle_deg(M.grayness_index(img), LIGHT) < 1e-5
+    assert angle_deg(M.grayness_index(img, npre_percent=1.1), LIGHT) > 1.0
+
+
+def test_grayness_index_levels_remove_pixels_at_the_level_like_a_mask():
+    """Pixels whose largest channel equals the saturation level, or whose channel sum equals the dark
+    level (dyadic values: exact sums), are removed exactly as a user mask removing them would."""
+    g = rng("gp:levels")
+    img = g.uniform(0.2, 0.8, (40, 50, 3))
+    img[:, :25, 0] = 0.95  # the largest channel is exactly the saturation level
+    sat = img.max(axis=2) >= 0.95
+    np.testing.assert_array_equal(M.grayness_index(img), M.grayness_index(img, ~sat, saturation_level=None))
+    assert angle_deg(M.grayness_index(img), M.grayness_index(img, saturation_level=None)) > 0.05
+    t = np.arange(25)[None, :] / 16384.0  # a smooth dyadic ramp: far grayer than the random left half
+    dark = img.copy()
+    dark[:, 25:, 0] = 1 / 64 + t
+    dark[:, 25:, 1] = 1 / 64 - t
+    dark[:, 25:, 2] = 1 / 128  # every sum exactly 5/128
+    level = 5 / 128
+    s = dark[..., 0] + dark[..., 1] + dark[..., 2]
+    assert (s[:, 25:] == level).all()
+    kw = {"saturation_level": None, "delta": 1e-6}  # (the ramp's derivatives, ~3e-5, are above this delta)
+    got = M.grayness_index(dark, dark_level=level, **kw)
+    np.testing.assert_array_equal(got, M.grayness_index(dark, s > level, dark_level=-1.0, **kw))
+    assert angle_deg(got, M.grayness_index(dark, dark_level=-1.0, **kw)) > 0.05
+
+
+def test_grayness_index_with_every_pixel_masked_ranks_every_pixel():
+    """Every pixel at or above the saturation level: the documented fallback ranks them all (the gray patch
+    still wins), instead of averaging everything."""
+    img = _tinted_blue_and_gray_patch()
+    img = img * (0.96 / img.max(axis=2).min())  # an exposure that puts every pixel's largest channel >= 0.96
+    assert (img.max(axis=2) >= 0.95).all()
+    assert angle_deg(M.grayness_index(img), LIGHT) < 1e-5
+
+
+def test_grayness_index_keeps_candidates_next_to_masked_pixels():
+    """Every other column masked: each candidate's 7x7 window holds masked pixels (at the map's largest
+    value), yet candidates still rank below masked pixels and are chosen; on a gray scene they give LIGHT."""
+    yy, xx = np.mgrid[0:60, 0:80].astype(float)
+    img = (0.3 + 0.4 * (xx + yy) / 140.0)[..., None] * LIGHT
+    mask = np.zeros((60, 80), bool)
+    mask[:, ::2] = True
+    assert angle_deg(M.grayness_index(img, mask), LIGHT) < 1e-6

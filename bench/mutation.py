@@ -459,6 +459,9 @@ EQUIVALENT.update({
     **{f"{_W}{k}": ("xmax = shared(", "the input's maxima are computed again or cached under another key: the same "
                     "values (no other caller uses that key)") for k in (77, 78, 83, 84)},
     f"{_W}85": ("lambda: None", _XMAX),
+    f"{_W}76": ("xmax = None", _XMAX),
+    **{f"{_W}{k}": ("wexp if ", "kappa = 0 then takes the exponent kappa p / 2 = 0: every weight x^0 = 1, as the "
+                    "None branch gives") for k in (258, 259)},
     f"{_W}87": ("max(axis=None)", _LAZY + " (the largest channel's maximum bounds every channel)"),
     f"{_W}94": ("reshape(3, -2)", "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)"),
     f"{_W}173": ("2.0 / top", _UNIFORM + " (|grad|^2 doubled for every pixel and channel)"),

@@ -775,6 +775,20 @@ def test_weighted_gray_edge_saturation_builds_the_corrected_image_once_a_pixel_c
             assert sat.drop(np.array([0.25, 0.5, 0.0]) * inv) is None
 
 
+def test_weighted_gray_edge_saturation_divides_in_float64_also_for_float32_images():
+    """The reference works on a double image: a float32 pixel whose value is the float32 rounding of the
+    divisor d is not at the level after the float64 division (d32 / d != 1), though it would be in float32."""
+    inv = 1.0 / np.sqrt(3.0)
+    ill = np.array([0.7, 0.6, 0.5]) * inv
+    d = np.sqrt(3.0) * ill  # the divisor the second iteration applies
+    arr = np.full((6, 6, 3), 0.2, np.float32)
+    arr[3, 3, 0] = np.float32(d[0])
+    assert float(arr[3, 3, 0]) / d[0] != 1.0 and np.float32(float(arr[3, 3, 0]) / d[0]) == 1.0
+    sat = _wge_saturation(arr)
+    assert sat.drop(np.array([1.0, 1.0, 1.0]) * inv) is None
+    assert sat.drop(ill) is None
+
+
 def test_weighted_gray_edge_without_weighting_is_gray_edge():
     """kappa = 0: every edge weight is 1, so the first iteration is the 1st-order Gray-Edge (same p, sigma,
     border) and the second one sees a white corrected image and stops: the estimate is Gray-Edge's (no pixel
@@ -875,7 +889,7 @@ def _wge_first_iteration_by_hand(img, kappa, p, sigma=2.0):
     return _unit(e)
 
 
-@pytest.mark.parametrize("kappa, p", [(10.0, 5.0), (3.0, 2.0), (10.0, np.inf), (1.5, np.inf)])
+@pytest.mark.parametrize("kappa, p", [(10.0, 5.0), (3.0, 2.0), (1.0, 5.0), (0.5, 2.0), (10.0, np.inf), (1.5, np.inf)])
 def test_weighted_gray_edge_first_iteration_by_hand(kappa, p):
     img = specular_scene(40, 52, purpose="wge-hand") * LIGHT
     got = M.weighted_gray_edge(img, kappa=kappa, p=p, max_iterations=1, saturation_level=None)

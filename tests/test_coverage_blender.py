@@ -119,3 +119,19 @@ def test_the_blender_worker_is_measured_by_coverage(monkeypatch, tmp_path):
     source = WORKER_SCRIPT.read_text().splitlines()
     ready = next(i for i, ln in enumerate(source, 1) if '"ready": True' in ln)
     assert lines and ready in lines
+
+
+def test_passes_refusals(monkeypatch):
+    from render_backends.blender_backend.passes import render_passes
+
+    opts = RenderOptions(resolution=(8, 8), samples=1)
+    with BlenderBackend() as b:
+        with pytest.raises(BackendError, match="blender: no pass 'glossy'"):
+            render_passes(b, EXAMPLE, None, opts, ("depth", "glossy"))
+        monkeypatch.setenv(ENV_VAR, sys.executable)  # a Python without bpy: the worker cannot start
+        with pytest.raises(BackendError) as info:
+            render_passes(b, EXAMPLE, "orange", opts, ("depth",))
+        msg = str(info.value)
+        assert "plane_point_light.usda (variant orange) passes" in msg and "cannot import bpy" in msg and "\n" not in msg
+    with pytest.raises(BackendError, match=r"cannot render .* passes: backend is closed"):
+        render_passes(b, EXAMPLE, None, opts, ("depth",))

@@ -558,3 +558,96 @@ def test_grayness_index_keeps_candidates_next_to_masked_pixels():
     mask = np.zeros((60, 80), bool)
     mask[:, ::2] = True
     assert angle_deg(M.grayness_index(img, mask), LIGHT) < 1e-6
+
+
+def _window_by_hand(points, mean, band):
+    """The reference's window: angle(m, p) * |m - p|^2 < band, the angle from the unit vectors' dot product."""
+    u = points / np.linalg.norm(points, axis=1, keepdims=True)
+    mn = mean / np.linalg.norm(mean)
+    ang = np.arccos(np.minimum(u @ mn, 1.0))
+    return np.flatnonzero(ang * ((points - mean) ** 2).sum(axis=1) < band)
+
+
+def _edge_of_window(mean, band, rng_):
+    """Points just inside and just outside the window of `mean`: at angles t around the largest t* with
+    t* |m|^2 sin^2 t* = band (from below, where |m - p| = |m| sin t is smallest: p the projection of m)."""
+    from scipy.optimize import brentq
+
+    msq = float(mean @ mean)
+    limit = band / msq
+    mn = mean / np.sqrt(msq)
+    ortho = np.cross(mn, [0.0, 0.0, 1.0] if abs(mn[2]) < 0.9 else [1.0, 0.0, 0.0])
+    ortho /= np.linalg.norm(ortho)
+    t_star = brentq(lambda t: t * np.sin(t) ** 2 - limit, 0.0, np.pi / 2) if limit < np.pi / 2 else np.pi / 2
+    pts = []
+    for t in t_star * np.linspace(0.95, 1.05, 41):
+        for stretch in (1.0, 1.0 + 1e-3, 0.999, 3.0):
+            r = np.sqrt(msq) * np.cos(t) * stretch
+            p = r * (np.cos(t) * mn + np.sin(t) * ortho)
+            if (p > 0).all():
+                pts.append(p)
+    pts += list(rng_.uniform(0.0, 1.0, (200, 3)) * max(np.sqrt(msq) * 1.5, 0.5))
+    pts += list(mean * rng_.uniform(0.2, 3.0, (100, 3)))  # around the mean, whatever its length
+    return np.array(pts)
+
+
+def test_mean_shift_window_is_the_reference_test_for_every_mean():
+    """_Window.inside prunes by a cone first (a speed-up); it must select exactly the points that pass the
+    reference's test, for means of any length (long: a narrow cone; tiny: no pruning), near the cone's edge
+    too, and also when asked for means of different lengths one after another (its cache)."""
+    from ccnord_usd.constancy.methods.msgp import _Window
+
+    g = rng("gp:window")
+    band = 0.01 * 0.1
+    for mean in ([0.5, 0.6, 0.62], [0.9, 0.3, 0.2], [0.05, 0.04, 0.06], [0.012, 0.01, 0.011], [1.0, 1.0, 1.0],
+                 [0.3, 0.31, 0.29], [0.0004, 0.0005, 0.0003]):
+        mean = np.array(mean)
+        pts = _edge_of_window(mean, band, g)
+        want = _window_by_hand(pts, mean, band)
+        assert 0 < want.size < len(pts)
+        window = _Window(pts, band)
+        np.testing.assert_array_equal(window.inside(mean), want)
+        for other in (mean * 0.5, mean * 2.0, mean):  # lengths cached one after another
+            np.testing.assert_array_equal(window.inside(other), _window_by_hand(pts, other, band))
+    # one point inside the cone but far outside the window (too long): nothing is inside
+    mean = np.array([0.5, 0.6, 0.62])
+    far = _Window(np.array([[1.5, 1.8, 1.9]]), band)
+    assert _window_by_hand(far.p.T, mean, band).size == 0 and far.inside(mean).size == 0
+
+
+def test_mean_shift_helpers_angle_distance_and_unit():
+    from ccnord_usd.constancy.methods.msgp import _angle, _distance, _unit
+
+    a = np.array([0.6, 0.0, 0.8])
+    b = np.array([0.0, 0.6, 0.8])
+    assert _angle(a, b) == pytest.approx(math.acos(0.64), abs=1e-15)
+    assert _angle(np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])) == pytest.approx(math.pi / 2, abs=1e-15)
+    assert _angle(np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])) == pytest.approx(math.pi, abs=1e-15)
+    assert _angle(a, a * (1 + 1e-16)) == 0.0  # a dot product just above 1: 0, not NaN
+    assert _distance(a, b) == pytest.approx(math.sqrt(0.72) * math.acos(0.64), rel=1e-14)
+    assert _distance(a, a) == 0.0
+    np.testing.assert_allclose(_unit(np.array([3.0, 0.0, 4.0])), [0.6, 0.0, 0.8], atol=1e-15)
+    z = np.zeros(3)
+    out = _unit(z)
+    assert out is not z and not out.any()  # a zero vector stays zero (normc), as a copy
+
+
+def test_msgp_map_masks_after_the_filter_at_the_levels_and_the_user_mask():
+    """masked_gray_pixel_map: the pixels outside the user mask, with largest channel == or > the saturation
+    level, with channel sum == or < the dark level, take the filtered map's largest value; the others keep
+    their filtered values."""
+    from ccnord_usd.constancy.methods.msgp import masked_gray_pixel_map
+
+    g = rng("gp:msgp-mask")
+    planes = g.uniform(0.2, 0.8, (3, 30, 40))
+    planes[:, 2:6, 2:6] = 0.0625  # sum exactly 0.1875
+    planes[0, 10:14, 10:14] = 0.9  # largest channel exactly the level below
+    user = np.ones((30, 40), bool)
+    user[20:, 30:] = False
+    free = G.angular_grayness(planes)
+    got = masked_gray_pixel_map(planes, user, saturation_level=0.9, dark_level=0.1875)
+    removed = ~user | (planes.max(axis=0) >= 0.9) | (planes.sum(axis=0) <= 0.1875)
+    assert removed[2:6, 2:6].all() and removed[10:14, 10:14].all() and removed[20:, 30:].all()
+    np.testing.assert_array_equal(got[removed], free.max())
+    np.testing.assert_array_equal(got[~removed], free[~removed])
+    np.testing.assert_array_equal(masked_gray_pixel_map(planes, saturation_level=None, dark_level=-1.0), free)

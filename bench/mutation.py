@@ -493,6 +493,9 @@ EQUIVALENT.update({
                                             "is axis 1 of a 2-D channel"),
     **{f"{_D}_x_pass__mutmut_{k}": ("return shared(", _CACHE) for k in (19, 25, 26)},
     **{f"{_D}derivative_planes__mutmut_{k}": ("share", _CACHE) for k in (1, 40)},
+    f"{_D}derivative_planes__mutmut_4": ("sigma > 1", "0 < sigma <= 1 then goes through gaussian_derivative per "
+                                         "plane, which applies the same gDer correlations (bit for bit, tested): "
+                                         "only unshared"),
     **{f"{_D}derivative_planes__mutmut_{k}": ("return shared(", _CACHE) for k in (41, 47, 48)},
     **{f"{_D}gaussian_derivative__mutmut_{k}": ("mode=\"nearest\", ", _NEWARR) for k in (23, 28)},
     f"{_D}gaussian_derivative__mutmut_53": ("np.array(out, )", "np.array copies by default"),

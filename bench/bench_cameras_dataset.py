@@ -1,6 +1,6 @@
 """Generated scenes with measured texel spectra through several cameras: the dataset route end to end.
 
-``ccnord generate`` (``--scenes``, ``--seed``, ``--resolution``), the RGB canonical render with the albedo and
+``ccnord generate`` (``--scenes``, ``--seed``, ``--resolution``, ``--generator-version``, default 0.3.0), the RGB canonical render with the albedo and
 shading passes (``ccnord render --passes albedo,shading --variants canonical``), then for every camera
 ``ccnord render --spectral --camera NAME`` (reusing those passes) and ``ccnord benchmark --camera NAME`` with
 the benchmark's methods (its learned baselines are trained and tested on the same camera, 5-fold by scene).
@@ -54,6 +54,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--seed", type=int, default=15)
+    ap.add_argument("--generator-version", default="0.3.0", help="scene generator version (pinned: the numbers stay reproducible)")
     ap.add_argument("--resolution", default="200x138")
     ap.add_argument("--cameras", default="nikon-5100,sigma-sdmerill,cie1931-rec709")
     ap.add_argument("--methods", default=None, help="benchmark methods (default: all built-in)")
@@ -66,10 +67,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-cameras-dataset-") as tmp:
         d = args.dataset or Path(tmp) / "ds"
         if not (d / "manifest.json").is_file():
-            generate_dataset(d, spec_from_recipe(args.seed, args.scenes, resolution=(w, h)), quiet=True)
+            generate_dataset(d, spec_from_recipe(args.seed, args.scenes, resolution=(w, h), generator_version=args.generator_version), quiet=True)
         t0 = time.perf_counter()
         render_dataset(d, variants="canonical", workers=1, quiet=True, passes="albedo,shading")
-        out: dict = {"scenes": args.scenes, "seed": args.seed, "resolution": [w, h],
+        out: dict = {"scenes": args.scenes, "seed": args.seed, "generator_version": args.generator_version, "resolution": [w, h],
                      "rgb_canonical_and_passes_s": round(time.perf_counter() - t0, 2), "cameras": {}}
         ranks = {}
         for cam in cameras:
@@ -86,7 +87,7 @@ def main(argv=None) -> int:
             out["cameras"][cam] = {
                 "images": images, "render_wall_s_per_image": round(wall / max(images, 1), 3),
                 "render_cpu_s_per_image": round(cpu / max(images, 1), 3), "passes_reused": summary.passes_reused,
-                "outside_texels": summary.outside_texels, "ground_truth_spread_deg": round(_spread_deg(truths), 2),
+                "outside_texels": summary.outside_texels, "max_outside_distance": round(summary.max_outside_distance, 5), "ground_truth_spread_deg": round(_spread_deg(truths), 2),
                 "recovery_mean_median_worst25": table,
             }
             ranks[cam] = table

@@ -4,7 +4,7 @@
 (:func:`ccnord_usd.spectral.decompose.decompose_albedo`) and relights every variant from it
 (:func:`ccnord_usd.spectral.relight.relight_palette`, K = 4 entries per pixel).  This bench, single-threaded:
 
-* generates one scene (``--seed``, generator default) at ``--resolution`` and renders its canonical image and
+* generates one scene (``--seed``, ``--generator-version``, default 0.3.0) at ``--resolution`` and renders its canonical image and
   albedo/shading passes with VTK (``ccnord render --passes albedo,shading``; not timed);
 * times ``palette_hull`` (once per process: Qhull and the walk grid), ``decompose_albedo`` on the real albedo
   pass and on a worst case (1.35 M distinct random palette mixes, no two texels alike), and
@@ -72,6 +72,7 @@ def main(argv=None) -> int:
     ap.add_argument("--resolution", default="1400x965")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=15)
+    ap.add_argument("--generator-version", default="0.3.0", help="scene generator version (pinned: the numbers stay reproducible)")
     ap.add_argument("--camera", default="nikon-5100")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -80,7 +81,7 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="bench-decompose-") as tmp:
         d = Path(tmp) / "ds"
-        generate_dataset(d, spec_from_recipe(args.seed, 1, resolution=(w, h)), quiet=True)
+        generate_dataset(d, spec_from_recipe(args.seed, 1, resolution=(w, h), generator_version=args.generator_version), quiet=True)
         t0 = time.perf_counter()
         render_dataset(d, variants="canonical", workers=1, quiet=True, passes="albedo,shading")
         render_s = time.perf_counter() - t0
@@ -114,7 +115,7 @@ def main(argv=None) -> int:
     rec = dec.reconstruct(palette.rgb)
     out = {
         "resolution": [w, h],
-        "scene": f"seed {args.seed}, scene 0",
+        "scene": f"seed {args.seed}, scene 0, generator {args.generator_version}",
         "vtk_render_canonical_and_passes_s": round(render_s, 2),
         "palette_hull_s (once per process)": hull_t,
         "decompose_real_albedo_s": real_t,

@@ -508,3 +508,31 @@ def test_render_stage_reports_a_bad_stage_in_one_line(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and "out of range" in lines[0]
     assert not out.exists()
+
+
+def test_variant_selection_refusals_and_the_file_is_never_modified(tmp_path):
+    from render_backends.base import available_backends, get_backend, open_stage_with_variant
+
+    before = EXAMPLE.read_bytes()
+    stage = open_stage_with_variant(EXAMPLE, "orange")
+    assert tuple(stage.GetPrimAtPath("/Scene/Light").GetAttribute("inputs:color").Get()) == pytest.approx((1, 0.6, 0.25))
+    stage.Save()  # even saving: the selection lives in the session layer
+    assert EXAMPLE.read_bytes() == before
+    no_default = _stage(tmp_path / "a", lambda s: s.ClearDefaultPrim())
+    with pytest.raises(ValueError, match="stage has no defaultPrim, cannot select variant 'orange'"):
+        open_stage_with_variant(no_default, "orange")
+    assert open_stage_with_variant(no_default, None)  # no selection asked: fine
+
+    from pxr import Usd, UsdGeom
+
+    plain = Usd.Stage.CreateNew(str(tmp_path / "plain.usda"))  # a default prim without variant sets
+    plain.SetDefaultPrim(UsdGeom.Xform.Define(plain, "/Scene").GetPrim())
+    plain.GetRootLayer().Save()
+    with pytest.raises(ValueError, match=r"no illuminant variant 'orange' \(has 0: \.\.\.\)"):
+        open_stage_with_variant(tmp_path / "plain.usda", "orange")
+    with pytest.raises(ValueError, match=r"no illuminant variant 'blue' \(has 2: canonical, orange\.\.\.\)"):
+        open_stage_with_variant(EXAMPLE, "blue")
+    with pytest.raises(KeyError) as info:
+        get_backend("no-such-backend")
+    assert "unknown backend 'no-such-backend'; registered: " in str(info.value)
+    assert all(name in str(info.value) for name in available_backends())

@@ -18,7 +18,10 @@ Formats
 Every file is written atomically (temporary name, then rename); a rerun skips files that exist
 (resume after an interruption), and ``--force`` rewrites them.  ``OUT/export.json`` records what
 was exported (format, variants, scenes, and the SHA-256 of every file); an export into a folder
-whose ``export.json`` says another format or selection is refused without ``--force``.
+whose ``export.json`` says another format or selection is refused without ``--force``.  The record
+is written before the first image, so the rerun of a failed export resumes it; a folder holding
+only the lock, ``.tmp-`` temporaries and empty folders counts as empty, any other file as a user's
+(refused without ``--force``).
 
 ``--illuminant-map`` (issue 14) also writes each image's per-pixel ground truth (the reader's
 ``illuminant_map``, :mod:`ccnord_usd.render.mixing`) as ``OUT/<scene>/<variant>_illuminant_map.exr``

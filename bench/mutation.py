@@ -49,6 +49,8 @@ REPORT = REPO / "docs" / "mutation.md"
 
 # Each module and its own fast tests (node ids allowed). Keep these in-process and quick: mutmut runs
 # the tests that reached a mutated function once per mutant.
+_REFERENCE = [f"tests/test_constancy_reference.py::test_port_matches_authors_code[{m}-clean]"
+              for m in ("grayness_index", "msgp")]
 _NO_RENDER = ["--deselect", "tests/test_constancy_methods.py::test_every_method_recovers_the_light_of_a_rendered_gray_scene"]
 MODULE_TESTS: dict[str, list[str]] = {
     "ccnord_usd/constancy/metrics.py": ["tests/test_constancy_metrics.py"],
@@ -81,8 +83,10 @@ MODULE_TESTS: dict[str, list[str]] = {
     "ccnord_usd/constancy/methods/_derivatives.py": [
         "tests/test_constancy_methods.py", *_NO_RENDER,
         "tests/test_constancy_shared_work.py::test_derivative_planes_equal_gaussian_derivative_per_channel"],
+    # the gray-pixel ports also against their authors' code (the stored Octave estimates; the clean images,
+    # a few seconds per mutant)
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py",
-                                               *_NO_RENDER]
+                                               *_NO_RENDER, *_REFERENCE]
        for m in ("grayness_index", "msgp", "_grayness")},
     # the shared helpers of every port: the in-process method tests and the shared-work tests that are quick
     "ccnord_usd/constancy/_image.py": ["tests/test_constancy_image.py", "tests/test_constancy_methods.py",

@@ -146,7 +146,7 @@ def _recovery_scene(job: tuple[str, list[tuple[str, str, str, tuple[float, float
 
                 reader = open_dataset(dataset, backend="vtk")
             img = reader[(scene, variant)]["image"]
-        row = {}
+        row: dict = {"scene": scene, "variant": variant}
         for sp in specs:
             t0 = time.perf_counter()
             raw = sp.estimate(img)
@@ -246,6 +246,7 @@ def main() -> int:
     t0 = time.perf_counter()
     errors: dict[str, list[float]] = {m: [] for m in methods}
     seconds: dict[str, list[float]] = {m: [] for m in methods}
+    per_image: list[dict] = []  # --skip-ciede2000: each test image's errors (scene, variant, method -> degrees)
     if args.skip_ciede2000:
         from ccnord_usd.progress import progress
         from ccnord_usd.render.executor import make_executor
@@ -261,6 +262,7 @@ def main() -> int:
                 results[j] = out
         for out in results:
             for row in out or []:
+                per_image.append({"scene": row["scene"], "variant": row["variant"], **{m: row[m] for m in methods}})
                 for m in methods:
                     errors[m].append(row[m])
                     seconds[m].append(row["seconds:" + m])
@@ -355,7 +357,7 @@ def main() -> int:
             "generator_version": generator_version, "commit": commit, "machine": mach,
             "variants_per_scene": args.variants_per_scene, "test_images": len(tests),
             "stats_targets": [t.as_dict() for t in st.targets], "stats_summary": st.summary,
-            "methods": table, "spearman": rho, "timings_s": timings,
+            "methods": table, "spearman": rho, "timings_s": timings, "per_image": per_image,
         }, indent=2))
     if tmp is not None:
         tmp.cleanup()

@@ -12,16 +12,18 @@ old ones stay available, so datasets made by an older version stay reproducible:
            and the composition rules of docs/scenes.md;
 ``0.3.0``  0.2.0's model retuned for issue 11's targets (docs/scene_statistics.md): fine chromatic
            micro-variation in every chromatic texture, fewer smooth uniform objects, near-neutral
-           proportions and lightness, indoor lighting and a higher luminance floor (the default).
+           proportions and lightness, indoor lighting and a higher luminance floor;
+``0.4.0``  0.3.0 with a ``mosaic`` texture kind (fine chips of many hues) and a clip headroom of 0.85
+           (the default; docs/scene_statistics.md).
 """
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 #: Every generator version this package can reproduce, oldest first.
-GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0", "0.3.0")
+GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0", "0.3.0", "0.4.0")
 
 #: The generator version of new datasets.
-GENERATOR_VERSION = "0.3.0"
+GENERATOR_VERSION = "0.4.0"
 
 #: The version that specs written before the field existed (manifests without it) were made by.
 LEGACY_GENERATOR_VERSION = "0.1.0"

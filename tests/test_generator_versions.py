@@ -3,8 +3,9 @@
 ``tests/data/generator_0.1.0_dataset.json`` holds the SHA-256 of every file of a small dataset made by the
 first generator (commit cfb1b21, before generator versions were selectable), and
 ``tests/data/generator_0.2.0_dataset.json`` those of the same dataset made by generator 0.2.0 (commit
-54cfa98, when 0.2.0 was the default).  Today's code, asked for either version, must reproduce each of
-those files exactly; new datasets record the newest version.
+54cfa98, when 0.2.0 was the default), ``tests/data/generator_0.3.0_dataset.json`` by generator 0.3.0
+(commit acfca7c, when 0.3.0 was the default).  Today's code, asked for any of these versions, must
+reproduce each of those files exactly; new datasets record the newest version.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from ccnord_usd.version import GENERATOR_VERSION, GENERATOR_VERSIONS, LEGACY_GEN
 
 GOLDEN = Path(__file__).parent / "data" / "generator_0.1.0_dataset.json"
 GOLDEN_0_2_0 = Path(__file__).parent / "data" / "generator_0.2.0_dataset.json"
+GOLDEN_0_3_0 = Path(__file__).parent / "data" / "generator_0.3.0_dataset.json"
 
 
 def _hashes(root: Path) -> dict[str, str]:
@@ -49,6 +51,17 @@ def test_generator_0_2_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -
     assert rc == 0
     assert _hashes(out) == golden["sha256"]
     assert "0.2.0" in GENERATOR_VERSIONS
+
+
+def test_generator_0_3_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -> None:
+    golden = json.loads(GOLDEN_0_3_0.read_text())
+    cmd = golden["command"]
+    out = tmp_path / "d"
+    rc = main(["generate", str(out), "--scenes", str(cmd["scenes"]), "--seed", str(cmd["seed"]),
+               "--resolution", "{}x{}".format(*cmd["resolution"]), "--generator-version", "0.3.0", "-q"])
+    assert rc == 0
+    assert _hashes(out) == golden["sha256"]
+    assert "0.3.0" in GENERATOR_VERSIONS and GENERATOR_VERSION != "0.3.0"  # no longer the default, still reproduced
 
 
 def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:
@@ -110,3 +123,4 @@ def test_the_default_generator_does_not_depend_on_the_blas_thread_count(tmp_path
     a, b = _hashes(tmp_path / "a"), _hashes(tmp_path / "b")
     assert a == b
     assert a != json.loads(GOLDEN_0_2_0.read_text())["sha256"]  # a new version: new bytes
+    assert a != json.loads(GOLDEN_0_3_0.read_text())["sha256"]

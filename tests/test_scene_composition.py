@@ -16,7 +16,7 @@ from ccnord_usd.scene.meshes import make_cyclorama
 from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.spec import spec_from_recipe
 from ccnord_usd.usd.stage_writer import build_stage_layer
-from ccnord_usd.version import GENERATOR_VERSION
+from ccnord_usd.version import GENERATOR_VERSION, generator_at_least
 
 #: Finer than the generator's grid (64 columns): the check does not just repeat the generator's numbers.
 CHECK_COLUMNS = 96
@@ -55,7 +55,7 @@ def test_no_generated_scene_breaks_the_composition_rules(new_reports) -> None:
     assert np.median(black) <= 0.02 and np.percentile(black, 95) <= 0.10, black  # the issue's targets
     # exposed like a camera: most medians in the issue's 0.10-0.30 (a dark backdrop texture can go below)
     assert np.mean((np.array(medians) >= 0.09) & (np.array(medians) <= 0.31)) >= 0.6, medians
-    if GENERATOR_VERSION == "0.3.0":  # 0.3.0's luminance floor and retexturing (issue 11: p5 >= 0.10 on renders)
+    if generator_at_least(GENERATOR_VERSION, "0.3.0"):  # 0.3.0's luminance floor and retexturing (issue 11: p5 >= 0.10 on renders)
         assert np.percentile(medians, 10) >= 0.10 and np.mean(np.array(medians) >= 0.09) >= 0.9, sorted(medians)[:5]
 
 

@@ -108,7 +108,7 @@ def test_draws_follow_the_neutral_share() -> None:
         refl.draw_albedos(rng, 1, 1.5)
 
 
-@pytest.mark.parametrize("version", ["0.2.0", "0.3.0"])
+@pytest.mark.parametrize("version", ["0.2.0", "0.3.0", "0.4.0"])
 def test_roles_take_near_neutral_textures_in_the_documented_proportions(version: str) -> None:
     pool = AssetPool(spec_from_recipe(5, 1, generator_version=version))
     kind_weights, min_luminance = materials.role_tables(version)
@@ -121,9 +121,11 @@ def test_roles_take_near_neutral_textures_in_the_documented_proportions(version:
         frac = sum(tone == "neutral" for _, tone in picks) / len(picks)
         assert abs(frac - share) < 0.035, (role, frac)
         assert all(kind_weights[role].get(kind, 0.0) > 0.0 for kind, _ in picks)
-        if role == "object":  # 0.3.0: few smooth, uniformly coloured objects (0.2.0: about 4 %)
+        if role == "object":  # 0.3.0 and later: few smooth, uniformly coloured objects (0.2.0: about 4 %)
             uniform = sum(kind == "uniform" for kind, _ in picks) / len(picks)
-            assert (uniform < 0.02) if version == "0.3.0" else (uniform > 0.025), uniform
+            assert (uniform > 0.025) if version == "0.2.0" else (uniform < 0.02), uniform
+        mosaic = sum(kind == "mosaic" for kind, _ in picks) / len(picks)  # 0.4.0's kind, on every role
+        assert (mosaic > 0.03) if version == "0.4.0" else (mosaic == 0.0), (role, mosaic)
         # large surfaces are redrawn (same tone) while too dark: (almost) every pick has the role's least mean luminance
         ids = [materials.pick_texture(rng, pool, role) for _ in range(300)]
         dark = sum(materials.texture_mean_luminance(pool, t) < min_luminance[role] for t in ids)

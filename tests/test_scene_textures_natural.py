@@ -13,7 +13,7 @@ from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.spec import spec_from_recipe
 from ccnord_usd.version import LEGACY_GENERATOR_VERSION
 
-KINDS = tn.NATURAL_TEXTURE_KINDS
+KINDS = tn.NATURAL_TEXTURE_KINDS_0_4_0  # 0.2.0's twelve and 0.4.0's mosaic
 
 
 def _linear(image: np.ndarray) -> np.ndarray:

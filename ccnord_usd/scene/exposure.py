@@ -63,6 +63,9 @@ INTENSITY_STEPS_PER_STOP = 64
 
 #: The clip constraint puts the estimated clip percentile of the largest channel at this level, not at 1.
 CLIP_HEADROOM = 0.87
+#: Generator 0.4.0's clip headroom: 0.87 let one image of 0.3.0's 200-scene bench clip 0.1017 % of its
+#: pixels (docs/scene_statistics.md).
+CLIP_HEADROOM_0_4_0 = 0.85
 #: The median cap is applied at this fraction of the rule's ``median_max`` (the estimate's median is
 #: within a few per cent of the render's; at 1.0 the renders' medians landed up to 0.3 % above it).
 MEDIAN_HEADROOM = 0.97
@@ -461,7 +464,7 @@ class ExposureRule:
     - the ``percentile``-th percentile of canonical luminance is at most ``target`` (the main rule:
       it is reached unless one of the others binds);
     - at most ``clip_fraction`` of the pixels have a channel above 1: the ``100 (1 - clip_fraction)``-th
-      percentile of the largest channel is at most :data:`CLIP_HEADROOM` (below 1: the coarse
+      percentile of the largest channel is at most ``clip_headroom`` (below 1: the coarse
       estimate's error, measured on VTK renders, stays inside it);
     - the median luminance is at most :data:`MEDIAN_HEADROOM` times ``median_max`` (a camera meters for mid-grey: a scene of
       light, evenly lit surfaces is not pushed to a bright median).
@@ -471,6 +474,9 @@ class ExposureRule:
     target: float = 0.8
     clip_fraction: float = 0.001
     median_max: float = 0.3
+    #: The largest channel's limit at the clip percentile (:data:`CLIP_HEADROOM`; generator 0.4.0
+    #: :data:`CLIP_HEADROOM_0_4_0`); not a spec field (fixed by the generator version).
+    clip_headroom: float = CLIP_HEADROOM
 
 
 #: What limited a scene's intensity (:func:`intensity_for_target`'s second result).
@@ -506,7 +512,7 @@ def intensity_for_target(radiance: np.ndarray, rule: ExposureRule, fallback: flo
         limits.append((rule.target / level, "percentile"))
     top = _percentile(rgb.max(axis=1), 100.0 * (1.0 - rule.clip_fraction))
     if top > 0.0:
-        limits.append((CLIP_HEADROOM / top, "clip"))
+        limits.append((rule.clip_headroom / top, "clip"))
     median = _percentile(y, 50.0)
     if median > 0.0:
         limits.append((MEDIAN_HEADROOM * rule.median_max / median, "median"))

@@ -39,7 +39,15 @@ from ccnord_usd.scene.description import (
     SceneDescription,
 )
 from ccnord_usd.scene.composition import MAX_OBJECT_COVERAGE, composition_report
-from ccnord_usd.scene.exposure import ExposureRule, SceneRayCaster, camera_ray_grid, intensity_for_target, scene_meshes
+from ccnord_usd.scene.exposure import (
+    CLIP_HEADROOM,
+    CLIP_HEADROOM_0_4_0,
+    ExposureRule,
+    SceneRayCaster,
+    camera_ray_grid,
+    intensity_for_target,
+    scene_meshes,
+)
 from ccnord_usd.scene.pool import AssetPool, cyclorama_asset_id, room_asset_id, surface_asset_id
 from ccnord_usd.spec import DatasetSpec
 from ccnord_usd.version import LEGACY_GENERATOR_VERSION, generator_at_least
@@ -337,8 +345,11 @@ _TARGET_DROPS = 10
 
 
 def exposure_rule(spec: DatasetSpec) -> ExposureRule:
-    """The exposure rule of a 0.2.0 spec (its ``exposure_*`` fields)."""
-    return ExposureRule(spec.exposure_percentile, spec.exposure_target, spec.exposure_clip_fraction, spec.exposure_median_max)
+    """The exposure rule of a 0.2.0 spec (its ``exposure_*`` fields; generator 0.4.0 with the clip
+    headroom :data:`ccnord_usd.scene.exposure.CLIP_HEADROOM_0_4_0`)."""
+    headroom = CLIP_HEADROOM_0_4_0 if generator_at_least(spec.generator_version, "0.4.0") else CLIP_HEADROOM
+    return ExposureRule(spec.exposure_percentile, spec.exposure_target, spec.exposure_clip_fraction, spec.exposure_median_max,
+                        clip_headroom=headroom)
 
 
 def _compose(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator, layout: _Layout, vertical_aperture: float):

@@ -22,7 +22,7 @@ from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.version import generator_at_least
 
 __all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "ROLE_KIND_WEIGHTS_0_3_0",
-           "ROLE_MIN_LUMINANCE_0_3_0", "role_tables", "pick_texture"]
+           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "role_tables", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -69,9 +69,22 @@ ROLE_KIND_WEIGHTS_0_3_0: dict[str, dict[str, float]] = {
 }
 ROLE_MIN_LUMINANCE_0_3_0: dict[str, float] = {**ROLE_MIN_LUMINANCE, "object": 0.06, "floor": 0.15, "wall": 0.3}
 
+#: Generator 0.4.0: the ``mosaic`` kind (fine chips of many hues) on every role, as often as the
+#: commonest kinds on objects and floors (terrazzo, tiles), less on walls and backdrops.
+ROLE_KIND_WEIGHTS_0_4_0: dict[str, dict[str, float]] = {
+    "object": {**ROLE_KIND_WEIGHTS_0_3_0["object"], "mosaic": 1.5},
+    "closeup_surface": {**ROLE_KIND_WEIGHTS_0_3_0["closeup_surface"], "mosaic": 1.0},
+    "floor": {**ROLE_KIND_WEIGHTS_0_3_0["floor"], "mosaic": 1.5},
+    "wall": {**ROLE_KIND_WEIGHTS_0_3_0["wall"], "mosaic": 0.5},
+}
+
+
 def role_tables(generator_version: str) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
-    """(kind weights per role, least mean luminance per role) of a generator version: 0.3.0 and
-    later :data:`ROLE_KIND_WEIGHTS_0_3_0`, :data:`ROLE_MIN_LUMINANCE_0_3_0`, else 0.2.0's tables."""
+    """(kind weights per role, least mean luminance per role) of a generator version: 0.4.0
+    :data:`ROLE_KIND_WEIGHTS_0_4_0`; 0.3.0 :data:`ROLE_KIND_WEIGHTS_0_3_0`; both with
+    :data:`ROLE_MIN_LUMINANCE_0_3_0`; else 0.2.0's tables."""
+    if generator_at_least(generator_version, "0.4.0"):
+        return ROLE_KIND_WEIGHTS_0_4_0, ROLE_MIN_LUMINANCE_0_3_0
     if generator_at_least(generator_version, "0.3.0"):
         return ROLE_KIND_WEIGHTS_0_3_0, ROLE_MIN_LUMINANCE_0_3_0
     return ROLE_KIND_WEIGHTS, ROLE_MIN_LUMINANCE

@@ -110,6 +110,8 @@ class AssetPool:
         j = int(asset_id[4:])
         if self.spec.generator_version == LEGACY_GENERATOR_VERSION:
             return textures.TEXTURE_KINDS[j % len(textures.TEXTURE_KINDS)], "unknown"
+        if generator_at_least(self.spec.generator_version, "0.4.0"):
+            return textures_natural.texture_plan(j, textures_natural.NATURAL_TEXTURE_KINDS_0_4_0)
         return textures_natural.texture_plan(j)
 
     def _build_mesh(self, asset_id: str) -> meshes.MeshData | dict[str, meshes.MeshData]:

@@ -46,6 +46,7 @@ __all__ = [
     "TONES",
     "CHROMATIC_NEUTRAL_SHARE",
     "LEVELS",
+    "NATURAL_TEXTURE_KINDS_0_4_0",
     "texture_plan",
     "make_natural_texture",
     "gaussian_field",
@@ -59,6 +60,8 @@ NATURAL_TEXTURE_KINDS: tuple[str, ...] = tex0.TEXTURE_KINDS + (
     "stone",
     "paper",
 )
+#: Generator 0.4.0's kinds: 0.2.0's twelve and ``mosaic`` (fine chips of many colours, :func:`_mosaic`).
+NATURAL_TEXTURE_KINDS_0_4_0: tuple[str, ...] = NATURAL_TEXTURE_KINDS + ("mosaic",)
 TONES: tuple[str, ...] = ("neutral", "chromatic")
 
 #: Probability that a colour of a ``"chromatic"`` texture is near-neutral (grey grounds, white
@@ -92,17 +95,22 @@ CHROMA_JITTER_POWER_SLOPE = -2.0
 #: Generator 0.3.0: near-neutral colours uniform in L* (0.2.0: skewed to light greys and whites,
 #: reflectances.NEUTRAL_LIGHTNESS_SKEW): fewer near-white surfaces as an image's brightest pixels.
 NEUTRAL_LIGHTNESS_SKEW_0_3_0 = 1.0
+#: Generator 0.4.0's ``mosaic`` kind: chips per tile side (about 8-21 texels each at 256 px), colours
+#: per texture and the darkest shade factor of a chip.
+MOSAIC_CHIPS_PER_SIDE = (12, 32)
+MOSAIC_COLOURS = (5, 10)
+MOSAIC_SHADE_LOW = 0.75
 
 _WOOD_HUE_DEG = (40.0, 90.0)  # CIELAB hue angle of wood colours (orange-brown to yellow-brown)
 
 
-def texture_plan(index: int) -> tuple[str, str]:
+def texture_plan(index: int, kinds: tuple[str, ...] = NATURAL_TEXTURE_KINDS) -> tuple[str, str]:
     """(kind, tone) of procedural pool texture ``index`` (pure function of the index).
 
-    Kinds cycle through :data:`NATURAL_TEXTURE_KINDS`; ``paper`` is neutral, ``wood`` chromatic,
-    and of every five textures of another kind (by ``index // 12``) two are neutral.
+    Kinds cycle through ``kinds`` (:data:`NATURAL_TEXTURE_KINDS`; generator 0.4.0:
+    :data:`NATURAL_TEXTURE_KINDS_0_4_0`); ``paper`` is neutral, ``wood`` chromatic, and of every
+    five textures of another kind (by ``index // len(kinds)``) two are neutral.
     """
-    kinds = NATURAL_TEXTURE_KINDS
     kind = kinds[index % len(kinds)]
     if kind == "paper":
         return kind, "neutral"
@@ -401,6 +409,48 @@ def _paper(
     return tex0._paint(_levels((1.0 - darkening - k_low) / (1.0 - k_low), LEVELS), _luminance_table(base[None, :], k_low))
 
 
+def _mosaic(
+    rng: np.random.Generator, size: int, source: tex0.ColourSource, palette: refl.Palette, tone: str
+) -> np.ndarray:
+    """Fine chips of many colours (generator 0.4.0): terrazzo, mosaic tiles, granite, confetti prints.
+
+    A Voronoi tessellation of the torus with one seed jittered inside each cell of a ``g x g`` grid
+    (``g`` in :data:`MOSAIC_CHIPS_PER_SIDE`: chips of about ``size / g`` texels, 8-21 at 256 px); each
+    chip takes one of ``n`` colours of ``source`` (``n`` in :data:`MOSAIC_COLOURS`, pairwise apart by at
+    least 0.1 where possible) times a shade factor in [:data:`MOSAIC_SHADE_LOW`, 1] in 8 steps (chips
+    lie at slightly different depths and angles).  Colour edges between varied hues at a fine scale,
+    as in the paper's photographed textures; every texel is a palette colour times a factor <= 1.
+    Tileable: the seeds repeat with the tile.
+    """
+    g = int(rng.integers(MOSAIC_CHIPS_PER_SIDE[0], MOSAIC_CHIPS_PER_SIDE[1] + 1))
+    n = int(rng.integers(MOSAIC_COLOURS[0], MOSAIC_COLOURS[1] + 1))
+    colours = source(rng, n, 0.1)
+    jitter = rng.random((g, g, 2))
+    chip_colour = rng.integers(0, colours.shape[0], size=(g, g))
+    shade_levels = 8
+    chip_shade = rng.integers(0, shade_levels, size=(g, g))
+    coords = (np.arange(size, dtype=np.float64) + 0.5) * (g / size)  # texel centres in cell units
+    cell = np.floor(coords).astype(np.int64)
+    best = np.full((size, size), np.inf)
+    chip_i = np.zeros((size, size), dtype=np.int64)
+    chip_j = np.zeros((size, size), dtype=np.int64)
+    for di in (-1, 0, 1):
+        ni = (cell + di) % g  # (size,) neighbour cell row (wrapped)
+        for dj in (-1, 0, 1):
+            nj = (cell + dj) % g
+            sy = (cell + di)[:, None] + jitter[ni[:, None], nj[None, :], 0]  # seed in unwrapped cell units
+            sx = (cell + dj)[None, :] + jitter[ni[:, None], nj[None, :], 1]
+            d = (coords[:, None] - sy) ** 2 + (coords[None, :] - sx) ** 2
+            closer = d < best  # ties keep the earlier neighbour: deterministic
+            best[closer] = d[closer]
+            chip_i[closer] = np.broadcast_to(ni[:, None], (size, size))[closer]
+            chip_j[closer] = np.broadcast_to(nj[None, :], (size, size))[closer]
+    k = np.linspace(MOSAIC_SHADE_LOW, 1.0, shade_levels)
+    table = (colours[:, None, :] * k[None, :, None]).reshape(-1, 3)
+    index = chip_colour[chip_i, chip_j] * shade_levels + chip_shade[chip_i, chip_j]
+    return tex0._paint(index, table)
+
+
 def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """``image`` (uint8 sRGB) with a fine grain: each linear value x becomes ``k x + (1 - k) g``, k in
     [1 - a, 1] (a in :data:`GRAIN_AMPLITUDE`) following a 1/f field whose spectrum is flat below 8
@@ -459,6 +509,7 @@ _NATURAL_BUILDERS = {
     "fabric": _fabric,
     "stone": _stone,
     "paper": _paper,
+    "mosaic": _mosaic,
 }
 
 
@@ -471,7 +522,7 @@ def make_natural_texture(
     Parameters
     ----------
     kind
-        One of :data:`NATURAL_TEXTURE_KINDS`.
+        One of :data:`NATURAL_TEXTURE_KINDS_0_4_0` (``mosaic``: generator 0.4.0 pools only).
     rng
         The only source of randomness; the same generator state gives identical pixels.
     size
@@ -501,8 +552,8 @@ def make_natural_texture(
     ValueError
         For an unknown kind or tone, or a size below 8.
     """
-    if kind not in NATURAL_TEXTURE_KINDS:
-        raise ValueError(f"unknown texture kind {kind!r}; expected one of {', '.join(NATURAL_TEXTURE_KINDS)}")
+    if kind not in NATURAL_TEXTURE_KINDS_0_4_0:
+        raise ValueError(f"unknown texture kind {kind!r}; expected one of {', '.join(NATURAL_TEXTURE_KINDS_0_4_0)}")
     if tone not in TONES:
         raise ValueError(f"unknown texture tone {tone!r}; expected one of {', '.join(TONES)}")
     if int(size) != size or size < 8:

@@ -651,3 +651,35 @@ def test_msgp_map_masks_after_the_filter_at_the_levels_and_the_user_mask():
     np.testing.assert_array_equal(got[removed], free.max())
     np.testing.assert_array_equal(got[~removed], free[~removed])
     np.testing.assert_array_equal(masked_gray_pixel_map(planes, saturation_level=None, dark_level=-1.0), free)
+
+
+def test_mean_shift_counts_seeds_iterations_and_empty_windows():
+    """Small point sets worked by hand (bandwidth 0.1: window angle * |m - p|^2 < 1e-3, stop when
+    |m' - m| * angle(m', m) < 1e-4, merge below 0.05)."""
+    d = np.array([0.6, 0.0, 0.8])
+    # identical unit points: the first window holds them all and its mean is the seed itself: 1 seed that
+    # stops after 1 iteration, every point in cluster 0 at that direction
+    same = np.tile(d, (5, 1))
+    res = angular_mean_shift(same, np.zeros(5), 0.1)
+    assert (res.seeds, res.iterations, res.empty_windows) == (1, 1, 0)
+    assert (res.labels == 0).all() and len(res.centres) == 1
+    np.testing.assert_allclose(res.centres[0], d, atol=1e-15)
+    # two short points 0.2 rad apart: both in the first window (0.2 * (0.1 * 0.2)^2 = 8e-5), but their unit
+    # mean is 0.9 away from both (0.1 * 0.81 > 1e-3): the second window is empty, the seed ends there
+    e = np.array([0.6 * math.cos(0.2) - 0.8 * math.sin(0.2), 0.0, 0.6 * math.sin(0.2) + 0.8 * math.cos(0.2)])
+    short = 0.1 * np.stack([d, e])
+    res = angular_mean_shift(short, np.array([0.0, 1.0]), 0.1)
+    assert (res.seeds, res.iterations, res.empty_windows) == (1, 2, 1) and (res.labels == 0).all()
+    # at most max_iterations per seed
+    res = angular_mean_shift(short, np.array([0.0, 1.0]), 0.1, max_iterations=1)
+    assert (res.seeds, res.iterations, res.empty_windows) == (1, 1, 0) and (res.labels == 0).all()
+    # the grayest point seeds first even when it is alone: 3 seeds for 2 clusters and one isolated point;
+    # the isolated point is its own cluster
+    a, b = np.array([0.7, 0.5, 0.3]), np.array([0.3, 0.5, 0.8])
+    lone = np.array([0.2, 0.9, 0.1])
+    pts = np.vstack([lone / np.linalg.norm(lone), np.tile(a / np.linalg.norm(a), (4, 1)), np.tile(b / np.linalg.norm(b), (3, 1))])
+    res = angular_mean_shift(pts, np.array([0.0, 1, 1, 1, 1, 2, 2, 2]), 0.1)
+    assert res.seeds == 3 and len(res.centres) == 3
+    assert len(set(res.labels[1:5])) == 1 and len(set(res.labels[5:])) == 1
+    assert len({res.labels[0], res.labels[1], res.labels[5]}) == 3
+    np.testing.assert_allclose(res.centres[res.labels[0]], lone / np.linalg.norm(lone), atol=1e-15)

@@ -1,6 +1,6 @@
 """``ccnord render DIR --spectral --camera``, ``open_dataset(camera=)``, ``benchmark --camera`` (issue 15).
 
-Real generated stages, real VTK renders (48x34), real EXR files, the real CLI.
+Real generated stages, real VTK renders (48x34), real EXR files, the real CLI (in process).
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import shutil
 import numpy as np
 import pytest
 
-from tests.conftest import run_ccnord
 
 VARIANTS = "canonical,cluster_00,cluster_01,offctc_02"
 
@@ -119,8 +118,9 @@ def test_observer_canonical_matches_the_rgb_render(dataset):
         assert np.allclose(xyz[..., 1], y, rtol=2e-3, atol=1e-5)
 
 
-def test_reader_and_benchmark_on_raw_images(dataset, tmp_path):
+def test_reader_and_benchmark_on_raw_images(dataset, capsys):
     from ccnord_usd import open_dataset
+    from ccnord_usd.cli import main
     from ccnord_usd.exr import read_exr
 
     d, _, _ = dataset
@@ -134,9 +134,9 @@ def test_reader_and_benchmark_on_raw_images(dataset, tmp_path):
     assert not np.array_equal(rec["canonical"], rgb["image"])  # raw canonical, not the RGB one
     with pytest.raises(Exception, match="--spectral --camera sigma-sdmerill"):
         open_dataset(d, camera="sigma-sdmerill")
-    r = run_ccnord("benchmark", str(d), "--camera", "nikon-5100", "--methods", "gray_world,shades_of_gray", "--json")
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    capsys.readouterr()
+    assert main(["benchmark", str(d), "--camera", "nikon-5100", "--methods", "gray_world,shades_of_gray", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
     assert out["backend"] == "vtk-spectral-nikon-5100" and out["images"] == 6
     per_image = _rows(d / "reports" / "per_image.csv")
     gw = [p for p in per_image if p["method"] == "gray_world"]
@@ -162,14 +162,14 @@ def test_resume_and_the_same_bytes_without_reuse(dataset):
     assert third.images_written == 1 and victim.read_bytes() == (a / "scene_00000" / "cluster_01.exr").read_bytes()
 
 
-def test_verify_checks_camera_white_responses(dataset):
+def test_verify_checks_camera_white_responses(dataset, capsys):
+    from ccnord_usd.cli import main
     from ccnord_usd.reader import read_entries
     from ccnord_usd.spectral.dataset import check_spectral_rows
     from ccnord_usd.verify import VerifyReport
 
     d, _, _ = dataset
-    r = run_ccnord("verify", str(d))
-    assert r.returncode == 0, r.stdout + r.stderr
+    assert main(["verify", str(d)]) == 0, capsys.readouterr()
     record = json.loads((d / "manifest.json").read_text())["renders"]["vtk-spectral-nikon-5100"]
     entries = read_entries(d, "vtk-spectral-nikon-5100")
     report = VerifyReport()
@@ -192,9 +192,9 @@ def test_csv_camera_and_bad_input(dataset, tmp_path, capsys):
     sens = builtin_camera("sigma-sdmerill").sensitivities * np.array([0.5, 1.0, 0.8])
     csv_path = tmp_path / "my_cam.csv"
     csv_path.write_text("wavelength,r,g,b\n" + "".join(f"{w},{r},{g},{b}\n" for w, (r, g, b) in zip(WAVELENGTHS_NM, sens)))
-    r = run_ccnord("render", str(d), "--spectral", "--camera", str(csv_path), "--variants", "canonical,offctc_02", "--workers", "1", "--json")
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    capsys.readouterr()
+    assert main(["render", str(d), "--spectral", "--camera", str(csv_path), "--variants", "canonical,offctc_02", "--workers", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
     assert out["camera"] == "my_cam" and out["images_written"] == 4 and out["passes_reused"] == 2
     assert (d / "renders" / "vtk-spectral-my_cam" / "scene_00000" / "offctc_02.exr").is_file()
     for args, message in ((("--spectral",), "--spectral needs --camera"),

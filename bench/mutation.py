@@ -53,7 +53,9 @@ _REFERENCE = [f"tests/test_constancy_reference.py::test_port_matches_authors_cod
               for m in ("grayness_index", "msgp")]
 _NO_RENDER = ["--deselect", "tests/test_constancy_methods.py::test_every_method_recovers_the_light_of_a_rendered_gray_scene"]
 MODULE_TESTS: dict[str, list[str]] = {
-    "ccnord_usd/constancy/metrics.py": ["tests/test_constancy_metrics.py"],
+    "ccnord_usd/constancy/metrics.py": [
+        "tests/test_constancy_metrics.py",
+        "tests/test_constancy_shared_work.py::test_counted_pixels_once_per_scene_give_the_same_reference"],
     "ccnord_usd/constancy/statistics.py": ["tests/test_constancy_metrics.py"],
     "ccnord_usd/constancy/ciede2000.py": ["tests/test_constancy_ciede2000.py"],
     "ccnord_usd/render/relight.py": [
@@ -580,6 +582,34 @@ EQUIVALENT.update({
     f"{_GI}45": ("excluded[:] = None", "None stored into a bool array is False"),
 })
 
+# metrics.py re-judged on its run at 0a0f9b1 (the counted-pixel path of issue 9 renumbered its mutants)
+_MT = "ccnord_usd.constancy.metrics.x_"
+EQUIVALENT.update({
+    f"{_MT}_counted_indices__mutmut_5": ("(top > 0) or True", "top = 0: ref_y > 0 then counts nothing and the fallback "
+                                         "right after counts every finite pixel, as the else branch does"),
+    f"{_MT}_counted_indices__mutmut_9": ("top >= 0", "top = 0: ref_y > 0 then counts nothing and the fallback right "
+                                         "after counts every finite pixel, as the else branch does"),
+    f"{_MT}_counted_indices__mutmut_7": ("ref_y >= LUMINANCE_FLOOR", "a pixel whose Rec.709 luminance is exactly 1e-3 "
+                                         "of the brightest one: no such equality in float64 sums of the scenes here"),
+    f"{_MT}_counted_indices__mutmut_12": ("counted = None", "unreachable: with top > 0 the brightest pixel always exceeds "
+                                          "1e-3 of top"),
+    f"{_MT}_reference_from_counted__mutmut_22": ("y >= 0", "y = 0 with target_y > 0 means black counted test pixels: "
+                                                 "every correction of them is unscaled (y = 0 in _correction_matrix)"),
+    **{f"{_MT}delta_e_from_reference__mutmut_{k}": ("reference_chroma=", "the chroma is only a cache: without it "
+       "mean_delta_e_rgb computes the same chroma of the same Lab") for k in (13, 18)},
+    f"{_MT}_scaled_estimate__mutmut_35": ("np.where(zero, 2.0, m)", "the zero rows' quotient is replaced by 1.0 right "
+                                          "after (the outer np.where): the divisor there is never used"),
+    **{f"{_MT}reproduction_angular_error__mutmut_{k}": ("w = w ", "a positive factor per row (its max, or the global "
+       "max): the angle to (1, 1, 1) is scale-free, and w <= 1e6 (floored estimate) cannot overflow")
+       for k in (8, 9, 11)},
+    **{f"{_MT}von_kries_correct__mutmut_{k}": ("np.asarray(image, ", "the image is divided by the float64 floored "
+       "estimate right after: any input dtype is promoted to float64 at the same values") for k in (3, 5)},
+    **{f"{_MT}reference_for__mutmut_{k}": ("reshape(-2, 3)", "numpy 2.4 reads any negative reshape size as 'infer' "
+       "(same as -1)") for k in (55, 68)},
+    **{f"{_MT}reference_for__mutmut_{k}": ("np.where(finite[:, None]", _FILL) for k in (92, 96, 102, 106)},
+    f"{_MT}reference_for__mutmut_115": ("astype(None)", "astype(None) is astype(float64)"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 
@@ -821,8 +851,13 @@ def write_report(results: dict[str, dict]) -> None:
 
 
 def _coverage_section() -> list[str]:
-    cov = REPO / "docs" / "mutation-coverage.md"
-    return ["", cov.read_text(encoding="utf-8").rstrip()] if cov.exists() else []
+    """The hand-written parts appended to the report: notes on the runs, then branch coverage."""
+    out: list[str] = []
+    for name in ("mutation-notes.md", "mutation-coverage.md"):
+        part = REPO / "docs" / name
+        if part.exists():
+            out += ["", part.read_text(encoding="utf-8").rstrip()]
+    return out
 
 
 def _mutmut_version() -> str:

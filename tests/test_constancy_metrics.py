@@ -401,3 +401,41 @@ def test_delta_e_without_a_canonical_is_the_plain_formula_over_the_lit_pixels():
     assert ref.idx.tolist() == list(range(10, dark.shape[1]))
     t = truth / truth.max()
     assert ref.target_y == pytest.approx(float(rec709_luminance(dark[0, 10:] / t).mean()), rel=1e-12)
+
+
+# --- the counted-pixel path of reference_for (issue 16: mutation run of metrics.py) ---
+
+
+def test_reference_for_with_counted_pixels_checks_its_input_and_needs_its_canonical():
+    """counted= (counted_pixels of the canonical, once per scene) gives the same reference; it is only used
+    together with that canonical; a test image of another shape, or NaN at a counted pixel, is refused with a
+    message naming the problem."""
+    from ccnord_usd.constancy.metrics import counted_pixels, delta_e_from_reference, reference_for
+
+    can = under(np.array([1.0, 1.0, 1.0]), mondrian(24, 30, 6, purpose="counted")).astype(np.float32)
+    can[:6, :8] = 0.0  # unlit: not counted
+    img = (can * LIGHT).astype(np.float32)
+    img[12:16, 10:20] = 0.0  # dark in the test image only: counted all the same (the canonical decides)
+    counted = counted_pixels(can)
+    assert counted[0].size == 24 * 30 - 48
+    a, b = reference_for(img, LIGHT, can), reference_for(img, LIGHT, can, counted=counted)
+    for f in ("idx", "lab", "pixels", "channel_mean", "chroma"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert a.target_y == b.target_y and b.dtype == np.float32 and b.chroma.dtype == np.float32
+    for est in (LIGHT, np.array([0.3, 0.5, 0.9])):
+        assert delta_e_from_reference(a, est) == delta_e_from_reference(b, est)
+    # without its canonical the counted pixels are not used: the image's own reference
+    alone = reference_for(img, LIGHT, counted=counted)
+    np.testing.assert_array_equal(alone.idx, reference_for(img, LIGHT).idx)
+    assert alone.idx.size == counted[0].size - 40
+    with pytest.raises(ValueError, match=r"^image shape \(24, 29, 3\) does not match the canonical image's \(24, 30, 3\)$"):
+        reference_for(img[:, :29], LIGHT, can, counted=counted)
+    with pytest.raises(ValueError, match=r"^image shape \(24, 90\) does not match the canonical image's \(24, 30, 3\)$"):
+        reference_for(img.reshape(24, 90), LIGHT, can, counted=counted)
+    bad = img.copy()
+    bad.reshape(-1, 3)[counted[0][3], 1] = np.inf
+    with pytest.raises(ValueError, match=r"^counted pixels given for an image with NaN or Inf$"):
+        reference_for(bad, LIGHT, can, counted=counted)
+    bad = img.copy()
+    bad[0, 0] = np.nan  # not a counted pixel: accepted, the same reference
+    np.testing.assert_array_equal(reference_for(bad, LIGHT, can, counted=counted).lab, b.lab)

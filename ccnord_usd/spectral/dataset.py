@@ -594,7 +594,7 @@ def camera_name_of(camera: str) -> str:
     text = str(camera)
     if text in BUILTIN_CAMERAS:
         return text
-    return Path(text).stem if text.lower().endswith(".csv") else text
+    return Path(text).stem if text.lower().endswith(".csv") or Path(text).is_file() else text  # as load_camera names it
 
 
 def camera_render_folder(root: str | Path, backend: str, camera: str) -> str:

@@ -582,7 +582,7 @@ EQUIVALENT.update({
     f"{_GI}45": ("excluded[:] = None", "None stored into a bool array is False"),
 })
 
-# metrics.py re-judged on its run at 0a0f9b1 (the counted-pixel path of issue 9 renumbered its mutants)
+# metrics.py re-judged on its run at e0d71d5 (the counted-pixel path of issue 9 renumbered its mutants)
 _MT = "ccnord_usd.constancy.metrics.x_"
 EQUIVALENT.update({
     f"{_MT}_counted_indices__mutmut_5": ("(top > 0) or True", "top = 0: ref_y > 0 then counts nothing and the fallback "
@@ -608,6 +608,43 @@ EQUIVALENT.update({
        "(same as -1)") for k in (55, 68)},
     **{f"{_MT}reference_for__mutmut_{k}": ("np.where(finite[:, None]", _FILL) for k in (92, 96, 102, 106)},
     f"{_MT}reference_for__mutmut_115": ("astype(None)", "astype(None) is astype(float64)"),
+})
+
+_MS = "ccnord_usd.constancy.methods.msgp.x_"
+_MSW = "ccnord_usd.constancy.methods.msgp.x\u01c1_Window\u01c1"
+_LOOSER = ("the cone that prunes candidate points is only made wider (or no pruning at all): every point it keeps "
+           "still gets the exact window test, so the window is the same (tested against the test by hand)")
+EQUIVALENT.update({
+    **{f"{_MS}reference_gray_pixel_map__mutmut_{k}": ("logs", "the logarithms are computed again from the same planes "
+       "instead of being shared (angular_grayness ignores its planes when given logs)") for k in (18, 21, 23, 26, 30, 32)},
+    **{f"{_MS}reference_gray_pixel_map__mutmut_{k}": ("r, c = np.nonzero(fast_raw", "the pixels searched for the "
+       "largest raw angle: the top pixel itself is always among them, and a wider set has the same maximum")
+       for k in (37, 39, 40, 45)},
+    f"{_MS}candidate_indices__mutmut_9": ("chosen.size >= k", "with exactly k chosen the thinning step is k // k = 1: "
+                                          "every one is kept either way"),
+    **{f"{_MS}msgp_candidates__mutmut_{k}": ('order="f"', "numpy accepts the lower-case order name: the same "
+                                             "column-major order") for k in (26, 39)},
+    f"{_MS}msgp_candidates__mutmut_2": ("1.95", "msgp always passes its saturation level: the default is never used"),
+    f"{_MS}reference_gray_pixel_map__mutmut_1": ("1.95", "every caller passes the saturation level"),
+    f"{_MSW}_cos_bound__mutmut_6": ("round(mean_sq, 13)", "a finer cache key: more cache misses, each computing the "
+                                    "bound for its own length (the same bound)"),
+    **{f"{_MSW}_cos_bound__mutmut_{k}": ("", _LOOSER) for k in (9, 14, 15, 16, 19, 21, 22, 25, 29, 33, 34, 44, 48, 49,
+                                                                50)},
+    f"{_MSW}_cos_bound__mutmut_10": ("or True", "|m|^2 > 0 always (means are unit vectors or non-zero points): the "
+                                     "condition is always true"),
+    f"{_MSW}_cos_bound__mutmut_12": ("mean_sq >= 0.0", "|m|^2 > 0 always (means are unit vectors or non-zero points)"),
+    f"{_MSW}_cos_bound__mutmut_13": ("mean_sq > 1.0", _LOOSER + " (|m|^2 <= 1: no pruning)"),
+    f"{_MSW}inside__mutmut_23": ("dot > bound", "a point exactly on the cone's bound is far outside the window (the "
+                                 "bound has a 1 % angular margin)"),
+    f"{_MS}angular_mean_shift__mutmut_104": ("* inside.size", "_unit normalises right after: dividing or multiplying "
+                                              "by the count gives the same direction"),
+    **{f"{_MS}angular_mean_shift__mutmut_{k}": (frag, "an exact equality of a float distance with the threshold: "
+       "no such case in float64") for k, frag in ((121, "<= stop"), (133, "<= bandwidth / 2.0"))},
+    f"{_MS}angular_mean_shift__mutmut_137": ("), -2)", "any negative 'no merge' value fails merge >= 0 alike"),
+    **{f"{_MS}angular_mean_shift__mutmut_{k}": ("np.asarray(points, ", "points are float64 already (RGB / max)")
+       for k in (4, 6)},
+    **{f"{_MS}angular_mean_shift__mutmut_{k}": ("np.asarray(greyness, ", "the map values are float64 already")
+       for k in (33, 35)},
 })
 
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")

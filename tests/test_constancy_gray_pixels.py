@@ -683,3 +683,55 @@ def test_mean_shift_counts_seeds_iterations_and_empty_windows():
     assert len(set(res.labels[1:5])) == 1 and len(set(res.labels[5:])) == 1
     assert len({res.labels[0], res.labels[1], res.labels[5]}) == 3
     np.testing.assert_allclose(res.centres[res.labels[0]], lone / np.linalg.norm(lone), atol=1e-15)
+
+
+def _exact_msgp_map(planes, excluded):
+    """MSGP's masked map with every pixel in the reference's summation order (ReferenceOrderGrayness, checked
+    against the written-out map above): flat pixels at the largest raw angle, masked ones at the map's largest
+    value."""
+    ref = G.ReferenceOrderGrayness(planes)
+    h, w = planes.shape[1:]
+    rows, cols = np.nonzero(np.ones((h, w), bool))
+    raw, _ = ref.raw_angle_at(rows, cols)
+    ref.flat_value = float(raw.max())
+    box = ref.filtered_at(rows, cols).reshape(h, w)
+    box[excluded] = box.max()
+    return box
+
+
+@pytest.mark.parametrize("saturated, npre", [(False, 1.0), (False, 90.0), (True, 90.0), (True, 65.0), (True, 5.0)])
+def test_msgp_candidates_are_those_of_the_exact_map(saturated, npre):
+    """Whatever share of pixels is asked for (up to the masked ones, which then tie at the map's largest
+    value) and however much of the image is masked, the candidates and their map values are those of the map
+    computed entirely in the reference's order."""
+    img = fidelity_mondrian()
+    if saturated:
+        img[:, 80:] = 1.0  # half the image masked (saturated), next to gray and flat pixels
+    planes = G.gray_pixel_planes(img)
+    excluded = (planes.max(axis=0) >= 0.95) | (planes.sum(axis=0) <= 8 / 255)
+    cm = _exact_msgp_map(planes, excluded).ravel(order="F")
+    k = G.number_of_gray_pixels(npre, 120, 160)
+    chosen = candidate_indices(cm, k)
+    rgb, grey = msgp_candidates(planes, npre_percent=npre)
+    np.testing.assert_array_equal(grey, cm[chosen])
+    want_rgb = np.stack([planes[c].ravel(order="F")[chosen] for c in range(3)], axis=1)
+    np.testing.assert_array_equal(rgb, want_rgb[(want_rgb != 0).any(axis=1)])
+
+
+def test_msgp_edge_parameters_are_accepted_and_npre_is_passed_on():
+    img = mondrian(48, 64, 8, purpose="msgp-edge") * LIGHT
+    for kw in ({"npre_percent": 100.0}, {"max_iterations": 1}, {"npre_percent": 100.0, "max_iterations": 1}):
+        e = M.msgp(img, **kw)
+        assert e.shape == (3,) and np.isfinite(e).all() and abs(np.linalg.norm(e) - 1) < 1e-12
+    planes = G.gray_pixel_planes(img)
+    for npre in (3.0, 20.0):  # msgp averages the largest cluster of exactly msgp_candidates(npre_percent=npre)
+        rgb, grey = msgp_candidates(planes, npre_percent=npre)
+        res = angular_mean_shift(rgb / rgb.max(), grey, 0.1)
+        big = np.argmax(np.bincount(res.labels))
+        np.testing.assert_allclose(M.msgp(img, npre_percent=npre), _unit_rows(rgb[res.labels == big].mean(axis=0)), atol=1e-12)
+    assert angle_deg(M.msgp(img, npre_percent=20.0), M.msgp(img)) > 0.01
+
+
+def _unit_rows(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)

@@ -647,6 +647,23 @@ EQUIVALENT.update({
        for k in (33, 35)},
 })
 
+_LS = "ccnord_usd.constancy.methods.lsrs.x_"
+_EMPTY = ("the region is then empty (0 rows or columns): _region_stats returns (C, 0) arrays for it, which add no "
+          "block to the concatenation")
+EQUIVALENT.update({
+    f"{_LS}_region_stats__mutmut_2": ("h == 0 and w == 0", "a region with 0 rows or 0 columns reshapes to (C, 0) "
+                                      "sums and maxima as well"),
+    **{f"{_LS}_region_stats__mutmut_{k}": ("reshape(c, -2)", "numpy 2.4 reads any negative reshape size as 'infer' "
+       "(same as -1)") for k in (32, 41)},
+    **{f"{_LS}block_sums_and_maxima__mutmut_{k}": ("", _EMPTY) for k in (16, 24, 26, 34, 36, 45, 46, 47)},
+    f"{_LS}lsrs__mutmut_1": ("patch_size: int = 101", "block_size(100) = block_size(101) = 101 (made odd)"),
+    f"{_LS}lsrs__mutmut_9": ("img.max()) >= 0.0", "a black image then gives zero sums and maxima, so a zero estimate "
+                             "and the same neutral vector from finish(); a negative maximum still returns early"),
+    f"{_LS}lsrs__mutmut_51": ("s <= 2", "block sizes are odd: s <= 2 and s <= 1 both mean s = 1"),
+    **{f"{_LS}lsrs__mutmut_{k}": ("reshape(3, -2)", "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)")
+       for k in (60, 87)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

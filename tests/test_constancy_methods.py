@@ -1068,3 +1068,27 @@ def test_docc_pools_the_centre_surround_response_as_documented():
         got = M.docc(clipped, surround_weight=sw)
         np.testing.assert_allclose(got, M.docc(clipped, by_hand, surround_weight=sw, saturation_level=None), atol=1e-12)
         assert angle_deg(got, M.docc(clipped, surround_weight=sw, saturation_level=None)) > 0.05
+
+
+def test_lsrs_edge_blocks_of_one_row_or_column_and_blocks_as_large_as_the_image():
+    """The reference's tiling (written out in _lsrs_reference) where the edge blocks are 1 pixel thin
+    (31 = 6 x 5 + 1), where the block size equals the shorter side (tiled, not one block), with blocks whose
+    maximum is 0 in a channel (R = 0 there), and where a whole channel is 0 (its estimate 0, not 0/0)."""
+    img = under(LIGHT, mondrian(31, 41, 4, purpose="lsrs-thin")).astype(np.float64)
+    assert angle_deg(lsrs(img, patch_size=5), _lsrs_reference(img, 5)) < 1e-12
+    wide = under(LIGHT, mondrian(25, 60, 4, purpose="lsrs-square")).astype(np.float64)
+    assert angle_deg(lsrs(wide, patch_size=25), _lsrs_reference(wide, 25)) < 1e-12
+    assert angle_deg(lsrs(wide, patch_size=25), _unit(wide.reshape(-1, 3).max(axis=0))) > 0.01  # not one block
+    holes = img.copy()
+    holes[:10, :10, 2] = 0.0  # whole 5x5 blocks black in blue
+    assert angle_deg(lsrs(holes, patch_size=5), _lsrs_reference(holes, 5)) < 1e-12
+    no_blue = img.copy()
+    no_blue[..., 2] = 0.0
+    twin = img.copy()
+    twin[..., 2] = img[..., 0]  # channels are estimated independently: blue as a copy of red
+    r = _lsrs_reference(twin, 5)
+    np.testing.assert_allclose(lsrs(no_blue, patch_size=5), _unit([r[0], r[1], 0.0]), atol=1e-12)
+    # blocks of 1 pixel: Gray World over every pixel, black ones included
+    np.testing.assert_allclose(lsrs(holes, patch_size=1), _unit(holes.reshape(-1, 3).mean(axis=0)), atol=1e-12)
+    # a mask that removes every pixel falls back to every pixel
+    np.testing.assert_allclose(lsrs(img, np.zeros(img.shape[:2], bool), patch_size=5), lsrs(img, patch_size=5), atol=1e-15)

@@ -1092,3 +1092,49 @@ def test_lsrs_edge_blocks_of_one_row_or_column_and_blocks_as_large_as_the_image(
     np.testing.assert_allclose(lsrs(holes, patch_size=1), _unit(holes.reshape(-1, 3).mean(axis=0)), atol=1e-12)
     # a mask that removes every pixel falls back to every pixel
     np.testing.assert_allclose(lsrs(img, np.zeros(img.shape[:2], bool), patch_size=5), lsrs(img, patch_size=5), atol=1e-15)
+
+
+def test_pca_when_the_sampled_threshold_guess_fails_and_on_one_pixel():
+    """The fast selection guesses a threshold from every 16th projection; here the bright pixels are every
+    32nd one (128 of 4096, fewer than the 145 needed), so the guess keeps too few and the selection must fall
+    back to all pixels: the estimate is still the reference's.  One pixel: its own direction."""
+    g = rng_for(0, 0, "tests:pca-sampled")
+    img = g.uniform(0.05, 0.1, (64, 64, 3)) * LIGHT
+    flat = img.reshape(-1, 3)
+    flat[::32] = g.uniform(0.6, 0.9, (128, 3)) * np.array([0.5, 0.8, 1.0])  # distinct, bluish bright pixels
+    assert angle_deg(M.pca(img), _pca_reference(img)) < 1e-9
+    dark = img.copy()
+    dark.reshape(-1, 3)[:] = g.uniform(0.6, 0.9, (4096, 3)) * LIGHT
+    dark.reshape(-1, 3)[::32] = g.uniform(0.01, 0.05, (128, 3)) * np.array([0.5, 0.8, 1.0])  # rare dark ones
+    assert angle_deg(M.pca(dark), _pca_reference(dark)) < 1e-9
+    np.testing.assert_allclose(M.pca(np.array([[[0.2, 0.4, 0.4]]])), _unit([0.2, 0.4, 0.4]), atol=1e-12)
+
+
+@pytest.mark.parametrize("end", ["dark", "bright"])
+def test_pca_a_tie_across_the_selection_boundary_is_broken_in_column_major_order(end):
+    """Ten pixels of one colour whose projection straddles the dark (or bright) selection boundary: which of
+    them are selected is decided by MATLAB's stable sort (column-major order), as in the reference."""
+    g = rng_for(0, 0, "tests:pca-boundary-" + end)
+    base = g.uniform(0.1, 0.9, (20, 20, 3)) * LIGHT
+    n, k = 400, 14  # ceil(400 * 3.5 / 100) dark; 400 - (floor(386) - 1) = 15 bright
+    found = False
+    for rank in range(8, 20):
+        img = base.copy()
+        data = np.transpose(img, (1, 0, 2)).reshape(-1, 3)
+        l = _unit(data.mean(axis=0))
+        order = np.argsort(data @ l, kind="stable")
+        src = order[rank] if end == "dark" else order[-rank]
+        copies = g.choice(np.setdiff1d(np.arange(n), [src]), 9, replace=False)
+        flat = img.transpose(1, 0, 2).reshape(-1, 3).copy()
+        flat[copies] = flat[src]
+        img = flat.reshape(20, 20, 3).transpose(1, 0, 2).copy()
+        data = np.transpose(img, (1, 0, 2)).reshape(-1, 3)
+        proj = data @ _unit(data.mean(axis=0))
+        srt = np.sort(proj)
+        cut = srt[k - 1] if end == "dark" else srt[n - 15]
+        tied = np.flatnonzero(proj == proj[src])
+        if proj[src] == cut and ((proj < cut).sum() + tied.size > k if end == "dark" else (proj > cut).sum() + tied.size > 15):
+            found = True
+            break
+    assert found, "no colour whose copies straddle the boundary"
+    assert angle_deg(M.pca(img), _pca_reference(img)) < 1e-9

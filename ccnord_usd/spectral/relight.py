@@ -13,8 +13,8 @@ Two ways to give ``R_x``:
 
 - palette indices and weights per pixel (``(H, W, K)`` each; a texel that mixes palette entries, as the
   texture generator does): the responses of the ``P`` palette spectra are computed once per (camera, SPD)
-  (:class:`PaletteResponses`, ``P x 31 x 3`` multiply-adds) and each pixel is ``K`` gathers and
-  multiply-adds per channel, in float64, in a fixed order;
+  (:class:`PaletteResponses`, ``P x 31 x 3`` multiply-adds) and each pixel is ``K`` multiply-adds per
+  channel of table rows, in float64, in a fixed order (one compiled loop: a sparse matrix product);
 - spectra per pixel (``(H, W, 31)``): :func:`ccnord_usd.spectral.integrate.camera_response`.
 
 Both return float32 ``(H, W, 3)``; black shading gives 0, NaN shading propagates.  bench/bench_spectral.py
@@ -104,20 +104,23 @@ def relight_palette(shading: np.ndarray, indices: np.ndarray, weights: np.ndarra
     p = responses.responses.shape[0]
     if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= p):
         raise ValueError(f"palette index outside [0, {p})")
-    shade = s.astype(np.float64, copy=False)
-    scaled = [np.multiply(w[..., k], shade, dtype=np.float64) for k in range(idx.shape[2])]  # shading folded in
-    picks = [np.ascontiguousarray(idx[..., k]) for k in range(idx.shape[2])]
-    out = np.empty((*s.shape, 3), dtype=np.float32)
-    for c in range(3):  # one channel at a time: 1-D gathers from the (P,) column are the fast path
-        column = np.ascontiguousarray(responses.responses[:, c])
-        acc = column.take(picks[0])
-        acc *= scaled[0]
-        for k in range(1, len(picks)):  # K gathers, fixed order
-            part = column.take(picks[k])
-            part *= scaled[k]
-            acc += part
-        out[..., c] = acc
-    return out
+    n, k = s.size, idx.shape[2]
+    if k == 0 or n == 0:
+        return np.zeros((*s.shape, 3), dtype=np.float32)
+    # One compiled loop instead of 3 K numpy passes: the (n, P) sparse matrix of K non-zeros per row
+    # (w_k * shading at column idx_k) times the (P, 3) response table.  scipy's CSR product adds each row's
+    # entries to 0 in column order, k = 0 .. K-1, in float64: the same products and the same order of sums as
+    # the former per-channel gathers (bench/bench_spectral.py keeps that version and checks the bits agree;
+    # the one difference: a pixel whose every term is -0.0 or +0.0 is now +0.0, as 0 + (-0.0) = +0.0).
+    data = np.multiply(w, s[..., None], dtype=np.float64).reshape(n * k)  # shading folded into each weight
+    index_dtype = np.int32 if n * k < np.iinfo(np.int32).max else np.int64
+    columns = np.ascontiguousarray(idx, dtype=index_dtype).reshape(n * k)
+    rows = np.arange(0, n * k + 1, k, dtype=index_dtype)
+    from scipy.sparse import csr_array  # imported on first use, like the other heavy modules
+
+    table = np.ascontiguousarray(responses.responses, dtype=np.float64)
+    raw = csr_array((data, columns, rows), shape=(n, p)) @ table
+    return raw.astype(np.float32).reshape(*s.shape, 3)
 
 
 def relight_spectra(shading: np.ndarray, spectra: np.ndarray, sensitivities: np.ndarray, spd: np.ndarray) -> np.ndarray:

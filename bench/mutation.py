@@ -664,6 +664,23 @@ EQUIVALENT.update({
        for k in (60, 87)},
 })
 
+_PC = "ccnord_usd.constancy.methods.pca.x_"
+_GUESS = ("only the sampled threshold guess: whatever threshold it picks, the candidates are used only when at least "
+          "k pass it, and then every one of the k extreme values passes it too (else all pixels are used): the same "
+          "selection")
+EQUIVALENT.update({
+    **{f"{_PC}_candidates__mutmut_{k}": ("", _GUESS) for k in (3, 9, 10, 11, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
+                                                             23, 24, 32, 33, 35, 36, 38, 39, 47, 48, 49, 51)},
+    f"{_PC}_fast_selection__mutmut_4": ("cand = None", "no guess: all pixels are the candidates (the fallback), the "
+                                        "same selection"),
+    f"{_PC}_stable_end__mutmut_2": ("k > n", "k = n then goes through the partition: every value is < or == the "
+                                    "maximum, all n are returned (in another order, which the Gram matrix ignores)"),
+    f"{_PC}_stable_end__mutmut_29": ("tied.size >= need", "tied.size == need: the thinning keeps all of them"),
+    **{f"{_PC}_stable_end__mutmut_{k}": ("np.argsort(key", "the keys are distinct column-major positions: every sort "
+       "gives the same order") for k in (34, 36, 38)},
+    f"{_PC}pca__mutmut_25": ('order=None', "the copy's memory layout only: reshape(3, -1) reads the same logical order"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

@@ -681,6 +681,27 @@ EQUIVALENT.update({
     f"{_PC}pca__mutmut_25": ('order=None', "the copy's memory layout only: reshape(3, -1) reads the same logical order"),
 })
 
+_RG = "ccnord_usd.constancy.methods.msgp.x_reference_gray_pixel_map__mutmut_"
+_WIDER = ("only a wider margin (or more passes) for the pixels recomputed in the reference's order: more of them are "
+          "recomputed, the recomputed values are exact either way (only slower)")
+_NEARTOP = ("the pixels searched for the map's largest value: the top pixel itself is always among them, and a wider "
+            "set has the same maximum")
+EQUIVALENT.update({
+    **{f"{_RG}{k}": ("", _WIDER) for k in (64, 66, 110, 111, 122, 123, 125, 130, 131)},
+    **{f"{_RG}{k}": ("", "the masked pixels' value is then also recomputed when it cannot matter (no masked pixel, or "
+                     "kth far below the top): the masked value stays the map's largest, so no candidate changes")
+       for k in (68, 70, 71, 75, 80)},
+    **{f"{_RG}{k}": ("r, c = np.nonzero(fast", _NEARTOP) for k in (83, 85, 86, 91)},
+    **{f"{_MS}angular_mean_shift__mutmut_{k}": ("np.zeros(n, ", "a float 0/1 (or float count) array instead of bool / "
+       "int64: the same truth values, sums and comparisons") for k in (40, 42, 48, 50, 178, 180)},
+    f"{_MS}angular_mean_shift__mutmut_69": ("old = None", "the loop always runs (max_iterations >= 1) and sets old first"),
+    f"{_MS}angular_mean_shift__mutmut_1": ("max_iterations: int = 1001", "msgp always passes max_iterations"),
+    **{f"{_MSW}_cos_bound__mutmut_{k}": ("1e-9", "the cone keeps a 1 % angular margin: 2e-9 less in its cosine "
+       "changes no point's membership") for k in (38, 46)},
+    f"{_MSW}inside__mutmut_51": ("<= self.band_sq", "an exact equality of angle * |m - p|^2 with the band: no such "
+                                 "case in float64"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

@@ -735,3 +735,24 @@ def test_msgp_edge_parameters_are_accepted_and_npre_is_passed_on():
 def _unit_rows(v):
     v = np.asarray(v, float)
     return v / np.linalg.norm(v)
+
+
+def test_msgp_candidates_levels_at_equality_are_masks():
+    """In the reference-order map too, a pixel whose largest channel equals the saturation level, or whose
+    channel sum equals the dark level, is masked exactly like a user mask removing it."""
+    img = fidelity_mondrian()
+    planes = G.gray_pixel_planes(img).copy() * 0.5 + 0.1  # nothing clipped or dark
+    g = rng("gp:msgp-levels")
+    planes[0, 30:50, 60:90] = 0.625  # red exactly the level, green and blue textured below it
+    planes[1:, 30:50, 60:90] = g.uniform(0.2, 0.6, (2, 20, 30))
+    t = np.arange(30)[None, :] / 16384.0  # dyadic: every sum exactly 5/128
+    planes[0, 60:80, 20:50], planes[1, 60:80, 20:50], planes[2, 60:80, 20:50] = 1 / 64 + t, 1 / 64 - t, 1 / 128
+    for kw, removed in (({"saturation_level": 0.625, "dark_level": -1.0}, planes.max(axis=0) >= 0.625),
+                        ({"saturation_level": None, "dark_level": 5 / 128}, planes.sum(axis=0) <= 5 / 128)):
+        assert removed.sum() == 600
+        got = msgp_candidates(planes, npre_percent=30.0, **kw)
+        want = msgp_candidates(planes, ~removed, npre_percent=30.0, saturation_level=None, dark_level=-1.0)
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)
+        free = msgp_candidates(planes, npre_percent=30.0, saturation_level=None, dark_level=-1.0)
+        assert free[0].shape != got[0].shape or not np.array_equal(free[0], got[0])  # the level matters here

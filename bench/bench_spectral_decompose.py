@@ -8,7 +8,8 @@
   albedo/shading passes with VTK (``ccnord render --passes albedo,shading``; not timed);
 * times ``palette_hull`` (once per process: Qhull and the walk grid), ``decompose_albedo`` on the real albedo
   pass and on a worst case (1.35 M distinct random palette mixes, no two texels alike), and
-  ``relight_palette`` of one variant (K = 4);
+  ``relight_palette`` of one variant (K = 4), interleaved with the former implementation
+  (``bench_spectral._relight_palette_gathers``) on the same input, and the two results compared bit for bit;
 * measures the consistency of the route on that scene: the observer's linear Rec.709 canonical
   (``cie1931-rec709`` under D65) against VTK's RGB canonical render, mean / p95 CIEDE2000 on lit pixels.
 
@@ -39,6 +40,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from bench._machine import write_report  # noqa: E402
+from bench.bench_spectral import _relight_palette_gathers, _time_pair  # noqa: E402
 
 
 def _time(fn, repeats: int, warm: bool = True) -> dict[str, float]:
@@ -105,7 +107,12 @@ def main(argv=None) -> int:
     cam = load_camera(args.camera)
     spd = spd_for_rgb(np.array([1.0, 0.8, 0.5]), "bench")
     resp = palette_responses(cam.sensitivities, spd.values, palette.spectra)
-    relight_t = _time(lambda: relight_palette(shading, dec.indices, dec.weights, resp), args.repeats)
+    pair = _time_pair({"sparse": lambda: relight_palette(shading, dec.indices, dec.weights, resp),
+                       "gathers": lambda: _relight_palette_gathers(shading, dec.indices, dec.weights, resp.responses)},
+                      args.repeats)
+    relight_t = pair["sparse"]
+    new = relight_palette(shading, dec.indices, dec.weights, resp)
+    old = _relight_palette_gathers(shading, dec.indices, dec.weights, resp.responses)
 
     observer = builtin_camera("cie1931-rec709")
     rec709 = relight_palette(shading, dec.indices, dec.weights,
@@ -121,6 +128,9 @@ def main(argv=None) -> int:
         "decompose_real_albedo_s": real_t,
         "decompose_worst_case_s (1.35M distinct random mixes)": worst_t,
         "relight_palette_K4_s (per variant)": relight_t,
+        "relight_palette_K4_former_gathers_s": pair["gathers"],
+        "relight_K4_against_former": {"bit_identical": bool(np.array_equal(new.view(np.uint32), old.view(np.uint32))),
+                                      "equal_values": bool(np.array_equal(new, old))},
         "per_image_first_variant_cpu_median_s": round(real_t["cpu_median_s"] + relight_t["cpu_median_s"], 4),
         "per_image_25_variants_cpu_median_s": round(real_t["cpu_median_s"] / 25 + relight_t["cpu_median_s"], 4),
         "real_albedo": {**dec.summary(), "max_reconstruction_error_inside": float(np.abs(rec - albedo)[~dec.outside].max()),

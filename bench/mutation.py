@@ -702,6 +702,16 @@ EQUIVALENT.update({
                                  "case in float64"),
 })
 
+_DO = "ccnord_usd.constancy.methods.docc.x_docc__mutmut_"
+EQUIVALENT.update({
+    f"{_DO}30": ("img.max()) >= 0.0", "a black image then gives zero responses: the zero estimate and the same neutral "
+                 "vector from finish()"),
+    **{f"{_DO}{k}": ("everything", "every pixel is then taken through do[keep] with keep all True: the same values in "
+                     "the same order") for k in (42, 43, 72)},
+    **{f"{_DO}{k}": ("overwrite=", "do is a temporary of this channel: computing in place or not gives the same "
+                     "values") for k in (68, 71, 74)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

@@ -1140,3 +1140,36 @@ def test_pca_a_tie_across_the_selection_boundary_is_broken_in_column_major_order
             break
     assert found, "no colour whose copies straddle the boundary"
     assert angle_deg(M.pca(img), _pca_reference(img)) < 1e-9
+
+
+def test_docc_defaults_exposures_and_levels():
+    """Defaults sigma 1, surround 3 sigma with weight 1, p 2, saturation level 1.0; an exposure of 4
+    (exact) with the level scaled alike gives the same estimate (no border, the level on the input values)."""
+    img = under(LIGHT, mondrian(40, 52, 6, purpose="docc-defaults")).astype(np.float64) * 1.2
+    img[10:16, 20:30] = 1.3  # clipped at the default level
+    want = M.docc(img, sigma=1.0, surround_ratio=3.0, surround_weight=1.0, p=2.0, saturation_level=1.0)
+    np.testing.assert_array_equal(M.docc(img), want)
+    for kw in ({"sigma": 2.0}, {"surround_ratio": 4.0}, {"p": 3.0}, {"saturation_level": None}):
+        assert angle_deg(M.docc(img, **kw), want) > 1e-3, kw
+    np.testing.assert_allclose(M.docc(img * 4.0, saturation_level=4.0), want, atol=1e-12)
+    np.testing.assert_allclose(M.docc(img * 4.0, saturation_level=None), M.docc(img, saturation_level=None), atol=1e-12)
+    e = M.docc(img, surround_ratio=1.5)  # any ratio above 1
+    assert np.isfinite(e).all() and abs(np.linalg.norm(e) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("p", [1.0, 3.0])
+def test_docc_is_the_pooled_absolute_difference_of_gaussians(p):
+    """The estimate of channel c is the Minkowski p-mean over every pixel (no border) of |G_s * I_c - G_3s * I_c|,
+    Gaussians truncated at 3 of their sigmas with replicated edges: written out here with the surround applied
+    directly at 3 sigma (the port composes it from the centre; the two agree to a few 1e-3 degrees, the truncation)."""
+    from scipy import ndimage as ndi
+
+    img = under(LIGHT, mondrian(48, 60, 5, purpose="docc-dog")).astype(np.float64) * 0.8
+    est = []
+    for c in range(3):
+        centre = ndi.gaussian_filter(img[..., c], 1.0, mode="nearest", truncate=3.0)
+        surround = ndi.gaussian_filter(img[..., c], 3.0, mode="nearest", truncate=3.0)
+        d = np.abs(centre - surround)
+        est.append(np.mean(d**p) ** (1 / p))
+    assert angle_deg(M.docc(img, p=p), _unit(est)) < 0.008  # measured 0.003-0.004 deg (truncation)
+    assert angle_deg(M.docc(img, p=p), M.docc(img, p=p, surround_ratio=3.3)) > 0.02  # the surround's size shows

@@ -6,11 +6,12 @@ Prediction: the white shading render (``mitsuba`` scalar_rgb, all albedos 1, whi
 Reference: ``mitsuba-spectral`` (scalar_spectral) of the spectral stage, bounces 0, ``--samples`` per pixel
 (hero-wavelength sampling noise falls as 1/sqrt(samples)).  Pixels: centres at least one pixel inside a tile
 and lit.  Reports, per light: signed mean relative difference per channel (the bias), the mean relative L1
-difference ``sum_c |ref - pred| / sum_c pred`` (bias plus noise), and times.
+difference ``sum_c |ref - pred| / sum_c pred`` (bias plus noise), the same of the tile means (``ref`` and
+``pred`` averaged over each tile's pixels first: the noise averages out, the bias stays), and times.
 
 Run::
 
-    nice -n 5 .venv/bin/python bench/bench_spectral_mitsuba.py [--samples 1024] [--resolution 72x48] [--json out.json]
+    nice -n 5 .venv/bin/python bench/bench_spectral_mitsuba.py [--samples 1024] [--resolution 72x48] [--lights FL11 ...] [--json out.json]
 """
 
 from __future__ import annotations
@@ -66,8 +67,12 @@ def compare(light: str, samples: int, resolution: tuple[int, int], folder: Path)
     lit = clear & (pred.min(axis=-1) > 1e-4)
     rel = (ref[lit].astype(np.float64) - pred[lit]) / pred[lit]
     l1 = np.abs(ref[lit] - pred[lit]).sum(-1) / pred[lit].sum(-1)
+    tiles = [t for t in range(12) if (lit & (index == t)).any()]
+    ref_t = np.array([ref[lit & (index == t)].astype(np.float64).mean(axis=0) for t in tiles])
+    pred_t = np.array([pred[lit & (index == t)].astype(np.float64).mean(axis=0) for t in tiles])
+    l1_t = np.abs(ref_t - pred_t).sum(-1) / pred_t.sum(-1)
     return {"light": light, "lit_pixels": int(lit.sum()), "signed_mean_relative": [round(float(v), 5) for v in rel.mean(axis=0)],
-            "mean_relative_l1": round(float(l1.mean()), 5), "shading_render_s": round(t1 - t0, 2),
+            "mean_relative_l1": round(float(l1.mean()), 5), "tile_mean_relative_l1": round(float(l1_t.mean()), 5), "shading_render_s": round(t1 - t0, 2),
             "spectral_render_s": round(t2 - t1, 2), "relight_s": round(t3 - t2, 4)}
 
 
@@ -75,12 +80,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--resolution", default="72x48")
+    ap.add_argument("--lights", nargs="+", default=list(LIGHTS), help=f"lights (default: {' '.join(LIGHTS)})")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     res = tuple(int(v) for v in args.resolution.lower().split("x"))
     out = {"samples": args.samples, "resolution": list(res), "results": []}
     with tempfile.TemporaryDirectory() as tmp:
-        for light in LIGHTS:
+        for light in args.lights:
             r = compare(light, args.samples, res, Path(tmp))
             print(json.dumps(r), flush=True)
             out["results"].append(r)

@@ -608,6 +608,10 @@ EQUIVALENT.update({
        "(same as -1)") for k in (55, 68)},
     **{f"{_MT}reference_for__mutmut_{k}": ("np.where(finite[:, None]", _FILL) for k in (92, 96, 102, 106)},
     f"{_MT}reference_for__mutmut_115": ("astype(None)", "astype(None) is astype(float64)"),
+    f"{_MT}reference_for__mutmut_15": ("astype(None)", "astype(None) is astype(float64)"),
+    **{f"{_MT}{f}__mutmut_{k}": ("reshape(-2, 3)", "numpy 2.4 reads any negative reshape size as 'infer' (same as -1)")
+       for f, k in (("reference_for", 21), ("counted_pixels", 16))},
+    **{f"{_MT}counted_pixels__mutmut_{k}": ("np.where(finite[:, None]", _FILL) for k in (30, 34)},
 })
 
 _MS = "ccnord_usd.constancy.methods.msgp.x_"

@@ -439,3 +439,19 @@ def test_reference_for_with_counted_pixels_checks_its_input_and_needs_its_canoni
     bad = img.copy()
     bad[0, 0] = np.nan  # not a counted pixel: accepted, the same reference
     np.testing.assert_array_equal(reference_for(bad, LIGHT, can, counted=counted).lab, b.lab)
+
+
+def test_counted_pixels_refuses_bad_canonicals_naming_the_problem():
+    from ccnord_usd.constancy.metrics import counted_pixels
+
+    with pytest.raises(ValueError, match=r"^expected an \(H, W, 3\) canonical image, got shape \(4, 5\)$"):
+        counted_pixels(np.ones((4, 5)))
+    with pytest.raises(ValueError, match=r"^expected an \(H, W, 3\) canonical image, got shape \(4, 5, 4\)$"):
+        counted_pixels(np.ones((4, 5, 4)))
+    with pytest.raises(ValueError, match=r"^no finite pixels to compare$"):
+        counted_pixels(np.full((2, 3, 3), np.nan))
+    can = np.ones((2, 3, 3))
+    can[0, 0, 1] = np.inf  # not finite: never counted
+    idx, target = counted_pixels(can)
+    np.testing.assert_array_equal(idx, [1, 2, 3, 4, 5])
+    assert target == pytest.approx(1.0, rel=1e-12)  # Rec.709 luminance of white

@@ -90,14 +90,13 @@ MODULE_TESTS: dict[str, list[str]] = {
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py",
                                                *_NO_RENDER, *_REFERENCE]
        for m in ("grayness_index", "msgp", "_grayness")},
-    # the shared helpers of every port: the in-process method tests and the shared-work tests that are quick
-    "ccnord_usd/constancy/_image.py": ["tests/test_constancy_image.py", "tests/test_constancy_methods.py",
-                                       "tests/test_constancy_gray_pixels.py", *_NO_RENDER,
+    # the shared helpers of every port: their own tests and the quick shared-work ones (every method test reaches
+    # these helpers, so with the method tests each mutant costs the whole method suite: ~1 h on 2 loaded cores)
+    "ccnord_usd/constancy/_image.py": ["tests/test_constancy_image.py",
                                        *(f"tests/test_constancy_shared_work.py::test_{t}" for t in (
                                            "parameters_are_part_of_the_key",
                                            "cached_arrays_are_read_only_and_only_for_that_image",
-                                           "a_writeable_image_shares_nothing",
-                                           "derivative_planes_equal_gaussian_derivative_per_channel"))],
+                                           "a_writeable_image_shares_nothing"))],
     # the in-process tests (the CLI ones run in subprocesses, which mutmut's per-test selection cannot see)
     "ccnord_usd/constancy/benchmark.py": [f"tests/test_constancy_benchmark.py::test_{t}" for t in (
         "exact_methods_on_scaled_canonical_images", "learning_baselines_are_cross_fitted_on_cluster_images",

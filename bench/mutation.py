@@ -715,6 +715,13 @@ EQUIVALENT.update({
                      "values") for k in (68, 71, 74)},
 })
 
+_BB = "ccnord_usd.constancy.methods.bb_cc.x_bb_cc__mutmut_"
+EQUIVALENT.update({
+    f"{_BB}18": ("dilate=None", "None is false: no dilation, as dilate=False"),
+    f"{_BB}37": ("2.0 / peak", "a uniform scale of every pixel: the salient test (deviation against k standard "
+                 "deviations) and the chromaticities are scale-free, and the weights all scale alike"),
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

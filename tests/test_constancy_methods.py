@@ -1173,3 +1173,11 @@ def test_docc_is_the_pooled_absolute_difference_of_gaussians(p):
         est.append(np.mean(d**p) ** (1 / p))
     assert angle_deg(M.docc(img, p=p), _unit(est)) < 0.008  # measured 0.003-0.004 deg (truncation)
     assert angle_deg(M.docc(img, p=p), M.docc(img, p=p, surround_ratio=3.3)) > 0.02  # the surround's size shows
+
+
+def test_bb_cc_defaults_are_64_pixel_blocks_and_one_standard_deviation():
+    img = under(LIGHT, mondrian(150, 170, 9, purpose="bbcc-defaults")).astype(np.float64)
+    img[40:44, 100:104] = 1.0
+    want = _bb_cc_by_hand(img, 64, 1.0, img.max(axis=2) < 1.0)
+    np.testing.assert_allclose(M.bb_cc(img), want, atol=1e-12)
+    assert angle_deg(M.bb_cc(img, block_size=65), want) > 1e-4 and angle_deg(M.bb_cc(img, k_std=2.0), want) > 1e-4

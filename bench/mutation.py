@@ -718,6 +718,13 @@ EQUIVALENT.update({
 _BB = "ccnord_usd.constancy.methods.bb_cc.x_bb_cc__mutmut_"
 EQUIVALENT.update({
     f"{_BB}18": ("dilate=None", "None is false: no dilation, as dilate=False"),
+    **{f"{_BB}{k}": ("astype(None)", "astype(None) is astype(float64)") for k in (104, 151, 153)},
+    f"{_BB}114": ("np.maximum(count, 2.0)", "only blocks with one kept pixel change: that pixel is then salient "
+                  "instead of the flat-block fallback taking it, the same pixel either way"),
+    f"{_BB}134": ("dev >= k_std", "equality only in flat blocks (deviation 0 = 0 standard deviations): all their "
+                  "pixels are then salient, which is what the flat-block fallback takes anyway"),
+    f"{_BB}180": ("count >= 0", "a block without kept pixels has block_sum 0 and is skipped by the first test"),
+    f"{_BB}190": ("* weight.sum()", "a positive scalar factor: finish() normalises"),
     f"{_BB}37": ("2.0 / peak", "a uniform scale of every pixel: the salient test (deviation against k standard "
                  "deviations) and the chromaticities are scale-free, and the weights all scale alike"),
 })

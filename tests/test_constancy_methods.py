@@ -1181,3 +1181,25 @@ def test_bb_cc_defaults_are_64_pixel_blocks_and_one_standard_deviation():
     want = _bb_cc_by_hand(img, 64, 1.0, img.max(axis=2) < 1.0)
     np.testing.assert_allclose(M.bb_cc(img), want, atol=1e-12)
     assert angle_deg(M.bb_cc(img, block_size=65), want) > 1e-4 and angle_deg(M.bb_cc(img, k_std=2.0), want) > 1e-4
+
+
+def test_bb_cc_blocks_with_one_salient_or_one_kept_pixel_black_blocks_and_nothing_usable():
+    """Worked cases of the documented steps: a block with one outlier (its only salient pixel: deviation
+    sqrt(N - 1) standard deviations), a block with a single kept pixel, a black block (no light: skipped), and
+    an image whose only lit pixels are clipped (nothing usable: neutral)."""
+    img = np.full((16, 32, 3), 0.2) * LIGHT
+    img[3, 5] = np.array([0.9, 0.2, 0.1])  # the only salient pixel of the left block
+    img[:, 16:] = 0.0  # the right block is black
+    keep = np.ones((16, 32), bool)
+    np.testing.assert_allclose(M.bb_cc(img, block_size=16), _unit([0.9, 0.2, 0.1]), atol=1e-12)
+    np.testing.assert_allclose(M.bb_cc(img, block_size=16), _bb_cc_by_hand(img, 16, 1.0, keep), atol=1e-12)
+    two = np.full((16, 32, 3), 0.2) * LIGHT
+    two[:, 16:] = np.array([0.1, 0.3, 0.6])
+    one = np.ones((16, 32), bool)
+    one[:, 16:] = False
+    one[8, 20] = True  # the right block keeps one pixel: it counts as its block's salient mean
+    np.testing.assert_allclose(M.bb_cc(two, one, block_size=16), _bb_cc_by_hand(two, 16, 1.0, one), atol=1e-12)
+    assert angle_deg(M.bb_cc(two, one, block_size=16), LIGHT) > 1.0
+    clipped = np.zeros((16, 16, 3))
+    clipped[4:6, 4:6] = 1.0
+    np.testing.assert_array_equal(M.bb_cc(clipped), _NEUTRAL)

@@ -681,7 +681,18 @@ EQUIVALENT.update({
     f"{_PC}_stable_end__mutmut_29": ("tied.size >= need", "tied.size == need: the thinning keeps all of them"),
     **{f"{_PC}_stable_end__mutmut_{k}": ("np.argsort(key", "the keys are distinct column-major positions: every sort "
        "gives the same order") for k in (34, 36, 38)},
-    f"{_PC}pca__mutmut_25": ('order=None', "the copy's memory layout only: reshape(3, -1) reads the same logical order"),
+    **{f"{_PC}pca__mutmut_{k}": ("order=", "the copy's memory layout only: reshape(3, -1) reads the same logical "
+                                 "order") for k in (25, 28, 39, 42)},
+    **{f"{_PC}pca__mutmut_{k}": ("peak", "scaling by a power of two is exact: rankings, ratios and the eigenvector's "
+       "direction are the same whenever (and by whichever power) it is done") for k in (43, 44, 45, 46, 47, 54)},
+    **{f"{_PC}pca__mutmut_{k}": ("gw = ", "a positive factor on the Gray World direction scales every projection "
+                                 "alike: the same ranking") for k in (84, 88)},
+    **{f"{_PC}pca__mutmut_{k}": ("k_dark", "the fast selection is exact whenever it answers (distinct values at the "
+       "boundaries, else None and the stable path), also when the two ends overlap on tiny images: taking it or not "
+       "gives the same selection") for k in (121, 122, 123)},
+    f"{_PC}pca__mutmut_134": ("k_dark, None, matlab_order", "None is false, as False"),
+    **{f"{_PC}selection_counts__mutmut_{k}": ("n ", "start = floor(n (100 - p) / 100) - 1 <= n - 2 for any p > 0: "
+       "the upper clamp never acts") for k in (30, 31)},
 })
 
 _RG = "ccnord_usd.constancy.methods.msgp.x_reference_gray_pixel_map__mutmut_"

@@ -1108,6 +1108,8 @@ def test_pca_when_the_sampled_threshold_guess_fails_and_on_one_pixel():
     dark.reshape(-1, 3)[::32] = g.uniform(0.01, 0.05, (128, 3)) * np.array([0.5, 0.8, 1.0])  # rare dark ones
     assert angle_deg(M.pca(dark), _pca_reference(dark)) < 1e-9
     np.testing.assert_allclose(M.pca(np.array([[[0.2, 0.4, 0.4]]])), _unit([0.2, 0.4, 0.4]), atol=1e-12)
+    two = np.array([[[0.2, 0.4, 0.4], [0.9, 0.3, 0.1]]])  # bright from rank 1: both pixels, the dark one again
+    assert angle_deg(M.pca(two), _pca_reference(two)) < 1e-9
     for percent in (0.5, 1.0, 10.0):  # any percentage in (0, 50]
         assert angle_deg(M.pca(img, percent=percent), _pca_reference(img, percent)) < 1e-9
 

@@ -4,7 +4,8 @@
     ccnord spectral-overlay STAGE -o OUT.usda [--force] [--json]
 
 ``cameras`` lists the built-in cameras (or describes one, a user CSV too); ``spectral-overlay`` writes a layer
-over STAGE that gives each illuminant variant's light an SPD (ccnord_usd.spectral.overlay), for
+over STAGE that gives each illuminant variant's light an SPD and the surfaces palette spectra (per-texture
+``.palette.npz`` assets; ccnord_usd.spectral.overlay), for
 ``render-stage OUT.usda --backend mitsuba-spectral [--camera NAME]``.  Exit 2 with a one-line error naming
 the file for a bad camera CSV, an unusable stage, or an existing OUT without --force.
 """
@@ -66,7 +67,9 @@ def register(subparsers: Any) -> None:
         help="a layer over a stage giving each illuminant variant's light an SPD (for mitsuba-spectral)",
         description="Write OUT.usda: a layer whose sublayer is STAGE and which adds to the light, inside each illuminant "
         "variant, an SPD (D65 for the canonical white, a smooth non-negative fit of the colour otherwise). The stage is "
-        "not modified; RGB backends render OUT.usda exactly as STAGE.",
+        "not modified; RGB backends render OUT.usda exactly as STAGE. Surfaces get spectra too: each texture's palette "
+        "decomposition (OUT_textures/NAME.palette.npz, referenced by CCNordSpectralSurfaceAPI on its shader) and each "
+        "constant material's reflectance.",
     )
     q.add_argument("stage", metavar="STAGE", help="USD stage with an 'illuminant' variant set")
     q.add_argument("-o", "--output", required=True, metavar="OUT.usda", help="the overlay layer to write")

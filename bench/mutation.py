@@ -740,6 +740,25 @@ EQUIVALENT.update({
                  "deviations) and the chromaticities are scale-free, and the weights all scale alike"),
 })
 
+_IM = "ccnord_usd.constancy._image.x_"
+_KEYS = ("only the cache key or whether the value is cached inside shared_image_work (no other caller uses that key): "
+         "the same values")
+_LAYOUT = ("only the copy's memory layout or an explicit copy flag numpy applies anyway (np.array copies, "
+           "'c' is read as 'C', the dtype asked equals the input's): the same values")
+EQUIVALENT.update({
+    **{f"{_IM}saturated_input_pixels__mutmut_{k}": ("return shared(", _KEYS) for k in (2, 8, 9, 16, 22, 23)},
+    **{f"{_IM}signed_planes64__mutmut_{k}": ("return shared(", _KEYS) for k in (1, 2, 7, 8)},
+    **{f"{_IM}as_planes64__mutmut_{k}": ("np.array(arr.transpose", _LAYOUT) for k in (20, 24, 25, 36)},
+    **{f"{_IM}as_scaled_planes__mutmut_{k}": ("np.array(src", _LAYOUT + " (src is float32 on this path)")
+       for k in (31, 32, 33, 35, 36, 37, 39)},
+    **{f"{_IM}or_all__mutmut_{k}": ("dtype", "ones_like of a bool mask is bool already") for k in (2, 4)},
+    **{f"{_IM}remove_border__mutmut_{k}": ("= None", "None stored into a bool array is False") for k in (5, 7, 10, 12)},
+    **{f"{_IM}saturation_keep__mutmut_{k}": ("structure=np.ones((3, 3)", "a float structuring element of ones "
+       "is the same 3x3 neighbourhood") for k in (21, 23)},
+    **{f"{_IM}as_scaled_planes__mutmut_{k}": ("peak", "a boundary equality of the peak with 1e-30 or 1e30 exactly")
+       for k in (26, 27, 28)},
+})
+
 KEEP = ("ccnord_usd", "render_backends", "tests", "schemas", "stages", "pyproject.toml", "README.md")
 
 

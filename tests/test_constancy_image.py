@@ -95,6 +95,9 @@ def test_as_scaled_planes_divides_by_the_peak_in_float32():
     ph, peak_h = I.as_scaled_planes(huge)
     assert peak_h == pytest.approx(4e37, rel=1e-6)
     np.testing.assert_allclose(ph, planes, rtol=1e-6)
+    dim, peak_d = I.as_scaled_planes(img * 0.125)  # a peak below 1: divided all the same
+    assert peak_d == 0.5
+    np.testing.assert_array_equal(dim, planes)
     black, one = I.as_scaled_planes(np.zeros((2, 3, 3)))
     assert one == 1.0 and black.dtype == np.float32 and black.shape == (3, 2, 3) and not black.any()
 
@@ -109,6 +112,10 @@ def test_as_planes64_divides_exactly_by_the_power_of_two_below_the_peak():
     planes, scale, _ = I.as_planes64(np.array([[[-3.0, 1.0, 0.0]]]))
     assert scale == 2.0
     np.testing.assert_array_equal(planes.ravel(), [1.5, 0.5, 0.0])  # the default policy: abs
+    p32, scale32, _ = I.as_planes64(np.array([[[3.0, -1.0, 0.5]]], np.float32))
+    assert p32.dtype == np.float64 and p32.flags.c_contiguous and scale32 == 2.0
+    signed, _, _ = I.signed_planes64(np.array([[[-3.0, 1.0, 0.5]]]))
+    np.testing.assert_array_equal(signed.ravel(), [-1.5, 0.5, 0.25])  # signed: negatives stay negative
     planes, scale, _ = I.as_planes64(np.zeros((1, 2, 3)))
     assert scale == 1.0 and planes.shape == (3, 1, 2) and not planes.any()
 
@@ -127,7 +134,8 @@ def test_saturation_masks():
     want_eq[1, 1] = True
     np.testing.assert_array_equal(eq, want_eq)
     np.testing.assert_array_equal(I.saturated_pixels(img, 0.99), want | (np.arange(20).reshape(4, 5) == 15))
-    assert not I.saturated_pixels(img, None).any() and I.saturated_pixels(img, None).shape == (4, 5)
+    off = I.saturated_pixels(img, None)
+    assert not off.any() and off.shape == (4, 5) and off.dtype == bool
     # dilate33: the 3x3 neighbourhood, nothing from outside the image
     d = I.dilate33(want_eq.copy())
     want_d = np.zeros((4, 5), bool)
@@ -144,7 +152,8 @@ def test_saturation_masks():
     np.testing.assert_array_equal(I.saturation_keep(planes, 1.0, dilate=False, scale=2.0), ~want)
     np.testing.assert_array_equal(I.saturation_keep(planes, 1.0, scale=2.0), ~I.dilate33(want.copy()))
     np.testing.assert_array_equal(I.saturation_keep(planes, 0.5, dilate=False), ~want)
-    assert I.saturation_keep(planes, None).all()
+    none = I.saturation_keep(planes, None)
+    assert none.all() and none.shape == (4, 5) and none.dtype == bool
     # the shared, input-valued test of general_cc
     np.testing.assert_array_equal(I.saturated_input_pixels(img, 1.0), want)
     np.testing.assert_array_equal(I.saturated_input_pixels(img, 1.0, dilate=True), I.dilate33(want.copy()))
@@ -163,6 +172,10 @@ def test_channel_helpers_masks_and_borders():
     got[0, 0] = True
     assert m[0, 0] == 0  # a copy
     assert I.as_mask(None, (2, 4)).all() and I.as_mask(None, (2, 4)).shape == (2, 4)
+    user = np.ones((2, 4), bool)
+    own = I.as_mask(user, (2, 4))
+    own[0, 0] = False  # the methods AND their masks into it: the caller's mask must not change
+    assert own is not user and user.all()
     with pytest.raises(I.InvalidImageError, match=r"^mask shape \(4, 2\) does not match image shape \(2, 4\)$"):
         I.as_mask(np.ones((4, 2), bool), (2, 4))
     keep = np.ones((6, 7), bool)
@@ -171,7 +184,9 @@ def test_channel_helpers_masks_and_borders():
     want[2:4, 2:5] = True
     np.testing.assert_array_equal(keep, want)
     assert I.remove_border(np.ones((3, 3), bool), 0).all()
-    assert I.or_all(np.zeros((2, 3), bool)).all()
+    one = I.remove_border(np.ones((4, 5), bool), 1)
+    np.testing.assert_array_equal(one, np.pad(np.ones((2, 3), bool), 1))
+    assert I.or_all(np.zeros((2, 3), bool)).all() and I.or_all(np.zeros((2, 3), bool)).shape == (2, 3)
     part = np.zeros((2, 3), bool)
     part[0, 1] = True
     assert I.or_all(part) is part

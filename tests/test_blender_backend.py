@@ -382,7 +382,10 @@ def test_backend_switch_on_an_existing_dataset(tmp_path):
     from ccnord_usd.exr import read_exr
 
     ds = tmp_path / "ds"
-    assert main(["generate", str(ds), "--scenes", "1", "--seed", "5", "--resolution", "40x28", "-q"]) == 0
+    # Generator 0.3.0: at 40x28 the 0.4.0 mosaic's chips are sub-pixel and the two renderers' texture
+    # filtering alone moves the image means by ~1.4 % (the per-pixel test below uses the default generator).
+    gen = ["--generator-version", "0.3.0"]
+    assert main(["generate", str(ds), "--scenes", "1", "--seed", "5", "--resolution", "40x28", *gen, "-q"]) == 0
     common = ["--variants", "canonical,cluster_00", "--workers", "1", "--materialize"]  # every variant as a file
     assert main(["render", str(ds), "--backend", "vtk", *common]) == 0
     assert main(["render", str(ds), "--backend", "blender", "--samples", "16", *common]) == 0

@@ -60,12 +60,18 @@ needs_blender = pytest.mark.skipif(not _blender_available(), reason="Blender ven
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
-    """One generated scene (seed 5, generator default), 72x50."""
+    """One generated scene (seed 5), 72x50, of generator 0.3.0.
+
+    Pinned: the tolerances below are about the backends' physics and filtering, and 0.4.0's ``mosaic``
+    texture has chips smaller than a pixel at 72x50, where the supersampled covariance and the two
+    renderers' texture filtering, not the passes, set the error (default-generator agreement per pixel:
+    tests/test_blender_backend.py::test_vtk_and_blender_agree_per_pixel_on_generated_scenes).
+    """
     from ccnord_usd.dataset import generate_dataset
     from ccnord_usd.spec import spec_from_recipe
 
     d = tmp_path_factory.mktemp("passes") / "ds"
-    generate_dataset(d, spec_from_recipe(5, 1, resolution=RES), quiet=True)
+    generate_dataset(d, spec_from_recipe(5, 1, resolution=RES, generator_version="0.3.0"), quiet=True)
     return d
 
 

@@ -432,7 +432,7 @@ def test_vtk_and_blender_agree_per_pixel_on_generated_scenes(tmp_path, monkeypat
     Tolerances (96x66, Cycles 64 samples, VTK supersampling 4; measured on two scenes of seed 3 at load ~7:
     mean abs 0.77 / 1.35 %, median abs 0.33 / 0.72 %, mean signed -0.03 / -0.43 %, 78-82 % of pixels compared):
 
-    * mean abs <= 2 %: the README's promise itself (there measured at 350x241: 0.02-0.22 %; at this small
+    * mean abs <= 2 %: the README's promise itself (there measured at 350x241: 0.02-0.22 % on 0.3.0 scenes, 0.42-1.95 % on 0.4.0; at this small
       size each pixel integrates more texels, and the two renderers filter textures differently);
     * median abs <= 1.5 %: Cycles noise at 64 samples is ~0.2 % mean abs (docs/blender_backend.md), texture
       filtering adds up to ~0.7 % at 96x66; 1.5 % is 2x the worst measured;

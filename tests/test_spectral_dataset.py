@@ -138,7 +138,9 @@ def test_reader_and_benchmark_on_raw_images(dataset, capsys):
     assert main(["benchmark", str(d), "--camera", "nikon-5100", "--methods", "gray_world,shades_of_gray", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["backend"] == "vtk-spectral-nikon-5100" and out["images"] == 6
-    per_image = _rows(d / "reports" / "per_image.csv")
+    per_image = _rows(d / "reports" / "vtk-spectral-nikon-5100" / "per_image.csv")  # beside the RGB reports
+    assert out["reports"]["per_image"] == str(d / "reports" / "vtk-spectral-nikon-5100" / "per_image.csv")
+    assert not (d / "reports" / "per_image.csv").exists()
     gw = [p for p in per_image if p["method"] == "gray_world"]
     assert len(gw) == 6 and all(float(p["recovery"]) < 45 for p in gw)
 

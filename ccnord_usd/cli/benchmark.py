@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("dataset", metavar="DIR", nargs="?", help="dataset folder")
     p.add_argument("--backend", default="vtk", help="which renders to evaluate (default: vtk)")
     p.add_argument("--camera", default=None, metavar="NAME|FILE.csv",
-                   help="evaluate the camera-raw renders of this camera (ccnord render --spectral; renders/BACKEND-spectral-NAME)")
+                   help="evaluate the camera-raw renders of this camera (ccnord render --spectral; renders/BACKEND-spectral-NAME); "
+                        "the reports go to DIR/reports/BACKEND-spectral-NAME/")
     p.add_argument("--methods", default=None, help="comma-separated method names (default: every built-in method)")
     p.add_argument("--list-methods", action="store_true", help="list the available methods and exit")
     p.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
@@ -56,13 +57,18 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("give the dataset folder DIR (or --list-methods)")
 
     backend = args.backend
+    reports_dir = None
     if args.camera:  # issue 15: the camera's raw images and its white responses as ground truth
+        from pathlib import Path
+
         from ccnord_usd.spectral.dataset import camera_render_folder
 
         backend = camera_render_folder(args.dataset, args.backend, args.camera)
+        reports_dir = Path(args.dataset) / "reports" / backend  # beside, not over, the RGB reports
     result = run_benchmark(
         args.dataset, backend=backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
         workers=args.workers, sample=args.sample, sample_seed=args.sample_seed, scheduler=args.scheduler,
+        reports_dir=reports_dir,
     )
     if args.json:
         summary = {

@@ -381,8 +381,12 @@ def run_benchmark(
     sample_seed: int = 0,
     executor=None,
     scheduler: str | None = None,
+    reports_dir: str | Path | None = None,
 ) -> BenchmarkResult:
     """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
+
+    ``reports_dir`` replaces ``dataset/reports`` as the folder of the report files (the CLI puts a
+    camera's reports in ``reports/<backend>-spectral-<camera>/``, so they do not overwrite the RGB ones).
 
     ``sample`` N evaluates the stratified sample :func:`stratified_sample` (seed
     ``sample_seed``) instead of every test image.  ``executor`` (an object with
@@ -502,7 +506,7 @@ def run_benchmark(
 
     result = BenchmarkResult(root, backend, images, results, sample=sample_info)
     if write:
-        write_reports(result)
+        write_reports(result, reports_dir)
     return result
 
 
@@ -645,9 +649,9 @@ def write_plot(result: BenchmarkResult, path: Path) -> None:
     plt.close(fig)
 
 
-def write_reports(result: BenchmarkResult) -> dict[str, Path]:
-    """Write the four report files under ``DATASET/reports`` atomically; return their paths."""
-    out = result.dataset / "reports"
+def write_reports(result: BenchmarkResult, out: str | Path | None = None) -> dict[str, Path]:
+    """Write the four report files under ``out`` (default ``DATASET/reports``) atomically; return their paths."""
+    out = result.dataset / "reports" if out is None else Path(out)
     paths = {
         "csv": out / "benchmark.csv",
         "markdown": out / "benchmark.md",

@@ -38,16 +38,23 @@ sys.path.insert(0, str(REPO))
 from bench._machine import write_report  # noqa: E402
 
 
-def _time(fn, repeats: int) -> dict[str, float]:
-    fn()  # warm-up
+def _summary(ts: list[float], cpu: list[float]) -> dict[str, float]:
+    """Median, min and max of wall (``ts``) and process-CPU (``cpu``) seconds."""
+    return {"median_s": round(statistics.median(ts), 4), "min_s": round(min(ts), 4), "max_s": round(max(ts), 4),
+            "cpu_median_s": round(statistics.median(cpu), 4), "cpu_min_s": round(min(cpu), 4), "cpu_max_s": round(max(cpu), 4)}
+
+
+def _time(fn, repeats: int, warm: bool = True) -> dict[str, float]:
+    """:func:`_summary` of ``repeats`` calls of ``fn`` (after one warm-up call when ``warm``)."""
+    if warm:
+        fn()
     ts, cpu = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         fn()
         ts.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-    return {"median_s": round(statistics.median(ts), 4), "min_s": round(min(ts), 4), "max_s": round(max(ts), 4),
-            "cpu_median_s": round(statistics.median(cpu), 4), "cpu_min_s": round(min(cpu), 4), "cpu_max_s": round(max(cpu), 4)}
+    return _summary(ts, cpu)
 
 
 def _relight_palette_gathers(shading: np.ndarray, indices: np.ndarray, weights: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -83,9 +90,7 @@ def _time_pair(fns: dict, repeats: int) -> dict[str, dict[str, float]]:
             fn()
             raw[name][0].append(time.perf_counter() - t0)
             raw[name][1].append(time.process_time() - c0)
-    return {name: {"median_s": round(statistics.median(ts), 4), "min_s": round(min(ts), 4), "max_s": round(max(ts), 4),
-                   "cpu_median_s": round(statistics.median(cpu), 4), "cpu_min_s": round(min(cpu), 4),
-                   "cpu_max_s": round(max(cpu), 4)} for name, (ts, cpu) in raw.items()}
+    return {name: _summary(ts, cpu) for name, (ts, cpu) in raw.items()}
 
 
 def main(argv=None) -> int:

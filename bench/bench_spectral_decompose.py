@@ -28,7 +28,6 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -40,20 +39,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from bench._machine import write_report  # noqa: E402
-from bench.bench_spectral import _relight_palette_gathers, _time_pair  # noqa: E402
-
-
-def _time(fn, repeats: int, warm: bool = True) -> dict[str, float]:
-    if warm:
-        fn()
-    ts, cpu = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        ts.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return {"median_s": round(statistics.median(ts), 4), "min_s": round(min(ts), 4), "max_s": round(max(ts), 4),
-            "cpu_median_s": round(statistics.median(cpu), 4), "cpu_min_s": round(min(cpu), 4), "cpu_max_s": round(max(cpu), 4)}
+from bench.bench_spectral import _relight_palette_gathers, _time, _time_pair  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ccnord_usd.dataset import generate_dataset
 from ccnord_usd.dataset_files import foreign_files
@@ -172,13 +174,26 @@ def _probe(base, e) -> str:
 
 def _check_rows_against_stages(d: Path, entries: list, gt_rel: str, report: VerifyReport) -> None:
     """Each ground-truth row's colour and noise equal what the render pipeline reads from its stage."""
-    from ccnord_usd.render.jobs import open_stage_for_reading, read_variant_specs
     from ccnord_usd.render.pipeline import discover_stages
 
     try:
         stages = dict(discover_stages(d))
     except InputError:
         return  # no stages: the stage files are reported missing above
+    for e, spec in rows_with_stage_specs(stages, entries, gt_rel, report):
+        want = (tuple(float(c) for c in spec.rgb), float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
+        if (tuple(e.rgb), e.noise_variance, e.noise_seed) != want or tuple(e.lights) != tuple(spec.lights_rgb):
+            report.differing.append(f"{gt_rel} ({e.scene} {e.variant}: colour or noise differs from the stage)")
+
+
+def rows_with_stage_specs(stages: dict[str, Path], entries: list, gt_rel: str, report: VerifyReport) -> Iterator[tuple[Any, Any]]:
+    """``(row, variant spec read from its stage)`` for every ground-truth row, scene by scene (sorted).
+
+    Counts each scene in ``report.checked``; a scene without a stage, or whose stage cannot be read,
+    is reported in ``report.differing`` and its rows are skipped.
+    """
+    from ccnord_usd.render.jobs import open_stage_for_reading, read_variant_specs
+
     by_scene: dict[str, list] = {}
     for e in entries:
         by_scene.setdefault(e.scene, []).append(e)
@@ -193,7 +208,4 @@ def _check_rows_against_stages(d: Path, entries: list, gt_rel: str, report: Veri
         except InputError as exc:
             report.differing.append(f"{gt_rel} ({scene}: {exc})")
             continue
-        for e, spec in zip(rows, specs):
-            want = (tuple(float(c) for c in spec.rgb), float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
-            if (tuple(e.rgb), e.noise_variance, e.noise_seed) != want or tuple(e.lights) != tuple(spec.lights_rgb):
-                report.differing.append(f"{gt_rel} ({scene} {e.variant}: colour or noise differs from the stage)")
+        yield from zip(rows, specs)

@@ -636,6 +636,50 @@ class RenderSummary:
         return dataclasses.asdict(self)
 
 
+def run_scene_jobs(fn: Callable[[Any], Any], jobs: list, folder: Path, *, workers: int | None, scheduler: str | None,
+                   executor: Any | None, desc: str, quiet: bool,
+                   on_result: Callable[[Any], None] | None = None) -> dict[str, Any]:
+    """Run ``fn`` over the scene ``jobs`` (results with a ``scene`` attribute) with a progress bar; ``{scene: result}``.
+
+    ``executor`` None makes one for ``workers``/``scheduler`` and closes it.  A dead worker process is
+    :class:`RenderFailed` naming ``folder``; after an interrupt (Ctrl-C, SIGTERM) the temporaries left in
+    ``folder`` by this run's own local workers are removed once they have stopped.
+    """
+    from ccnord_usd.progress import progress
+
+    own_executor = executor is None
+    ex = make_executor(workers, scheduler) if own_executor else executor
+    results: dict[str, Any] = {}
+    interrupted = False
+    try:
+        for _, res in progress(ex.map_unordered(fn, jobs), total=len(jobs), desc=desc, quiet=quiet):
+            results[res.scene] = res
+            if on_result is not None:
+                on_result(res)
+    except BrokenProcessPool as exc:
+        raise RenderFailed(f"{folder}: a worker process died (crashed or was killed) after {len(results)} of {len(jobs)} scenes; rerun to resume") from exc
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (cli_errors.Terminated)
+        interrupted = True
+        raise
+    finally:
+        if own_executor:
+            ex.close()
+        if interrupted and own_executor and isinstance(ex, (SerialExecutor, ProcessExecutor)) and folder.is_dir():
+            # The local workers have stopped (close waits for them) and the folder is locked: any
+            # temporary left now is an orphan of this run.
+            remove_stale_temporaries(folder)
+    return results
+
+
+def summed_seconds(results: Iterable[Any], keys: tuple[str, ...] = ()) -> dict[str, float]:
+    """Each timing key of the results' ``seconds`` dicts summed over the results (``keys`` first, at 0 when absent)."""
+    total = {k: 0.0 for k in keys}
+    for res in results:
+        for k, v in res.seconds.items():
+            total[k] = total.get(k, 0.0) + v
+    return total
+
+
 def _record_in_manifest(dataset_dir: Path, backend_name: str, record: dict) -> bool:
     """Give ``record`` to ``ccnord_usd.manifest.record_renders`` when the lead's module has it."""
     try:
@@ -707,8 +751,6 @@ def render_dataset(
     RenderFailed
         When a backend fails; images finished before stay, and a rerun resumes.
     """
-    from ccnord_usd.progress import progress
-
     t_start = time.perf_counter()
     dataset = Path(dataset_dir).resolve()
     if strategy not in STRATEGIES:
@@ -728,28 +770,9 @@ def render_dataset(
     jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts, materialize, pass_names) for scene, path in stages]
 
     removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
-    own_executor = executor is None
-    ex = make_executor(workers, scheduler) if own_executor else executor
-    results: dict[str, SceneResult] = {}
-    interrupted = False
-    try:
-        finished = ex.map_unordered(run_scene_job, jobs)
-        for _, res in progress(finished, total=len(jobs), desc=f"render {backend_name}", quiet=quiet):
-            results[res.scene] = res
-            if on_scene is not None:
-                on_scene(res)
-    except BrokenProcessPool as exc:
-        raise RenderFailed(f"{folder}: a worker process died (crashed or was killed) after {len(results)} of {len(jobs)} scenes; rerun to resume") from exc
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (cli_errors.Terminated)
-        interrupted = True
-        raise
-    finally:
-        if own_executor:
-            ex.close()
-        if interrupted and own_executor and isinstance(ex, (SerialExecutor, ProcessExecutor)) and folder.is_dir():
-            # The local workers have stopped (close waits for them) and the folder is locked: any
-            # temporary left now is an orphan of this run.
-            remove_stale_temporaries(folder)
+    results: dict[str, SceneResult] = run_scene_jobs(run_scene_job, jobs, folder, workers=workers, scheduler=scheduler,
+                                                     executor=executor, desc=f"render {backend_name}", quiet=quiet,
+                                                     on_result=on_scene)
 
     records = [results[job.scene].record for job in jobs]
     versions = next(iter(results.values())).versions if results else {}
@@ -776,10 +799,7 @@ def render_dataset(
     atomic_write_text(images_path, _json(record))
     manifest_updated = _record_in_manifest(dataset, backend_name, record)
 
-    total = {k: 0.0 for k in ("render", "derive", "write", "check")}
-    for res in results.values():
-        for k, v in res.seconds.items():
-            total[k] = total.get(k, 0.0) + v
+    total = summed_seconds(results.values(), ("render", "derive", "write", "check"))
     total["wall"] = time.perf_counter() - t_start
     return RenderSummary(
         dataset=str(dataset),

@@ -458,17 +458,13 @@ def render_spectral_dataset(dataset_dir: str | Path, camera: str, backend: str =
     RenderFailed
         When the backend fails; finished files stay, and a rerun resumes.
     """
-    from concurrent.futures.process import BrokenProcessPool
-
     from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
     from ccnord_usd.dataset_files import check_stages_match_manifest
-    from ccnord_usd.progress import progress
-    from ccnord_usd.render.executor import make_executor
     from ccnord_usd.render.jobs import parse_variant_selection
     from ccnord_usd.render.passes import PASS_RENDERERS
-    from ccnord_usd.render.pipeline import (RECORD_FORMAT, STORAGE_FORMAT, RenderFailed, _json, _record_in_manifest,
-                                            discover_stages, ground_truth_csv, load_backend_class, options_to_dict,
-                                            plan_scene)
+    from ccnord_usd.render.pipeline import (RECORD_FORMAT, STORAGE_FORMAT, _json, _record_in_manifest, discover_stages,
+                                            ground_truth_csv, load_backend_class, options_to_dict, plan_scene,
+                                            run_scene_jobs, summed_seconds)
     from ccnord_usd.spectral.cameras import load_camera
     from render_backends.base import RenderOptions
 
@@ -496,17 +492,8 @@ def render_spectral_dataset(dataset_dir: str | Path, camera: str, backend: str =
     folder.mkdir(parents=True, exist_ok=True)
     removed = remove_stale_temporaries(folder)
     atomic_write_text(folder / "camera.csv", camera_table_csv(cam.sensitivities))
-    own = executor is None
-    ex = make_executor(workers, scheduler) if own else executor
-    results: dict[str, SpectralSceneResult] = {}
-    try:
-        for _, res in progress(ex.map_unordered(run_spectral_scene, jobs), total=len(jobs), desc=f"render {folder_name}", quiet=quiet):
-            results[res.scene] = res
-    except BrokenProcessPool as exc:
-        raise RenderFailed(f"{folder}: a worker process died after {len(results)} of {len(jobs)} scenes; rerun to resume") from exc
-    finally:
-        if own:
-            ex.close()
+    results: dict[str, SpectralSceneResult] = run_scene_jobs(run_spectral_scene, jobs, folder, workers=workers, scheduler=scheduler,
+                                                             executor=executor, desc=f"render {folder_name}", quiet=quiet)
     records = [results[j.scene_job.scene].record for j in jobs]
     versions = next(iter(results.values())).versions if results else {}
     gt_text = ground_truth_csv(records)
@@ -534,10 +521,7 @@ def render_spectral_dataset(dataset_dir: str | Path, camera: str, backend: str =
     }
     atomic_write_text(folder / "images.json", _json(record))
     manifest_updated = _record_in_manifest(dataset, folder_name, record)
-    total: dict[str, float] = {}
-    for res in results.values():
-        for k, v in res.seconds.items():
-            total[k] = total.get(k, 0.0) + v
+    total = summed_seconds(results.values())
     total["wall"] = time.perf_counter() - t_start
     decs = [r.get("decomposition") or {} for r in records]
     return SpectralSummary(
@@ -555,8 +539,8 @@ def render_spectral_dataset(dataset_dir: str | Path, camera: str, backend: str =
 
 def check_spectral_rows(dataset: Path, record: dict, entries: list, gt_rel: str, report: Any) -> None:
     """``ccnord verify``: each spectral row's colour is the camera's white response to its stage light's SPD."""
-    from ccnord_usd.render.jobs import open_stage_for_reading, read_variant_specs
-    from ccnord_usd.render.pipeline import discover_stages
+    from ccnord_usd.render.pipeline import discover_stages, format_float32
+    from ccnord_usd.verify import rows_with_stage_specs
 
     spectral = record.get("spectral") or {}
     try:
@@ -565,26 +549,11 @@ def check_spectral_rows(dataset: Path, record: dict, entries: list, gt_rel: str,
     except InputError as exc:
         report.differing.append(f"{gt_rel} ({exc})")
         return
-    by_scene: dict[str, list] = {}
-    for e in entries:
-        by_scene.setdefault(e.scene, []).append(e)
-    from ccnord_usd.render.pipeline import format_float32
-
-    for scene, rows in sorted(by_scene.items()):
-        report.checked += 1
-        if scene not in stages:
-            report.differing.append(f"{gt_rel} ({scene}: no such stage)")
-            continue
-        try:
-            specs = read_variant_specs(open_stage_for_reading(stages[scene]), tuple(e.variant for e in rows), str(stages[scene]))
-        except InputError as exc:
-            report.differing.append(f"{gt_rel} ({scene}: {exc})")
-            continue
-        for e, spec in zip(rows, specs):
-            want = expected_white(sens, spec.rgb)
-            noise = (float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
-            if tuple(format_float32(c) for c in e.rgb) != want or (e.noise_variance, e.noise_seed) != noise:
-                report.differing.append(f"{gt_rel} ({scene} {e.variant}: camera white or noise differs from the stage)")
+    for e, spec in rows_with_stage_specs(stages, entries, gt_rel, report):
+        want = expected_white(sens, spec.rgb)
+        noise = (float(spec.noise_variance) if spec.noisy else 0.0, int(spec.noise_seed) if spec.noisy else None)
+        if tuple(format_float32(c) for c in e.rgb) != want or (e.noise_variance, e.noise_seed) != noise:
+            report.differing.append(f"{gt_rel} ({e.scene} {e.variant}: camera white or noise differs from the stage)")
 
 
 def camera_name_of(camera: str) -> str:

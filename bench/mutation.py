@@ -504,8 +504,6 @@ EQUIVALENT.update({
     **{f"{_D}derivative_planes__mutmut_{k}": ("return shared(", _CACHE) for k in (41, 47, 48)},
     **{f"{_D}gaussian_derivative__mutmut_{k}": ("mode=\"nearest\", ", _NEWARR) for k in (23, 28)},
     f"{_D}gaussian_derivative__mutmut_53": ("np.array(out, )", "np.array copies by default"),
-    **{f"{_D}gradient_magnitude__mutmut_{k}": ("np.sqrt(gx, ", _NEWARR) for k in (38, 40)},
-    **{f"{_D}second_order_magnitude__mutmut_{k}": ("np.sqrt(gxx, ", _NEWARR) for k in (61, 63)},
 })
 
 _GR = "ccnord_usd.constancy.methods._grayness.x_"

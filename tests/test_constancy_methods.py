@@ -502,18 +502,6 @@ def test_central_differences_at_sigma_0_are_exact_on_polynomials():
     assert np.array_equal(out, ramp) and out is not src  # order 0: a copy
 
 
-def test_edge_magnitudes_on_polynomials():
-    """gradient_magnitude = sqrt(Lx^2 + Ly^2) and second_order_magnitude = sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2)
-    (van de Weijer's norm), exact inside for polynomials."""
-    from ccnord_usd.constancy.methods._derivatives import gradient_magnitude, second_order_magnitude
-
-    yy, xx = np.mgrid[0:40, 0:50].astype(float)
-    inner = (slice(8, -8), slice(8, -8))
-    np.testing.assert_allclose(gradient_magnitude(3.0 * xx - 2.0 * yy, 2.0)[inner], np.sqrt(13.0), atol=1e-12)
-    np.testing.assert_allclose(second_order_magnitude(xx * yy, 2.0)[inner], 2.0, atol=1e-10)  # sqrt(4 * 1^2)
-    np.testing.assert_allclose(second_order_magnitude(0.5 * xx**2 + 1.5 * yy**2, 2.0)[inner], np.sqrt(1 + 9), atol=1e-10)
-
-
 @pytest.mark.parametrize("njet", [1, 2])
 def test_general_cc_at_sigma_0_weighs_each_channel_by_its_closed_form_edge_strength(njet):
     """Channels that are multiples of one polynomial: the edge strength of channel c is k_c times the
@@ -943,17 +931,6 @@ def test_central_differences_of_axes_of_length_1_and_2():
     np.testing.assert_array_equal(gaussian_derivative(two, 0.0, 0, 1), [[1.0, 3.0], [1.0, 3.0]])
     one = gaussian_derivative(np.arange(5.0)[None, :], 0.0, 0, 1)
     assert one.shape == (1, 5) and not one.any()
-
-
-def test_second_order_magnitude_squares_each_term():
-    """sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2) with second derivatives other than 1: x^2 + 1.5 y^2 has Lxx = 2 and
-    Lyy = 3 (sqrt 13); 1.5 x y has Lxy = 1.5 (sqrt(4 * 2.25) = 3)."""
-    from ccnord_usd.constancy.methods._derivatives import second_order_magnitude
-
-    yy, xx = np.mgrid[0:40, 0:50].astype(float)
-    inner = (slice(8, -8), slice(8, -8))
-    np.testing.assert_allclose(second_order_magnitude(xx**2 + 1.5 * yy**2, 2.0)[inner], np.sqrt(13.0), atol=1e-9)
-    np.testing.assert_allclose(second_order_magnitude(1.5 * xx * yy, 2.0)[inner], 3.0, atol=1e-9)
 
 
 _SYMMETRIC = [M.gray_world, M.shades_of_gray, M.gray_edge_1, M.gray_edge_2, M.weighted_gray_edge, M.pca, lsrs,

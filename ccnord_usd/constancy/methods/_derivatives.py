@@ -77,30 +77,6 @@ def gaussian_derivative(channel: np.ndarray, sigma: float, dx: int, dy: int) -> 
     return np.array(out, copy=True)
 
 
-def gradient_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
-    """sqrt(Lx^2 + Ly^2) of the Gaussian-smoothed channel."""
-    gx = gaussian_derivative(channel, sigma, 1, 0)
-    gy = gaussian_derivative(channel, sigma, 0, 1)
-    np.multiply(gx, gx, out=gx)
-    np.multiply(gy, gy, out=gy)
-    gx += gy
-    return np.sqrt(gx, out=gx)
-
-
-def second_order_magnitude(channel: np.ndarray, sigma: float) -> np.ndarray:
-    """sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2), van de Weijer's 2nd-order edge strength (``norm_derivative.m``)."""
-    gxx = gaussian_derivative(channel, sigma, 2, 0)
-    gyy = gaussian_derivative(channel, sigma, 0, 2)
-    gxy = gaussian_derivative(channel, sigma, 1, 1)
-    np.multiply(gxx, gxx, out=gxx)
-    np.multiply(gyy, gyy, out=gyy)
-    np.multiply(gxy, gxy, out=gxy)
-    gxy *= gxy.dtype.type(4.0)
-    gxx += gyy
-    gxx += gxy
-    return np.sqrt(gxx, out=gxx)
-
-
 def _x_pass(image: np.ndarray, sigma: float, order: int) -> np.ndarray:
     """gDer's first (along-row, x) correlation of every signed float64 plane of ``image`` (shared)."""
     from ccnord_usd.constancy._image import shared, signed_planes64

@@ -732,7 +732,7 @@ def test_weighted_gray_edge_saturation_is_max_equal_level_of_the_cumulatively_di
 def test_weighted_gray_edge_saturation_builds_the_corrected_image_once_a_pixel_can_reach_the_level():
     """An image below the level: nothing is removed until the cumulative divisors bring a channel up to it
     (here red: 0.5 / 0.5 = 1 in iteration 2, after a first divisor of 1); a removal that would take every
-    candidate pixel is ignored (None); a zero channel of the estimate divides by 0 without a warning."""
+    candidate pixel is ignored (None); a zero channel of the estimate is floored (no 0/0, no warning)."""
     inv = 1.0 / np.sqrt(3.0)
     arr = np.full((10, 12, 3), 0.2)
     arr[4, 5] = (0.5, 0.1, 0.1)
@@ -751,16 +751,23 @@ def test_weighted_gray_edge_saturation_builds_the_corrected_image_once_a_pixel_c
     flat = np.full((6, 6, 3), 0.4)
     flat[::2, ::2] = 1.0
     assert _wge_saturation(flat).drop(np.array([1.0, 1.0, 1.0]) * inv) is None
-    # a zero channel of the estimate (the reference divides by 0 as well): x / 0 = inf and 0 / 0 = NaN never
-    # equal the level, without a floating-point warning; the other channels are still divided
-    for blue in (0.3, 0.0):
+    # a zero channel of the estimate (the reference divides by 0: NaN): divided by ESTIMATE_FLOOR instead, no
+    # floating-point warning; a blue of 0.3 becomes 3e11 (that pixel's largest channel is never the level),
+    # a blue of 0 stays 0, so the red divided to exactly the level is found (0 / 0 = NaN used to hide it)
+    seed = np.zeros((8, 8), bool)
+    seed[3, 3] = True
+    for blue, found in ((0.3, None), (0.0, _dilate_by_hand(seed).ravel())):
         zero = np.full((8, 8, 3), 0.3)
         zero[..., 2] = blue
         zero[3, 3, :2] = (0.25, 0.1)
         sat = _wge_saturation(zero)
-        with np.errstate(divide="raise", invalid="raise"):
+        with np.errstate(all="raise"):
             assert sat.drop(np.array([1.0, 1.0, 1.0]) * inv) is None
-            assert sat.drop(np.array([0.25, 0.5, 0.0]) * inv) is None
+            got = sat.drop(np.array([0.25, 0.5, 0.0]) * inv)
+        if found is None:
+            assert got is None
+        else:
+            np.testing.assert_array_equal(got, found)
 
 
 def test_weighted_gray_edge_saturation_divides_in_float64_also_for_float32_images():
@@ -1182,3 +1189,39 @@ def test_bb_cc_blocks_with_one_salient_or_one_kept_pixel_black_blocks_and_nothin
     clipped = np.zeros((16, 16, 3))
     clipped[4:6, 4:6] = 1.0
     np.testing.assert_array_equal(M.bb_cc(clipped), _NEUTRAL)
+
+
+def test_wge_saturation_test_sees_a_clipped_pixel_under_an_estimate_with_a_zero_channel():
+    """The saturation test of a later iteration divides by the previous estimate: a zero channel is floored
+    (ESTIMATE_FLOOR), so a pixel whose red reaches the level exactly is still found (0/0 = NaN hid it)."""
+    import math
+
+    from ccnord_usd.constancy.methods.weighted_gray_edge import _ReferenceSaturation
+
+    ill = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)  # an estimate without blue
+    arr = np.zeros((10, 10, 3))
+    arr[..., 0], arr[..., 1] = 0.2, 0.3
+    arr[5, 5, 0] = math.sqrt(3.0) * ill[0]  # divided by sqrt(3) ill_r: exactly the level 1.0
+    sat = _ReferenceSaturation(arr, 1.0, np.arange(100))
+    assert sat.drop(np.full(3, 1.0 / math.sqrt(3.0))) is None  # first iteration: divisor 1, 1.2247 != 1
+    drop = sat.drop(ill)
+    assert drop is not None and drop.reshape(10, 10)[4:7, 4:7].all() and drop.sum() == 9
+    assert np.isfinite(sat.image).all()
+
+
+def test_wge_black_image_and_images_with_a_zero_or_flat_channel():
+    """Degenerate input (docstring): black gives the neutral estimate; a channel that is 0 everywhere, or
+    constant (no edges), is 0 in the estimate, which is unit length, finite and accepted by the benchmark,
+    and no division by zero happens on the way."""
+    from ccnord_usd.constancy.registry import checked_estimate
+
+    np.testing.assert_array_equal(M.weighted_gray_edge(np.zeros((30, 40, 3), np.float32)), _NEUTRAL)
+    img = under(LIGHT, mondrian(60, 80, 8, purpose="wge-zero-blue")).astype(np.float64)
+    img[20:24, 30:34, :2] = 1.0  # clipped red and green: the saturation test runs
+    for blue in (0.0, 0.25):
+        img[..., 2] = blue
+        with np.errstate(all="raise"):
+            est = M.weighted_gray_edge(img)
+        assert est[2] == 0.0 and est[:2].min() > 0.1
+        assert abs(float(est @ est) - 1.0) < 1e-12
+        np.testing.assert_array_equal(checked_estimate("weighted_gray_edge", est), est)

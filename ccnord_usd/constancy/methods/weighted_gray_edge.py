@@ -31,7 +31,16 @@ reference's ``< eps`` mask on 8-bit-scaled values (the same sum: their edge
 strength is 0); masks that remove every pixel fall back (a saturation mask
 removing every candidate is ignored; a user mask plus border removing every
 pixel gives every pixel), where the reference divides 0 by 0; an estimate
-with a zero channel is inverted as 1e12 (the reference divides by 0: NaN).
+with a zero channel is a valid estimate (no light in that channel: a channel
+that is 0 everywhere, or has no edge at any kept pixel, gets 0) and every
+division by it, in the weights and in the saturation test's corrected image,
+uses the channel floored at :data:`ESTIMATE_FLOOR` (1e-12 of the largest), so
+neither meets 0/0 or x/0 (the reference divides by 0 and returns NaN).
+
+Degenerate input: a black image, or one without any non-zero gradient inside
+the border, gives the neutral ``(1, 1, 1) / sqrt(3)`` (no edges to weigh; the
+project's rule for unusable statistics); NaN or infinite pixels are refused
+(``InvalidImageError``, as every method).
 
 References
 ----------
@@ -59,6 +68,9 @@ from ccnord_usd.constancy.methods._derivatives import derivative_planes
 
 _SQRT3 = math.sqrt(3.0)
 _INV_SQRT3 = 1.0 / math.sqrt(3.0)
+#: Smallest divisor a channel of an estimate gives (its largest channel is at least 1 there): a zero
+#: channel is divided by this instead of 0 (weights and saturation test alike).
+ESTIMATE_FLOOR = 1e-12
 
 
 class _ReferenceSaturation:
@@ -80,20 +92,21 @@ class _ReferenceSaturation:
 
     def drop(self, ill: np.ndarray) -> np.ndarray | None:
         """Bool over the candidate pixels: removed in this iteration (None: none, or all of them)."""
-        d = _SQRT3 * ill  # the first one is exactly 1: sqrt(3) * (1 / sqrt(3))
+        # The first divisor is exactly 1: sqrt(3) * (1 / sqrt(3)).  A zero channel of ``ill`` is
+        # floored like the weights' inverse (module docstring): no 0/0 NaN hides a saturated pixel.
+        d = np.maximum(_SQRT3 * ill, ESTIMATE_FLOOR)
         self.divisors.append(d)
-        with np.errstate(divide="ignore", invalid="ignore"):  # a zero channel: the reference divides by 0 too
-            if self.image is not None:
-                self.image /= d[:, None, None]
-            else:
-                bound = np.nan_to_num(self.xmax / np.prod(self.divisors, axis=0), nan=0.0)
-                if not float(bound.max()) * (1.0 + 1e-9) >= self.level:
-                    return None
-                self.image = np.array(self.arr.transpose(2, 0, 1), dtype=np.float64, order="C")
-                for step in self.divisors:
-                    self.image /= step[:, None, None]
-            t = self.image
-            sat = np.maximum(np.maximum(t[0], t[1]), t[2]) == self.level
+        if self.image is not None:
+            self.image /= d[:, None, None]
+        else:
+            bound = self.xmax / np.prod(self.divisors, axis=0)
+            if not float(bound.max()) * (1.0 + 1e-9) >= self.level:
+                return None
+            self.image = np.array(self.arr.transpose(2, 0, 1), dtype=np.float64, order="C")
+            for step in self.divisors:
+                self.image /= step[:, None, None]
+        t = self.image
+        sat = np.maximum(np.maximum(t[0], t[1]), t[2]) == self.level
         if not sat.any():
             return None
         out = dilate33(sat).ravel()[self.where]
@@ -178,6 +191,20 @@ def weighted_gray_edge(
     saturation_level
         Pixels whose largest channel in the current corrected image equals it
         are removed with their 3x3 neighbours (``None``: no saturation mask).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) float64, unit length, non-negative.  A channel with no edge at any kept pixel
+        (e.g. 0 everywhere) is 0 (divisions by it use :data:`ESTIMATE_FLOOR`); a black image or
+        one without any non-zero gradient gives the neutral ``(1, 1, 1) / sqrt(3)``.
+
+    Raises
+    ------
+    InvalidImageError
+        NaN or infinite pixels, or an image that is not (H, W, 3).
+    ValueError
+        ``max_iterations`` < 1 or ``p`` <= 0.
     """
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
@@ -244,7 +271,7 @@ def weighted_gray_edge(
     cos_tol = math.cos(math.radians(tolerance_deg))
     wp = np.empty(dx.shape[1])  # the weights (w |grad I_c|)^p / |grad I_c|^p of one iteration, reused
     for _ in range(int(max_iterations)):
-        inv = 1.0 / np.maximum(total, 1e-12)  # a zero channel of the estimate must not give inf
+        inv = 1.0 / np.maximum(total, ESTIMATE_FLOOR)  # a zero channel of the estimate must not give inf
         wp = _edge_weights(inv, dx, dy, mag2, wexp if kappa > 0 else None, wp)
         if saturation is not None:
             drop = saturation.drop(ill)

@@ -24,6 +24,9 @@ SCHEMA_DIR = Path(os.environ.get("CCNORD_SCHEMA_DIR", PACKAGE_SCHEMA_DIR))
 SCENE_API = "CCNordSceneAPI"
 ILLUMINANT_API = "CCNordIlluminantAPI"
 NOISE_API = "CCNordNoiseAPI"
+#: The spectral schemas (docs/spectral.md): on a light with an SPD, on a material or texture shader with spectra.
+SPECTRAL_LIGHT_API = "CCNordSpectralLightAPI"
+SPECTRAL_SURFACE_API = "CCNordSpectralSurfaceAPI"
 
 _registered = False
 

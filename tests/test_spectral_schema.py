@@ -209,3 +209,37 @@ def test_read_palette_texture_refuses_bad_files_in_one_line(tmp_path):
         assert msg.startswith(str(path)) and "\n" not in msg, (name, msg)
     with pytest.raises(ValueError):
         write_palette_texture(tmp_path / "bad.npz", idx, np.full((2, 3, 4), np.nan), sha)
+
+
+def test_chart_stage_applies_the_spectral_schemas_like_the_overlay(tmp_path):
+    """The spectral chart (ccnord_usd.spectral.chart) applies CCNordSpectralSurfaceAPI on every tile material
+    and CCNordSpectralLightAPI on its light, as the overlay does, so its spectra are schema properties (with
+    the schema's types and documentation) and every registered UsdValidation validator passes; an RGB-only
+    chart applies neither."""
+    from pxr import Usd
+
+    from ccnord_usd.spectral.chart import write_chart_stage
+    from ccnord_usd.usd.validate import validation_errors
+
+    ps = load_palette_spectra()
+    entries = (np.arange(12).reshape(3, 4) * 97 + 3) % len(ps.names)
+    d65 = lights.measured_spd("D65")
+    write_chart_stage(tmp_path / "c.usda", entries, ps.rgb[entries], ps.spectra[entries], d65.rgb, d65.values, (24, 16))
+    write_chart_stage(tmp_path / "w.usda", entries, np.ones((3, 4, 3)), None, (1.0, 1.0, 1.0), None, (24, 16))
+    assert validation_errors(tmp_path / "c.usda") == []
+    stage = Usd.Stage.Open(str(tmp_path / "c.usda"))
+    materials = [p for p in stage.Traverse() if p.GetTypeName() == "Material"]
+    assert len(materials) == 12
+    for prim in materials:
+        assert SURFACE_API in prim.GetAppliedSchemas()
+        attr = prim.GetAttribute("ccnord:spectral:reflectance")
+        defn = prim.GetPrimDefinition().GetAttributeDefinition("ccnord:spectral:reflectance")  # via the schema
+        assert defn and defn.GetDocumentation().startswith("Reflectance in [0, 1]")
+        assert not attr.IsCustom() and attr.GetTypeName() == defn.GetTypeName() and len(attr.Get()) == BAND_COUNT
+    light = stage.GetPrimAtPath("/Scene/Light")
+    assert LIGHT_API in light.GetAppliedSchemas()
+    assert not light.GetAttribute("ccnord:spectral:spd").IsCustom()
+    assert light.GetPrimDefinition().GetAttributeDefinition("ccnord:spectral:spd")
+    np.testing.assert_allclose(np.asarray(light.GetAttribute("ccnord:spectral:wavelengths").Get()), WAVELENGTHS_NM)
+    white = Usd.Stage.Open(str(tmp_path / "w.usda"))
+    assert not any(SURFACE_API in p.GetAppliedSchemas() or LIGHT_API in p.GetAppliedSchemas() for p in white.Traverse())

@@ -2,9 +2,10 @@
 
 The smallest spectral scene that every backend renders: ``tiles_x x tiles_y`` square tiles on the plane
 z = 0, each a constant-colour ``UsdPreviewSurface`` whose ``diffuseColor`` is the palette entry's linear
-Rec.709 albedo and whose ``Material`` carries the entry's spectrum (``ccnord:spectral:wavelengths``,
-``ccnord:spectral:reflectance``, docs/spectral.md "Spectral attributes"); a ``SphereLight`` (point) whose
-``inputs:color`` is the SPD's colour and which carries the SPD (``ccnord:spectral:spd``); a camera looking
+Rec.709 albedo and whose ``Material`` carries the entry's spectrum (``CCNordSpectralSurfaceAPI``:
+``ccnord:spectral:wavelengths``, ``ccnord:spectral:reflectance``, docs/spectral.md "Spectral attributes"); a
+``SphereLight`` (point) whose ``inputs:color`` is the SPD's colour and which carries the SPD
+(``CCNordSpectralLightAPI``: ``ccnord:spectral:spd``), the schemas applied as the overlay applies them; a camera looking
 straight down from :attr:`ChartLayout.camera_height` m (35 mm lens, 36 x 24 mm aperture, as the analytic example).
 
 Uses: the spectral relight against Mitsuba's spectral transport (tests, bench/bench_spectral_mitsuba.py)
@@ -68,6 +69,8 @@ def write_chart_stage(path: str | os.PathLike[str], entries: np.ndarray, rgb: np
     """
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdShade, Vt
 
+    from ccnord_usd.usd_schemas import SPECTRAL_LIGHT_API, SPECTRAL_SURFACE_API
+
     stage = Usd.Stage.CreateInMemory()
     stage.SetMetadata("metersPerUnit", 1.0)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
@@ -89,8 +92,9 @@ def write_chart_stage(path: str | os.PathLike[str], entries: np.ndarray, rgb: np
             mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
             if spectra is not None:
                 prim = mat.GetPrim()
-                prim.CreateAttribute("ccnord:spectral:wavelengths", Sdf.ValueTypeNames.FloatArray, custom=True).Set(wl)
-                prim.CreateAttribute("ccnord:spectral:reflectance", Sdf.ValueTypeNames.FloatArray, custom=True).Set(
+                prim.AddAppliedSchema(SPECTRAL_SURFACE_API)
+                prim.CreateAttribute("ccnord:spectral:wavelengths", Sdf.ValueTypeNames.FloatArray, custom=False).Set(wl)
+                prim.CreateAttribute("ccnord:spectral:reflectance", Sdf.ValueTypeNames.FloatArray, custom=False).Set(
                     Vt.FloatArray([float(v) for v in spectra[j, i]]))
             mesh = UsdGeom.Mesh.Define(stage, f"/Scene/Geometry/{name}")
             xa, xb = x0 + i * ts, x0 + (i + 1) * ts
@@ -119,8 +123,9 @@ def write_chart_stage(path: str | os.PathLike[str], entries: np.ndarray, rgb: np
     light.AddTranslateOp().Set(Gf.Vec3d(*layout.light_position))
     if spd is not None:
         prim = light.GetPrim()
-        prim.CreateAttribute("ccnord:spectral:wavelengths", Sdf.ValueTypeNames.FloatArray, custom=True).Set(wl)
-        prim.CreateAttribute("ccnord:spectral:spd", Sdf.ValueTypeNames.FloatArray, custom=True).Set(Vt.FloatArray([float(v) for v in spd]))
+        prim.AddAppliedSchema(SPECTRAL_LIGHT_API)
+        prim.CreateAttribute("ccnord:spectral:wavelengths", Sdf.ValueTypeNames.FloatArray, custom=False).Set(wl)
+        prim.CreateAttribute("ccnord:spectral:spd", Sdf.ValueTypeNames.FloatArray, custom=False).Set(Vt.FloatArray([float(v) for v in spd]))
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(int(resolution[0]), int(resolution[1])))
     settings.GetCameraRel().SetTargets([cam.GetPath()])

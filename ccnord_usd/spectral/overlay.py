@@ -42,6 +42,7 @@ import numpy as np
 
 from ccnord_usd.errors import InputError
 from ccnord_usd.spectral.grid import WAVELENGTHS_NM
+from ccnord_usd.usd_schemas import SPECTRAL_LIGHT_API, SPECTRAL_SURFACE_API
 
 __all__ = ["PALETTE_TEXTURE_SUFFIX", "LIGHT_API", "SURFACE_API", "write_spectral_overlay", "write_palette_texture",
            "palette_texture_bytes", "read_palette_texture"]
@@ -49,8 +50,8 @@ __all__ = ["PALETTE_TEXTURE_SUFFIX", "LIGHT_API", "SURFACE_API", "write_spectral
 #: File name ending of a texture's palette decomposition.
 PALETTE_TEXTURE_SUFFIX = ".palette.npz"
 #: The applied API schemas (schemas/schema.usda) the overlay authors.
-LIGHT_API = "CCNordSpectralLightAPI"
-SURFACE_API = "CCNordSpectralSurfaceAPI"
+LIGHT_API = SPECTRAL_LIGHT_API
+SURFACE_API = SPECTRAL_SURFACE_API
 #: How the surfaces' spectra are made (``ccnord:spectral:source``).
 SURFACE_SOURCE = "palette-decomposition"
 #: Largest per-texel weight sum a palette texture may hold (the float32 rounding of weights summing to <= 1).

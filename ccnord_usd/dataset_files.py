@@ -6,7 +6,8 @@ A dataset's *own files* are
 * every file the manifest's ``files`` section records (``stages/``, ``assets/``);
 * per backend in the manifest's ``renders`` section: every stored image, ``ground_truth.csv``,
   ``images.json`` and each rendered scene's ``record.json`` (:data:`RENDER_BOOKKEEPING`);
-* the reports the commands write into ``reports/`` (:data:`REPORT_FILES`).
+* the reports the commands write into ``reports/`` and, for renders other than the default
+  backend's, ``reports/<render folder>/`` (:data:`REPORT_FILES`, :mod:`ccnord_usd.report.folders`).
 
 :func:`foreign_files` lists the files in the dataset's own folders (:data:`OWN_FOLDERS`) that are
 none of these (a copied stage, an old backend's renders, a leftover temporary): ``verify``
@@ -33,9 +34,11 @@ OWN_FOLDERS = ("stages", "assets", "renders")
 #: Files a render writes next to the images of a backend (``renders/<b>/``).
 RENDER_BOOKKEEPING = ("ground_truth.csv", "images.json")
 
-#: Files ``ccnord benchmark`` and ``ccnord stats`` write into ``reports/``.
-REPORT_FILES = ("benchmark.csv", "benchmark.md", "error_vs_runtime.png", "per_image.csv",
+#: Files ``ccnord benchmark`` and ``ccnord stats`` write into ``reports/`` (or ``reports/<render folder>/``).
+REPORT_FILES = ("benchmark.csv", "benchmark.md", "error_vs_runtime.png", "per_image.csv", "per_pixel.csv",
                 "stats.csv", "stats.md", "contact_sheet.png")
+#: A report file's path: ``reports/<file>`` or ``reports/<render folder>/<file>``.
+_REPORT = re.compile(r"^reports/([^/]+/)?(" + "|".join(re.escape(n) for n in REPORT_FILES) + ")$")
 
 #: Names the generator and the render pipeline give their files (used without a manifest).
 _GENERATED = (
@@ -45,7 +48,7 @@ _GENERATED = (
     re.compile(r"^assets/textures/tex_[^/]+\.png$"),
     re.compile(r"^renders/[^/]+/scene_\d+/([^/]+\.exr|record\.json|passes\.usda)$"),  # passes.usda: --passes
     re.compile(r"^renders/[^/]+/(ground_truth\.csv|images\.json)$"),
-    re.compile(r"^reports/(" + "|".join(re.escape(n) for n in REPORT_FILES) + ")$"),
+    _REPORT,
 )
 
 #: Temporary names of :mod:`ccnord_usd.atomic` (a killed run's leftovers).
@@ -137,8 +140,7 @@ def removable_files(dataset_dir: str | Path) -> list[str]:
     if manifest is None:
         return sorted(rel for rel in present if generated_name(rel))
     own = dataset_files(d, manifest)
-    return sorted(rel for rel in present if rel in own or bool(_TEMPORARY.search(rel))
-                  or re.match(r"^reports/(" + "|".join(re.escape(n) for n in REPORT_FILES) + ")$", rel))
+    return sorted(rel for rel in present if rel in own or bool(_TEMPORARY.search(rel)) or bool(_REPORT.match(rel)))
 
 
 def remove_dataset(dataset_dir: str | Path) -> list[str]:

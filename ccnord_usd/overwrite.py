@@ -8,8 +8,9 @@
 * ``illuminants --plot``: an existing plot file (:func:`check_new_file`).
 
 Each refusal is one :class:`~ccnord_usd.errors.InputError` line naming the file and saying
-``--force``.  (``benchmark`` and ``stats`` rewrite their own ``reports/`` files: they are derived
-from the dataset and rewritten identically; see docs/reliability.md.)
+``--force``.  (``benchmark`` and ``stats`` rewrite their own report files: they are derived from
+the dataset and rewritten identically; a report of other renders is refused without ``--force``,
+:mod:`ccnord_usd.report.folders`; see docs/reliability.md.)
 """
 
 from __future__ import annotations

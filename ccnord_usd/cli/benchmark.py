@@ -15,7 +15,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Run illuminant estimators over DIR/renders/BACKEND (ground_truth.csv; images read or derived through the "
             "dataset reader, no variant files needed) and write "
-            "DIR/reports/benchmark.csv, benchmark.md, error_vs_runtime.png and per_image.csv. Methods: built-in "
+            "DIR/reports/benchmark.csv, benchmark.md, error_vs_runtime.png and per_image.csv (the vtk renders; any "
+            "other backend: DIR/reports/BACKEND/, so backends never overwrite each other's reports). Methods: built-in "
             "names, entry points of the 'ccnord_usd.estimators' group, or module:function strings."
         ),
     )
@@ -33,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--sample", type=positive_int, default=None, metavar="N",
                    help="evaluate a seeded sample of N test images, stratified by setup, family and clean/noisy (reported as such)")
     p.add_argument("--sample-seed", type=non_negative_int, default=0, metavar="S", help="seed of --sample (default 0)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite a benchmark.md in the reports folder that describes other renders (refused otherwise)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -57,18 +60,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("give the dataset folder DIR (or --list-methods)")
 
     backend = args.backend
-    reports_dir = None
     if args.camera:  # issue 15: the camera's raw images and its white responses as ground truth
-        from pathlib import Path
-
         from ccnord_usd.spectral.dataset import camera_render_folder
 
         backend = camera_render_folder(args.dataset, args.backend, args.camera)
-        reports_dir = Path(args.dataset) / "reports" / backend  # beside, not over, the RGB reports
+    # reports: DIR/reports/ for the default backend, DIR/reports/<render folder>/ otherwise (report/folders.py)
     result = run_benchmark(
         args.dataset, backend=backend, methods=args.methods, quiet=args.quiet or args.json, write=True,
         workers=args.workers, sample=args.sample, sample_seed=args.sample_seed, scheduler=args.scheduler,
-        reports_dir=reports_dir,
+        force=args.force,
     )
     if args.json:
         summary = {

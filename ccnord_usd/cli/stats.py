@@ -17,7 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Read DIR/renders/BACKEND/scene_NNNNN/canonical.exr and write DIR/reports/stats.csv (per image: "
             "Rec.709 luminance percentiles, pitch-black, clipped, chroma spread, near-neutral fractions; then "
             "median/p5/p95 summary rows), DIR/reports/stats.md (summary and the issue-11 targets with pass/fail) "
-            "and DIR/reports/contact_sheet.png (canonical images and a few variants canonical*L, sRGB for display). "
+            "and DIR/reports/contact_sheet.png (canonical images and a few variants canonical*L, sRGB for display); "
+            "for a BACKEND other than vtk the three files go to DIR/reports/BACKEND/. "
             "Definitions: ccnord_usd/report/image_stats.py."
         ),
     )
@@ -30,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--thumb-width", type=positive_int, default=160, metavar="PX", help="thumbnail width (default 160)")
     p.add_argument("--check", action="store_true", help="exit 1 when a target fails")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on standard output")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite a stats.md in the reports folder that describes other renders (refused otherwise)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -45,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         sheet_scenes=args.sheet_scenes,
         sheet_variants_per_scene=args.sheet_variants,
         thumb_width=args.thumb_width,
+        force=args.force,
     )
     if args.json:
         print(json.dumps(result.to_dict(), indent=2, sort_keys=True))

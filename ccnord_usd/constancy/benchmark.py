@@ -38,7 +38,9 @@ non-deterministic numbers in the reports.
 
 Outputs (atomic writes): ``DIR/reports/benchmark.csv``,
 ``DIR/reports/benchmark.md``, ``DIR/reports/error_vs_runtime.png`` and
-``DIR/reports/per_image.csv`` (one row per method and image).
+``DIR/reports/per_image.csv`` (one row per method and image) for the default backend's
+renders; ``DIR/reports/<backend>/`` for any other render folder
+(:mod:`ccnord_usd.report.folders`).
 """
 
 from __future__ import annotations
@@ -382,11 +384,15 @@ def run_benchmark(
     executor=None,
     scheduler: str | None = None,
     reports_dir: str | Path | None = None,
+    force: bool = False,
 ) -> BenchmarkResult:
-    """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write ``dataset/reports``.
+    """Evaluate ``methods`` on ``dataset/renders/<backend>`` and write the reports.
 
-    ``reports_dir`` replaces ``dataset/reports`` as the folder of the report files (the CLI puts a
-    camera's reports in ``reports/<backend>-spectral-<camera>/``, so they do not overwrite the RGB ones).
+    The reports go to :func:`ccnord_usd.report.folders.reports_folder`: ``dataset/reports`` for the
+    default backend's renders, ``dataset/reports/<backend>/`` for any other render folder (another
+    backend; a camera's ``<backend>-spectral-<camera>``), so no two backends overwrite each other's
+    reports.  ``reports_dir`` replaces that folder.  Before anything is computed, a ``benchmark.md``
+    there that describes other renders is refused (InputError) unless ``force``.
 
     ``sample`` N evaluates the stratified sample :func:`stratified_sample` (seed
     ``sample_seed``) instead of every test image.  ``executor`` (an object with
@@ -408,6 +414,11 @@ def run_benchmark(
     if not render_dir.is_dir():
         raise InputError(f"{render_dir}: no renders for backend {backend!r}")
     specs = resolve_methods(methods)
+    if write:  # before the first expensive step: never another backend's report, silently
+        from ccnord_usd.report.folders import check_report_replaces_own, reports_folder
+
+        reports_dir = reports_folder(root, backend) if reports_dir is None else Path(reports_dir)
+        check_report_replaces_own(root, backend, reports_dir / "benchmark.md", force)
     images, _canonical = read_ground_truth(render_dir)
     sample_info: SampleInfo | None = None
     if sample is not None:
@@ -650,8 +661,14 @@ def write_plot(result: BenchmarkResult, path: Path) -> None:
 
 
 def write_reports(result: BenchmarkResult, out: str | Path | None = None) -> dict[str, Path]:
-    """Write the four report files under ``out`` (default ``DATASET/reports``) atomically; return their paths."""
-    out = result.dataset / "reports" if out is None else Path(out)
+    """Write the four report files under ``out`` atomically; return their paths.
+
+    ``out`` defaults to :func:`ccnord_usd.report.folders.reports_folder` of the result's renders
+    (``DATASET/reports`` for the default backend, ``DATASET/reports/<backend>/`` otherwise).
+    """
+    from ccnord_usd.report.folders import reports_folder
+
+    out = reports_folder(result.dataset, result.backend) if out is None else Path(out)
     paths = {
         "csv": out / "benchmark.csv",
         "markdown": out / "benchmark.md",

@@ -4,7 +4,8 @@ Reads ``DIR/manifest.json`` (scene names and setups), ``DIR/renders/<backend>/sc
 and, for the contact sheet's variants, the light colours L of ``DIR/renders/<backend>/ground_truth.csv``.
 Writes (atomically) ``DIR/reports/stats.csv`` (one row per scene, then the summary rows
 ``summary:median``, ``summary:p5``, ``summary:p95``), ``DIR/reports/stats.md`` (summary and the
-issue-11 targets with pass/fail) and ``DIR/reports/contact_sheet.png``.
+issue-11 targets with pass/fail) and ``DIR/reports/contact_sheet.png``; for renders other than the
+default backend's, into ``DIR/reports/<backend>/`` (:mod:`ccnord_usd.report.folders`).
 
 The contact sheet's variants are derived from the canonical image as ``canonical * (L / L_canonical)``
 (clean, :func:`ccnord_usd.render.relight.relight_ratio`), whether or not variant files are stored, so
@@ -182,13 +183,19 @@ def dataset_stats(
     sheet_scenes: int = SHEET_SCENES,
     sheet_variants_per_scene: int = SHEET_VARIANTS,
     thumb_width: int = 160,
+    force: bool = False,
 ) -> DatasetStats:
     """Compute the statistics of every scene's canonical render and write the reports.
+
+    The reports go to :func:`ccnord_usd.report.folders.reports_folder` (``DIR/reports`` for the
+    default backend, ``DIR/reports/<backend>/`` otherwise).
 
     Raises
     ------
     InputError
-        No dataset folder or manifest, no renders for ``backend``, a missing or unreadable canonical image.
+        No dataset folder or manifest, no renders for ``backend``, a missing or unreadable canonical
+        image; a ``stats.md`` in the reports folder that describes other renders (unless ``force``;
+        checked before any image is read).
     """
     from ccnord_usd.progress import progress
     from ccnord_usd.render.relight import relight_ratio
@@ -200,6 +207,11 @@ def dataset_stats(
     render_dir = root / "renders" / backend
     if not render_dir.is_dir():
         raise InputError(f"{render_dir}: no renders for backend {backend!r} (ccnord render {root} --backend {backend})")
+    from ccnord_usd.report.folders import check_report_replaces_own, reports_folder
+
+    out = reports_folder(root, backend)
+    if write:
+        check_report_replaces_own(root, backend, out / "stats.md", force)
     lights = _light_colours(render_dir) if write and sheet_scenes > 0 else {}
     stats: list[ImageStats] = []
     rows: list[list[Tile]] = []
@@ -218,7 +230,6 @@ def dataset_stats(
         root, backend, [n for n, _ in scenes], [s for _, s in scenes], stats, summarize_stats(stats), target_checks(stats)
     )
     if write:
-        out = root / "reports"
         result.reports["csv"] = out / "stats.csv"
         result.reports["markdown"] = out / "stats.md"
         atomic_write_text(result.reports["csv"], stats_csv(result))

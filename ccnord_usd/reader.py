@@ -218,6 +218,12 @@ def read_entries(dataset: Path, backend: str = "vtk") -> list[Entry]:
     return entries
 
 
+def _size_mismatch(path: Path, shape: tuple[int, ...], other: str, other_shape: tuple[int, ...], scene: str, root: Path) -> str:
+    """The one-line message for a stored image whose size (W x H) is not the one of ``other`` of its scene."""
+    return (f"{path}: image is {shape[1]}x{shape[0]} but {other} of {scene} is {other_shape[1]}x{other_shape[0]} "
+            f"('ccnord verify {root}' lists the changed files; delete this one and run 'ccnord render' again)")
+
+
 def _light_render_name(k: int) -> str:
     from ccnord_usd.render.mixing import light_render_name
 
@@ -341,16 +347,31 @@ class CCNordDataset:
 
     def light_renders(self, scene: str, count: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
         """A multi-light scene's per-light white renders (read-only), their shares ``(K, H, W)`` and
-        the lit mask ``(H, W)`` (:func:`ccnord_usd.render.mixing.light_shares`; one scene cached)."""
+        the lit mask ``(H, W)`` (:func:`ccnord_usd.render.mixing.light_shares`; one scene cached).
+
+        Raises
+        ------
+        InputError
+            A per-light render that cannot be read, or whose size differs from the scene's canonical
+            image or from the first light's render (a file replaced or rendered with other options):
+            one line naming the file and both sizes.
+        """
         if self._light_cache is not None and self._light_cache[0] == scene and len(self._light_cache[1]) == count:
             return self._light_cache[1], self._light_cache[2], self._light_cache[3]
         from ccnord_usd.exr import read_exr
         from ccnord_usd.render.mixing import light_shares
 
         folder = self.root / "renders" / self.backend / scene
+        can = self.canonical(scene) if self._base.get(scene) is not None else None
+        want, where = (can.shape, "the canonical image") if can is not None else (None, "")
         renders = []
         for k in range(count):
-            img = np.ascontiguousarray(read_exr(folder / f"{_light_render_name(k)}.exr")[0], dtype=np.float32)
+            path = folder / f"{_light_render_name(k)}.exr"
+            img = np.ascontiguousarray(read_exr(path)[0], dtype=np.float32)
+            if want is None:
+                want, where = img.shape, f"{_light_render_name(0)}.exr"
+            elif img.shape != want:
+                raise InputError(_size_mismatch(path, img.shape, where, want, scene, self.root))
             img.setflags(write=False)
             renders.append(img)
         shares, lit = light_shares(renders)
@@ -382,7 +403,14 @@ class CCNordDataset:
         return np.broadcast_to(np.asarray(entry.rgb, dtype=np.float32), (*shape, 3))
 
     def image(self, entry: Entry) -> np.ndarray:
-        """The float32 image of one row: read when stored, derived from the canonical image otherwise."""
+        """The float32 image of one row: read when stored, derived from the canonical image otherwise.
+
+        Raises
+        ------
+        InputError
+            An unreadable file, or a stored variant whose size differs from its scene's stored
+            canonical image (one line naming the file and both sizes).
+        """
         if entry.file is not None:
             if entry.variant == CANONICAL:
                 can = self.canonical(entry.scene)
@@ -390,7 +418,11 @@ class CCNordDataset:
                 return can.copy()
             from ccnord_usd.exr import read_exr
 
-            return np.ascontiguousarray(read_exr(entry.file)[0], dtype=np.float32)
+            img = np.ascontiguousarray(read_exr(entry.file)[0], dtype=np.float32)
+            can = self.canonical(entry.scene) if self._base.get(entry.scene) is not None else None
+            if can is not None and img.shape != can.shape:
+                raise InputError(_size_mismatch(entry.file, img.shape, "the canonical image", can.shape, entry.scene, self.root))
+            return img
         if entry.lights:  # issue 14: mixed from the per-light renders
             from ccnord_usd.render.mixing import derive_mixed
 

@@ -16,11 +16,21 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ccnord_usd.errors import InputError
+
 ENTRY_POINT_GROUP = "ccnord_usd.backends"
 
 
 class BackendError(RuntimeError):
     """A backend could not render (missing driver or program, crash, timeout)."""
+
+
+class StageInputError(InputError, BackendError):
+    """The stage cannot be rendered as given (bad input: one line naming the file, exit 2); also a BackendError.
+
+    What every built-in backend raises for a stage it refuses (the VTK and Blender backends; a caller
+    that catches BackendError or InputError gets it either way).
+    """
 
 
 @dataclass(frozen=True)

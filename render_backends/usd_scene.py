@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ccnord_usd.usd.conventions import DEFAULT_WIDTH, check_colour_space, default_resolution, stage_lens_mm_per_unit
+from ccnord_usd.usd.conventions import (DEFAULT_WIDTH, check_colour_space, render_resolution, render_settings_prim,
+                                        stage_lens_mm_per_unit)
 
 #: Diffuse colour used when a mesh has no bound material and no displayColor (UsdPreviewSurface's default).
 DEFAULT_DIFFUSE: tuple[float, float, float] = (0.18, 0.18, 0.18)
@@ -620,20 +621,6 @@ def _read_light(prim, xf_cache, stage_path) -> LightData:
                      treat_as_point=bool(light.GetTreatAsPointAttr().Get()))
 
 
-def _settings_prim(stage):
-    from pxr import UsdRender
-
-    path = stage.GetMetadata("renderSettingsPrimPath")
-    if path:
-        prim = stage.GetPrimAtPath(path)
-        if prim and prim.IsA(UsdRender.Settings):
-            return prim
-    for p in stage.Traverse():
-        if p.IsA(UsdRender.Settings):
-            return p
-    return None
-
-
 def renderable_mesh_prims(stage):
     """Every ``UsdGeom.Mesh`` prim a backend renders, in the stage's traversal order.
 
@@ -706,7 +693,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     check_colour_space(stage, stage_path)  # UnsupportedColourSpace (a ValueError) for anything but linear Rec.709
     loader = texture_loader or load_texture_pixels
     xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
-    settings = _settings_prim(stage)
+    settings = render_settings_prim(stage)  # one lookup for every reader (ccnord_usd.usd.conventions)
     camera = _read_camera(stage, settings, stage_path)
     lights = _read_lights(stage, xf_cache, stage_path)
     light = lights[0]
@@ -715,13 +702,8 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
         m = _read_mesh(prim, xf_cache, stage_path, loader)
         if m is not None:
             meshes.append(m)
-    width, height = None, None
-    if settings is not None:
-        res = settings.GetAttribute("resolution").Get()
-        if res is not None:
-            width, height = int(res[0]), int(res[1])
-    if width is None:  # the one default of every backend (stages/README.md)
-        width, height = default_resolution(camera.horizontal_aperture_mm, camera.vertical_aperture_mm)
+    # authored, else UsdRender's schema fallback, else (no RenderSettings) the 640-wide default (stages/README.md)
+    (width, height), _source = render_resolution(stage, camera.horizontal_aperture_mm, camera.vertical_aperture_mm)
     if width <= 0 or height <= 0:
         raise _fail(stage_path, f"bad resolution {width}x{height}")
     return SceneData(stage_path=stage_path, variant=variant, meshes=tuple(meshes), camera=camera, light=light,

@@ -124,7 +124,7 @@ def run_inspect(args: argparse.Namespace) -> int:
         return 0
     print(f"stage      {info['stage']}")
     print(f"setup      {info.get('setup')}  (seed {info.get('datasetSeed')}, scene {info.get('sceneIndex')}, generator {info.get('generatorVersion')})")
-    print(f"up axis    {info['upAxis']}, metersPerUnit {info['metersPerUnit']}, resolution {info.get('resolution')}")
+    print(f"up axis    {info['upAxis']}, metersPerUnit {info['metersPerUnit']}, resolution {info.get('resolution')} ({info.get('resolutionSource')})")
     if "camera" in info:
         c = info["camera"]
         print(f"camera     {c['path']} at {_fmt(c['position'])}, focal {c['focalLength']} mm, aperture {c['horizontalAperture']}x{c['verticalAperture']:.3f} mm")

@@ -149,6 +149,45 @@ def check_colour_space(stage, stage_path: str) -> str:
     return LINEAR_REC709
 
 
+def render_settings_prim(stage):
+    """The stage's RenderSettings prim, found the same way by every backend and ``ccnord inspect``.
+
+    The prim named by the stage's ``renderSettingsPrimPath`` metadata when it is a RenderSettings
+    prim; otherwise the first RenderSettings prim in traversal order; None when there is none.
+    """
+    from pxr import Sdf, UsdRender
+
+    path = stage.GetMetadata("renderSettingsPrimPath")
+    if path and Sdf.Path.IsValidPathString(path):
+        prim = stage.GetPrimAtPath(path)
+        if prim and prim.IsA(UsdRender.Settings):
+            return prim
+    for prim in stage.Traverse():
+        if prim.IsA(UsdRender.Settings):
+            return prim
+    return None
+
+
+def render_resolution(stage, horizontal_aperture: float, vertical_aperture: float) -> tuple[tuple[int, int], str]:
+    """The image size (width, height) in pixels every backend renders the stage at, and where it comes from.
+
+    * ``"authored"``: the RenderSettings prim's authored ``resolution``;
+    * ``"schema fallback"``: a RenderSettings prim without an authored ``resolution`` gets UsdRender's
+      fallback value, as USD specifies (2048x1080 in usd-core 26.11; read from the schema, not assumed);
+    * ``"default"``: no RenderSettings prim at all: :func:`default_resolution` (640 wide).
+
+    The apertures (any one unit) only set the default's height.  The values are returned as read;
+    the caller refuses non-positive sizes.
+    """
+    prim = render_settings_prim(stage)
+    if prim is not None:
+        attr = prim.GetAttribute("resolution")
+        res = attr.Get() if attr else None
+        if res is not None:
+            return (int(res[0]), int(res[1])), ("authored" if attr.HasAuthoredValue() else "schema fallback")
+    return default_resolution(horizontal_aperture, vertical_aperture), "default"
+
+
 def default_resolution(horizontal_aperture: float, vertical_aperture: float) -> tuple[int, int]:
     """Resolution every backend uses for a stage without a RenderSettings resolution.
 

@@ -22,7 +22,7 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
     from pxr import Usd, UsdGeom, UsdLux
 
     import ccnord_usd  # noqa: F401
-    from ccnord_usd.usd.conventions import colour_space_of, stage_lens_mm_per_unit
+    from ccnord_usd.usd.conventions import colour_space_of, render_resolution, stage_lens_mm_per_unit
 
     p = Path(stage_path)
     if not p.is_file():
@@ -70,10 +70,11 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
             "authoredLens": authored,
             "mmPerLensUnit": mm,
         }
-    settings = stage.GetPrimAtPath("/Render/Settings")
-    if settings:
-        res = settings.GetAttribute("resolution").Get()
-        info["resolution"] = [int(res[0]), int(res[1])] if res is not None else None
+    # The size the backends render (ccnord_usd.usd.conventions.render_resolution) and where it comes from:
+    # "authored", "schema fallback" (RenderSettings without a resolution: UsdRender's) or "default" (none).
+    aperture = (info["camera"]["horizontalAperture"], info["camera"]["verticalAperture"]) if "camera" in info else (0.0, 0.0)
+    (width, height), info["resolutionSource"] = render_resolution(stage, *aperture)
+    info["resolution"] = [width, height]
     lights = [x for x in stage.Traverse() if x.HasAPI(UsdLux.LightAPI)]
     def _light_summary(light) -> dict[str, Any]:
         m = UsdGeom.Xformable(light).ComputeLocalToWorldTransform(Usd.TimeCode.Default())

@@ -14,13 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ccnord_usd.errors import InputError
-from ccnord_usd.usd.conventions import UnsupportedColourSpace, check_colour_space, default_resolution, stage_lens_mm_per_unit
-from render_backends.base import BackendError
-
-
-class StageInputError(InputError, BackendError):
-    """The stage cannot be rendered as given (bad input, exit 2); also a BackendError."""
+from ccnord_usd.usd.conventions import (UnsupportedColourSpace, check_colour_space, render_resolution, render_settings_prim,
+                                        stage_lens_mm_per_unit)
+from render_backends.base import BackendError, StageInputError  # StageInputError: importable from here as before
 
 
 @dataclass(frozen=True)
@@ -52,8 +48,8 @@ class StageFacts:
     default_prim: str
     up_axis: str
     meters_per_unit: float
-    #: The RenderSettings resolution, or (a stage without one) the default every backend uses
-    #: (:func:`ccnord_usd.usd.conventions.default_resolution`).
+    #: The image size every backend uses (:func:`ccnord_usd.usd.conventions.render_resolution`): the
+    #: RenderSettings resolution, authored or UsdRender's fallback, or without RenderSettings the default.
     resolution: tuple[int, int] | None
     camera: CameraFacts
     lights: tuple[LightFacts, ...]
@@ -81,7 +77,7 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
         no usable camera, names a texture that does not resolve, or uses something
         the backend does not translate (aperture offsets, orthographic cameras).
     """
-    from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdShade
+    from pxr import Usd, UsdGeom, UsdLux, UsdRender, UsdShade
 
     from render_backends.base import open_stage_with_variant
 
@@ -98,16 +94,11 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
     if not default_prim:
         raise StageInputError(f"{stage_path}: stage has no defaultPrim")
 
-    # Render settings: resolution and camera.
-    resolution = None
+    # Render settings (found as every reader finds them: ccnord_usd.usd.conventions): camera, then resolution.
     camera_path = None
-    settings_path = stage.GetMetadata("renderSettingsPrimPath") or "/Render/Settings"
-    settings_prim = stage.GetPrimAtPath(settings_path) if Sdf.Path.IsValidPathString(settings_path) else None
-    if settings_prim and settings_prim.IsA(UsdRender.Settings):
+    settings_prim = render_settings_prim(stage)
+    if settings_prim is not None:
         settings = UsdRender.Settings(settings_prim)
-        res = settings.GetResolutionAttr().Get()
-        if res is not None:
-            resolution = (int(res[0]), int(res[1]))
         targets = settings.GetCameraRel().GetForwardedTargets()
         if targets:
             camera_path = targets[0]
@@ -140,8 +131,8 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
     )
     if not (camera.focal_length > 0 and camera.horizontal_aperture > 0 and camera.vertical_aperture > 0):
         raise StageInputError(f"{stage_path}: camera {camera_prim.GetPath()} has non-positive focal length or aperture")
-    if resolution is None:  # the one default of every backend (stages/README.md)
-        resolution = default_resolution(camera.horizontal_aperture, camera.vertical_aperture)
+    # authored, else UsdRender's schema fallback, else (no RenderSettings) the 640-wide default (stages/README.md)
+    resolution, _source = render_resolution(stage, camera.horizontal_aperture, camera.vertical_aperture)
     try:
         check_colour_space(stage, str(stage_path))
     except UnsupportedColourSpace as exc:

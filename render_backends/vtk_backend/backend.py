@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render_backends.base import BackendError, RenderOptions
+from render_backends.base import BackendError, RenderOptions, StageInputError
 from render_backends.usd_scene import MeshData, SceneData, TextureData, load_texture_pixels, read_scene
 from render_backends.vtk_backend.gl_probe import install_hint, probe_egl
 from render_backends.vtk_backend.shadows import DepthUnprojector, OcclusionScene, light_visibility
@@ -63,6 +63,25 @@ def _prepare_environment() -> None:
 
 def _driver_error(detail: str) -> BackendError:
     return BackendError(f"vtk backend: no usable headless OpenGL/EGL driver ({detail}); {install_hint()}")
+
+
+class StageUnusable(StageInputError, ValueError):
+    """A stage the VTK backend cannot render: one line naming the file.
+
+    An InputError (exit 2 from the CLI) and a BackendError like the other backends' refusals, and
+    still the ValueError that :func:`render_backends.usd_scene.read_scene` raises.
+    """
+
+
+def read_stage_or_refuse(stage_path, variant: str | None, texture_loader) -> SceneData:
+    """:func:`render_backends.usd_scene.read_scene`, its ValueError for an unusable stage raised as
+    :class:`StageUnusable` (the same message, on one line)."""
+    try:
+        return read_scene(stage_path, variant, texture_loader=texture_loader)
+    except StageInputError:
+        raise
+    except ValueError as exc:
+        raise StageUnusable(" ".join(str(exc).split())) from exc
 
 
 def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
@@ -372,8 +391,8 @@ class VTKBackend:
 
         Raises
         ------
-        ValueError
-            Unusable stage (message names the file).
+        StageUnusable
+            Unusable stage (one line naming the file; an InputError, a BackendError and a ValueError).
         BackendError
             No GL driver, backend closed, unusable options.
         """
@@ -383,7 +402,7 @@ class VTKBackend:
         if s < 1 or s != options.supersampling:
             raise BackendError(f"vtk backend: supersampling must be a positive integer, got {options.supersampling!r}")
         t0 = time.perf_counter()
-        scene = read_scene(stage_path, variant, texture_loader=self._textures.load)
+        scene = read_stage_or_refuse(stage_path, variant, self._textures.load)
         t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:

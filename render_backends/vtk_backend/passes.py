@@ -90,14 +90,13 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
 
     Raises
     ------
-    ValueError
-        Unusable stage (message names the file).
+    StageUnusable
+        Unusable stage (one line naming the file; an InputError, a BackendError and a ValueError).
     BackendError
         Closed backend, bad options, or a stage whose meshes do not match its id table.
     """
     from render_backends.base import open_stage_with_variant
-    from render_backends.usd_scene import read_scene
-    from render_backends.vtk_backend.backend import box_filter
+    from render_backends.vtk_backend.backend import box_filter, read_stage_or_refuse
 
     unknown = [n for n in names if n not in BACKEND_PASSES]
     if unknown:
@@ -116,7 +115,7 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
             return {n: split[n] for n in names}
         return {**render_passes(backend, stage_path, variant, options, names_raster), **{n: split[n] for n in names if n in split}}
     t0 = time.perf_counter()
-    scene = read_scene(stage_path, variant, texture_loader=backend._textures.load)
+    scene = read_stage_or_refuse(stage_path, variant, backend._textures.load)
     width, height = options.resolution or scene.resolution
     if width <= 0 or height <= 0:
         raise BackendError(f"vtk backend: bad resolution {width}x{height}")

@@ -26,6 +26,8 @@ printed first); the CPU time of the process (VTK's llvmpipe threads included) is
 (its ``render_backends/vtk_backend/shadows.py``, loaded beside today's) with today's, interleaved
 in one process on the same scenes at supersampling 1, 2 and 3: whether the renders are
 bit-identical, and the CPU seconds per render and per step (median over ``--repeats``).
+``--baseline REV`` does the same with REV's whole backend (``backend.py``, ``shadows.py``,
+``gl_probe.py``; both share the process's one GL window); ``--only NAMES`` keeps some scenes.
 """
 
 from __future__ import annotations
@@ -294,58 +296,85 @@ def shadow_map_timing(stage: Path, supersampling: int, repeats: int, map_size: i
             "cpu_median_s": statistics.median(cpu), "map_size": map_size}
 
 
-def compare_shadows(rev: str, scenes: dict[str, Path], repeats: int, work: Path, out: Path | None) -> int:
-    """Revision ``rev``'s shadow pass against today's: bit-identity and CPU seconds (see the module docstring)."""
-    import importlib.util
+def _baseline_modules(rev: str, work: Path, whole_backend: bool):
+    """Revision ``rev``'s ``shadows.py`` (and, with ``whole_backend``, its ``backend.py`` and ``gl_probe.py``)
+    loaded beside today's as the package ``baseline_vtk`` (imports of ``render_backends.vtk_backend.*``
+    rewritten to it; everything else, e.g. ``usd_scene``, is today's)."""
+    import importlib
     import subprocess
 
+    pkg = work / "baseline_vtk"
+    pkg.mkdir(exist_ok=True)
+    (pkg / "__init__.py").write_text("")
+    for name in (("shadows", "backend", "gl_probe") if whole_backend else ("shadows",)):
+        src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:render_backends/vtk_backend/{name}.py"],
+                             check=True, capture_output=True, text=True).stdout
+        (pkg / f"{name}.py").write_text(src.replace("render_backends.vtk_backend.", "baseline_vtk."))
+    sys.path.insert(0, str(work))
+    try:
+        return {n: importlib.import_module(f"baseline_vtk.{n}") for n in ("shadows", "backend") if (pkg / f"{n}.py").is_file()}
+    finally:
+        sys.path.remove(str(work))
+
+
+def compare_shadows(rev: str, scenes: dict[str, Path], repeats: int, work: Path, out: Path | None,
+                    whole_backend: bool = False, supersamplings: tuple[int, ...] = (1, 2, 3)) -> int:
+    """Revision ``rev``'s shadow pass (``whole_backend``: its whole backend) against today's: bit-identity
+    and CPU seconds, interleaved in one process (see the module docstring)."""
     import render_backends.vtk_backend.backend as bk
     import render_backends.vtk_backend.shadows as today
     from render_backends.base import RenderOptions
     from render_backends.vtk_backend import VTKBackend
 
-    src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:render_backends/vtk_backend/shadows.py"],
-                         check=True, capture_output=True, text=True).stdout
-    (work / "baseline_shadows.py").write_text(src)
-    spec = importlib.util.spec_from_file_location("baseline_shadows", work / "baseline_shadows.py")
-    base = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(base)
-    mods = {"baseline": base, "today": today}
-
-    def use(mod) -> None:
-        bk.light_visibility, bk.OcclusionScene, bk.DepthUnprojector = mod.light_visibility, mod.OcclusionScene, mod.DepthUnprojector
-
+    base = _baseline_modules(rev, work, whole_backend)
     backend = VTKBackend()
-    report: dict = {"revision": rev, "load_average_at_start": os.getloadavg(), "scenes": {}}
-    print(f"# shadow pass of {rev} vs today (CPU s per render, median of {repeats}; load {os.getloadavg()[0]:.1f})")
+    if whole_backend:
+        base["backend"]._SHARED_GL = bk._SHARED_GL  # one GL window per process (destroying one breaks the other)
+        backends = {"baseline": base["backend"].VTKBackend(), "today": backend}
+    else:
+        backends = {"baseline": backend, "today": backend}
+
+    def use(key: str) -> None:
+        if not whole_backend:
+            mod = base["shadows"] if key == "baseline" else today
+            bk.light_visibility, bk.OcclusionScene, bk.DepthUnprojector = mod.light_visibility, mod.OcclusionScene, mod.DepthUnprojector
+
+    what = "backend" if whole_backend else "shadow pass"
+    report: dict = {"revision": rev, "compared": what, "load_average_at_start": os.getloadavg(), "scenes": {}}
+    print(f"# {what} of {rev} vs today (CPU s per render, median of {repeats}; load {os.getloadavg()[0]:.1f})")
     print("| scene | ss | identical | baseline CPU s | today CPU s | today/baseline | baseline shadows wall s | today shadows wall s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     try:
         for name, stage in scenes.items():
-            for ss in (1, 2, 3):
+            for ss in supersamplings:
                 opts = RenderOptions(supersampling=ss)
-                cpu = {k: [] for k in mods}
-                sh = {k: [] for k in mods}
+                cpu = {k: [] for k in backends}
+                sh = {k: [] for k in backends}
                 imgs = {}
-                backend.render(stage, None, opts)  # warm-up (window, textures)
+                for key, b in backends.items():  # warm-up (window size, textures)
+                    use(key)
+                    b.render(stage, None, opts)
                 for _ in range(repeats):
-                    for key, mod in mods.items():
-                        use(mod)
+                    for key, b in backends.items():
+                        use(key)
                         c = time.process_time()
-                        imgs[key] = backend.render(stage, None, opts)
+                        imgs[key] = b.render(stage, None, opts)
                         cpu[key].append(time.process_time() - c)
-                        sh[key].append(backend.last_timings["shadows_s"])  # wall seconds of the shadow step
+                        sh[key].append(b.last_timings["shadows_s"])  # wall seconds of the shadow step
                 same = imgs["baseline"].tobytes() == imgs["today"].tobytes()
                 row = {"identical": same, **{f"{k}_cpu_s": statistics.median(v) for k, v in cpu.items()},
+                       **{f"{k}_cpu_all_s": v for k, v in cpu.items()},
                        **{f"{k}_shadows_wall_s": statistics.median(v) for k, v in sh.items()}}
                 report["scenes"][f"{name}@ss{ss}"] = row
                 print(f"| {name} | {ss} | {same} | {row['baseline_cpu_s']:.3f} | {row['today_cpu_s']:.3f} | "
                       f"{row['today_cpu_s'] / row['baseline_cpu_s']:.2f} | {row['baseline_shadows_wall_s']:.3f} | "
                       f"{row['today_shadows_wall_s']:.3f} |", flush=True)
     finally:
-        use(today)
-        backend.close()
+        use("today")
+        for b in backends.values():
+            b.close()
     report["load_average_at_end"] = os.getloadavg()
+    print(f"(load average at the end {os.getloadavg()[0]:.1f})")
     if out:
         out.write_text(json.dumps(report, indent=2, sort_keys=True))
     return 0 if all(r["identical"] for r in report["scenes"].values()) else 1
@@ -361,6 +390,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="also write the results as JSON here")
     ap.add_argument("--shadow-map-timing", nargs=2, metavar=("STAGE", "SS"), help=argparse.SUPPRESS)
     ap.add_argument("--baseline-shadows", metavar="REV", help="compare REV's shadows.py with today's (see above)")
+    ap.add_argument("--baseline", metavar="REV", help="compare REV's whole VTK backend with today's (see above)")
+    ap.add_argument("--ss", default="1,2,3", help="supersampling factors of the comparison (default 1,2,3)")
+    ap.add_argument("--only", default=None, help="comma-separated scene names to keep (e.g. generated_00000,synthetic)")
     args = ap.parse_args(argv)
     if args.cores > 0:
         os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[: args.cores]))
@@ -385,8 +417,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"(generated scenes skipped: {exc})", file=sys.stderr)
     for name in list(scenes):
         scenes[f"{name}_hard"] = hard_shadow_variant(scenes[name])
-    if args.baseline_shadows:
-        return compare_shadows(args.baseline_shadows, scenes, args.repeats, work, args.out)
+    if args.only:
+        keep = set(args.only.split(","))
+        scenes = {k: v for k, v in scenes.items() if k in keep}
+    if args.baseline_shadows or args.baseline:
+        return compare_shadows(args.baseline or args.baseline_shadows, scenes, args.repeats, work, args.out,
+                               whole_backend=bool(args.baseline), supersamplings=tuple(int(x) for x in args.ss.split(",")))
     backend = VTKBackend()
     results: dict = {
         "machine": {"platform": platform.platform(), "python": platform.python_version(), "cpu": platform.processor() or platform.machine(),

@@ -101,6 +101,64 @@ def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
     return acc.astype(np.float32)
 
 
+#: Supersampled pixels per band of :func:`lit_mask` and :func:`shadowed_box_filter`: each band's
+#: temporaries stay in the CPU caches (the values are those of the whole-image expressions).
+BAND_PIXELS: int = 1 << 15
+
+
+def _bands(rows: int, width: int, factor: int = 1):
+    """Row slices of about :data:`BAND_PIXELS` pixels, each a multiple of ``factor`` rows."""
+    step = max(factor, (BAND_PIXELS // max(1, width)) // factor * factor)
+    for y0 in range(0, rows, step):
+        yield slice(y0, min(rows, y0 + step))
+
+
+def lit_mask(lit: np.ndarray) -> np.ndarray:
+    """(H, W) bool: covered sub-pixels (alpha > 0.5) with a positive lit sum ``R + G + B``.
+
+    ``lit`` is the (H, W, 4) float32 read-back.  The sum is float32 in the order R, G, B, band by
+    band (the same booleans as the whole-image expression).  NaN gives False.
+    """
+    out = np.empty(lit.shape[:2], dtype=bool)
+    for band in _bands(lit.shape[0], lit.shape[1]):
+        part = lit[band]
+        total = part[..., 0] + part[..., 1]
+        total += part[..., 2]
+        np.greater(total, 0, out=out[band])
+        out[band] &= part[..., 3] > 0.5
+    return out
+
+
+def shadowed_box_filter(lit: np.ndarray, vis: np.ndarray, factor: int) -> np.ndarray:
+    """:func:`box_filter` of ``lit[..., :3] * vis[..., None]``, fused and band by band.
+
+    The product is float32 (as an in-place ``*=`` of the read-back), the block sums float64 in
+    the order of :func:`box_filter`, so the result is bit-identical to the two whole-image steps
+    without their full-size temporaries.
+
+    Parameters
+    ----------
+    lit
+        (H*f, W*f, C >= 3) float32 lit values (channels after the third ignored).
+    vis
+        (H*f, W*f) float32 visible fraction of the light.
+    factor
+        ``f`` >= 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W, 3) C-contiguous float32.  NaN and infinities propagate as in :func:`box_filter`.
+    """
+    f = int(factor)
+    sh, sw = vis.shape
+    out = np.empty((sh // f, sw // f, 3), dtype=np.float32)
+    for band in _bands(sh, sw, f):
+        prod = lit[band, :, :3] * vis[band, :, None]
+        out[band.start // f:band.stop // f] = box_filter(prod, f)
+    return out
+
+
 _SHARED_GL: dict[str, object] = {}
 
 
@@ -207,6 +265,7 @@ class VTKBackend:
         self._textures = _TextureCache(TEXTURE_CACHE_BYTES)
         self._vtk_textures: OrderedDict[tuple, object] = OrderedDict()
         self._closed = False
+        self._readback = None  # ((width, height), rgba vtkFloatArray, depth vtkFloatArray), reused by _grab
         #: Seconds spent in each step of the last render (and the shaded fraction of sub-pixels).
         self.last_timings: dict[str, float] = {}
 
@@ -242,12 +301,19 @@ class VTKBackend:
         _SHARED_GL.update(target=tex, target_size=(width, height))
 
     def _grab(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-        """Render; read the float attachment (H, W, 4) and the depth buffer (H, W), float32, row 0 = top."""
+        """Render; read the float attachment (H, W, 4) and the depth buffer (H, W), float32, row 0 = top.
+
+        The arrays are views of read-back buffers that the next call overwrites."""
         from vtkmodules.util.numpy_support import vtk_to_numpy
         from vtkmodules.vtkCommonCore import vtkFloatArray
 
         self._window.Render()
-        rgba, z = vtkFloatArray(), vtkFloatArray()
+        # The read-back arrays are kept and refilled by every render of this size (VTK keeps an
+        # array's memory when the size does not change): no fresh 16 + 4 bytes a pixel to map and
+        # zero each time.  So the returned views are valid until the next _grab only.
+        if self._readback is None or self._readback[0] != (width, height):
+            self._readback = ((width, height), vtkFloatArray(), vtkFloatArray())
+        _, rgba, z = self._readback
         self._window.GetRGBAPixelData(0, 0, width - 1, height - 1, 0, rgba, 0)
         self._window.GetZbufferData(0, 0, width - 1, height - 1, z)
         img, depth = vtk_to_numpy(rgba), vtk_to_numpy(z)
@@ -430,15 +496,14 @@ class VTKBackend:
             unproject = DepthUnprojector(_matrix(vcam.GetCompositeProjectionTransformMatrix(sw / sh, -1.0, 1.0)),
                                          _matrix(vcam.GetProjectionTransformMatrix(sw / sh, -1.0, 1.0)), sw, sh)
             t2 = time.perf_counter()
-            shade = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)  # lit values are >= 0
+            shade = lit_mask(lit)  # lit values are >= 0
             vis = self._visibility(scene, depth, unproject, shade, s, light_samples)
-            rgb = lit[..., :3]
-            rgb *= vis[..., None]
+            rgb = None
         t3 = time.perf_counter()
-        out = box_filter(rgb, s)
+        out = shadowed_box_filter(lit, vis, s) if rgb is None else box_filter(rgb, s)  # one light: product fused in
         t4 = time.perf_counter()
         self.last_timings = {"read_stage_s": t1 - t0, "rasterise_s": t2 - t1, "shadows_s": t3 - t2, "filter_s": t4 - t3,
-                             "shaded_fraction": float(shade.mean()), "triangles": scene.triangle_count}
+                             "shaded_fraction": np.count_nonzero(shade) / shade.size, "triangles": scene.triangle_count}
         return out
 
     def _render_lights(self, scene: SceneData, sw: int, sh: int, s: int, light_samples: int):

@@ -56,6 +56,11 @@ PROBES: int = 4
 #: neighbourhood of output pixels agrees.
 SMOOTH_DEPTH_FRACTION: float = 0.02
 
+#: Output pixels per band of the supersampled pre-pass: its per-pixel temporaries (positions, ray
+#: frames, directions) then stay in the CPU caches instead of streaming through memory (measured:
+#: bench/bench_vtk.py --baseline; the values do not depend on it).
+PREPASS_BAND_PIXELS: int = 1 << 15
+
 
 def vogel_disk(n: int) -> np.ndarray:
     """``n`` points spread evenly over the unit disk (Vogel's spiral), (n, 2) float64.
@@ -283,13 +288,39 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     r = np.float32(light_radius)
     if s == 1:
         return _subpixel_visibility(scene, depth, unproject, shade, s, c, r, rays_per_subpixel, ray_offset)
-    # block pre-pass: one ray per output pixel where the pixel is one smooth surface
+    # block pre-pass: one ray per output pixel where the pixel is one smooth surface, in bands of
+    # output rows (every step is per pixel, so the bands give the values of one whole-image pass)
     sh, sw = shade.shape
     h, w = sh // s, sw // s
     shade_b = shade.reshape(h, s, w, s)
-    # The eye distance is a monotonic function of the depth (computed value by value, rounding
-    # keeps it monotonic), so a block's nearest / farthest distance is that of its smallest /
-    # largest depth: reduce the float32 depths, convert only one value per output pixel.
+    grid = np.full((h, w), np.nan, dtype=np.float32)
+    candidate = np.empty((h, w), dtype=bool)
+    rim = probe_angle_offsets().astype(np.float32) if r > 0 else None
+    band = max(1, PREPASS_BAND_PIXELS // max(1, w))
+    for y0 in range(0, h, band):
+        y1 = min(h, y0 + band)
+        cand = _smooth_blocks(depth[y0 * s:y1 * s], shade[y0 * s:y1 * s], s, unproject)
+        candidate[y0:y1] = cand
+        rows, cols = np.nonzero(cand)
+        if rows.size:
+            rows += y0
+            grid[rows, cols] = _prepass_fraction(scene, depth, unproject, rows, cols, s, c, r, rim, ray_offset)
+    coherent = candidate & _neighbourhood_uniform(grid)
+    rest = shade_b & ~coherent[:, None, :, None]
+    vis = _subpixel_visibility(scene, depth, unproject, rest.reshape(sh, sw), s, c, r, rays_per_subpixel,
+                               ray_offset).reshape(h, s, w, s)
+    np.copyto(vis, grid[:, None, :, None], where=coherent[:, None, :, None])  # the pre-pass value, s x s times
+    return vis.reshape(sh, sw)
+
+
+def _smooth_blocks(depth: np.ndarray, shade: np.ndarray, s: int, unproject: DepthUnprojector) -> np.ndarray:
+    """(h, w) bool: output pixels whose ``s x s`` sub-pixels are all shaded and see one smooth surface.
+
+    ``depth`` and ``shade`` are (h*s, w*s) (a band of whole output rows).  The eye distance is a
+    monotonic function of the depth (computed value by value, rounding keeps it monotonic), so a
+    block's nearest / farthest distance is that of its smallest / largest depth: the float32
+    depths are reduced and only one value per output pixel is converted.
+    """
     z_lo, z_hi = depth[0::s, 0::s].copy(), depth[0::s, 0::s].copy()
     full = shade[0::s, 0::s].copy()
     for a in range(s):
@@ -299,26 +330,24 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
                 np.maximum(z_hi, depth[a::s, b::s], out=z_hi)
                 full &= shade[a::s, b::s]
     d_lo, d_hi = unproject.block_eye_range(z_lo, z_hi)
-    candidate = full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
-    rows, cols = np.nonzero(candidate)
+    return full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
+
+
+def _prepass_fraction(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, rows: np.ndarray,
+                      cols: np.ndarray, s: int, c: np.ndarray, r: np.float32, rim: np.ndarray | None,
+                      ray_offset: float) -> np.ndarray:
+    """(N,) float32 pre-pass value (0 or 1) of output pixels ``(rows, cols)``: one ray from the first
+    sub-pixel, to the light's centre (``r`` = 0) or to the rim probe of the pixel's parity."""
     p = unproject(depth, rows * s, cols * s)
     frame = _ray_frame(p, c, r, ray_offset)
     if r <= 0:
         offsets = [(0.0, 0.0)]
     else:
-        rim = probe_angle_offsets().astype(np.float32)
         q = (rows % 2) * 2 + cols % 2
         offsets = [(rim[q, 0], rim[q, 1])]
     frac = _cast(scene, p, frame.u, frame.v, c, offsets, frame.scale, frame.tfar).astype(np.float32)
     frac[frame.near] = 1.0
-    grid = np.full((h, w), np.nan, dtype=np.float32)
-    grid[rows, cols] = frac
-    coherent = candidate & _neighbourhood_uniform(grid)
-    rest = shade_b & ~coherent[:, None, :, None]
-    vis = _subpixel_visibility(scene, depth, unproject, rest.reshape(sh, sw), s, c, r, rays_per_subpixel,
-                               ray_offset).reshape(h, s, w, s)
-    np.copyto(vis, grid[:, None, :, None], where=coherent[:, None, :, None])  # the pre-pass value, s x s times
-    return vis.reshape(sh, sw)
+    return frac
 
 
 class _RayFrame:

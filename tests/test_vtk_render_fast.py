@@ -1,0 +1,115 @@
+"""The banded steps of a VTK render (issue 9) give the bits of the whole-image steps they replace.
+
+``lit_mask`` and ``shadowed_box_filter`` (render_backends/vtk_backend/backend.py) are checked
+against the plain whole-image expressions written here, on values that include zeros, NaN,
+infinities, negatives and penumbra fractions, with bands small enough to cut images at odd rows.
+Real VTK + Embree renders are compared between one-row bands and one band for everything, both
+for the supersampled shadow pre-pass (``shadows.PREPASS_BAND_PIXELS``) and the mask / filter
+(``backend.BAND_PIXELS``), and the kept read-back buffers are checked not to leak one render
+into the next.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccnord_usd.rng import rng_for
+from render_backends.base import RenderOptions
+from render_backends.vtk_backend import backend as B
+from render_backends.vtk_backend import shadows as S
+from tests.test_vtk_backend import _shadow_stage
+
+
+def _lit_like(shape: tuple[int, int], key: int) -> np.ndarray:
+    """(H, W, 4) float32 read-back-like values: lit, black, covered or not, a few NaN/inf/negative."""
+    g = rng_for(9, key, "test-vtk-render-fast")
+    lit = g.uniform(0.0, 3.0, (*shape, 4)).astype(np.float32)
+    lit[..., 3] = (g.uniform(size=shape) > 0.2).astype(np.float32)
+    black = g.uniform(size=shape) < 0.3
+    lit[black, :3] = 0.0
+    specials = np.array([np.nan, np.inf, -1.0, -0.0, 1e-45], dtype=np.float32)
+    idx = g.integers(0, lit.size, size=max(4, lit.size // 50))
+    lit.reshape(-1)[idx] = specials[g.integers(0, specials.size, size=idx.size)]
+    return lit
+
+
+def _vis_like(shape: tuple[int, int], key: int) -> np.ndarray:
+    g = rng_for(9, key, "test-vtk-render-fast-vis")
+    vis = np.where(g.uniform(size=shape) < 0.7, np.float32(1.0), np.float32(0.0)).astype(np.float32)
+    pen = g.uniform(size=shape) < 0.1
+    vis[pen] = (g.integers(0, 17, size=int(pen.sum())) / 16.0).astype(np.float32)
+    return vis
+
+
+@pytest.mark.parametrize("band_pixels", [1, 7, 64, 1 << 20])
+@pytest.mark.parametrize("shape", [(1, 1), (3, 5), (12, 18), (31, 9)])
+def test_lit_mask_is_the_whole_image_expression(monkeypatch, band_pixels, shape):
+    monkeypatch.setattr(B, "BAND_PIXELS", band_pixels)
+    lit = _lit_like(shape, shape[0] * 100 + shape[1])[::-1]  # a flipped view, as _grab returns
+    want = (lit[..., 3] > 0.5) & ((lit[..., 0] + lit[..., 1] + lit[..., 2]) > 0)
+    got = B.lit_mask(lit)
+    assert got.dtype == bool and got.shape == shape
+    assert np.array_equal(got, want)
+    assert want.any() and not want.all() or min(shape) < 3
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply")
+@pytest.mark.parametrize("band_pixels", [1, 40, 1 << 20])
+@pytest.mark.parametrize("factor, out_shape", [(1, (5, 7)), (2, (6, 9)), (2, (1, 1)), (3, (7, 4)), (4, (3, 3))])
+def test_shadowed_box_filter_is_the_product_then_box_filter_bit_for_bit(monkeypatch, band_pixels, factor, out_shape):
+    monkeypatch.setattr(B, "BAND_PIXELS", band_pixels)
+    shape = (out_shape[0] * factor, out_shape[1] * factor)
+    lit = _lit_like(shape, factor * 1000 + out_shape[0])[::-1]
+    vis = _vis_like(shape, factor * 1000 + out_shape[1])
+    rgb = np.array(lit[..., :3])
+    rgb *= vis[..., None]  # the former in-place product of the read-back
+    want = B.box_filter(rgb, factor)
+    got = B.shadowed_box_filter(lit, vis, factor)
+    assert got.dtype == np.float32 and got.flags["C_CONTIGUOUS"] and got.shape == (*out_shape, 3)
+    assert got.tobytes() == want.tobytes()  # NaN, -0.0 and inf included, bit for bit
+
+
+def test_bands_cover_every_row_once_in_whole_blocks(monkeypatch):
+    monkeypatch.setattr(B, "BAND_PIXELS", 50)
+    for rows, width, factor in [(12, 7, 2), (9, 3, 3), (5, 100, 1), (8, 1000, 4)]:
+        bands = list(B._bands(rows, width, factor))
+        covered = np.concatenate([np.arange(rows)[b] for b in bands])
+        assert np.array_equal(covered, np.arange(rows))
+        assert all(b.start % factor == 0 and (b.stop - b.start) % factor == 0 for b in bands)
+
+
+@pytest.fixture(scope="module")
+def backend():
+    b = B.VTKBackend()
+    yield b
+    b.close()
+
+
+@pytest.mark.parametrize("radius, supersampling", [(0.1, 2), (0.0, 2), (0.1, 3), (0.1, 1)])
+def test_renders_do_not_depend_on_the_band_sizes(backend, tmp_path, monkeypatch, radius, supersampling):
+    stage = _shadow_stage(tmp_path, radius=radius)
+    opts = RenderOptions(supersampling=supersampling)
+    monkeypatch.setattr(S, "PREPASS_BAND_PIXELS", 1)  # one output row per pre-pass band
+    monkeypatch.setattr(B, "BAND_PIXELS", 1)  # one block row per mask / filter band
+    narrow = backend.render(stage, None, opts)
+    monkeypatch.setattr(S, "PREPASS_BAND_PIXELS", 1 << 30)  # the whole image in one band
+    monkeypatch.setattr(B, "BAND_PIXELS", 1 << 30)
+    whole = backend.render(stage, None, opts)
+    assert narrow.tobytes() == whole.tobytes()
+    lit = whole[..., 0]
+    assert (lit == 0).any()  # the shadow is there
+    assert (lit > 0).mean() > 0.5
+
+
+def test_kept_read_back_buffers_do_not_leak_between_renders(backend, tmp_path):
+    soft = _shadow_stage(tmp_path / "soft", radius=0.1)
+    hard = _shadow_stage(tmp_path / "hard", radius=0.0)
+    opts = RenderOptions(supersampling=2)
+    first = backend.render(soft, None, opts)
+    other = backend.render(hard, None, opts)
+    assert first.tobytes() != other.tobytes()
+    again = backend.render(soft, None, opts)  # the same buffers, refilled
+    assert again.tobytes() == first.tobytes()
+    first.fill(-1.0)  # the returned image is the caller's own: writing it changes no later render
+    assert backend.render(soft, None, opts).tobytes() == again.tobytes()

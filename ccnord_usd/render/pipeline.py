@@ -343,6 +343,21 @@ def _spec_dict(spec: VariantSpec) -> dict:
     return d
 
 
+def stored_file_ok(entry: dict | None, key: str, path: Path) -> bool:
+    """The resume check of one stored file a scene's record claims (a variant image, a per-light render).
+
+    True only when the record entry has this resume ``key`` and the file exists with the entry's
+    SHA-256 (a file of another size, header or pixels fails it; such a file is rendered again).
+    """
+    return bool(entry) and entry.get("key") == key and path.is_file() and sha256_file(path) == entry.get("sha256")
+
+
+def light_render_key(job: SceneJob, versions: dict[str, str], k: int) -> str:
+    """The resume key of light ``k``'s white render of a multi-light scene."""
+    assert job.base is not None
+    return hashlib.sha256(f"{resume_key(job, job.base, versions)}:light:{k}".encode()).hexdigest()
+
+
 def _multi_light(job: SceneJob) -> bool:
     """True for a ``relight`` job of a multi-light stage (issue 14: per-light renders, then mixing)."""
     return job.strategy == "relight" and job.base is not None and len(job.base.lights_rgb) > 1
@@ -367,10 +382,10 @@ def _light_renders(backend: Any, job: SceneJob, options: RenderOptions, out_dir:
         for k in range(len(paths)):
             name = light_render_name(k)
             path = out_dir / f"{name}.exr"
-            key = hashlib.sha256(f"{resume_key(job, job.base, versions)}:light:{k}".encode()).hexdigest()
+            key = light_render_key(job, versions, k)
             entry = dict(prior.get(name, {}))
             t0 = time.perf_counter()
-            if entry.get("key") == key and path.is_file() and sha256_file(path) == entry.get("sha256"):
+            if stored_file_ok(entry, key, path):
                 images.append(np.ascontiguousarray(read_exr(path)[0], dtype=np.float32))
                 seconds["check"] += time.perf_counter() - t0
             else:
@@ -446,7 +461,7 @@ def run_scene_job(job: SceneJob) -> SceneResult:
         key = resume_key(job, spec, versions)
         entry = entries.get(spec.name)
         path = out_dir / f"{spec.name}.exr"
-        if entry and entry.get("key") == key and entry.get("file") and path.is_file() and sha256_file(path) == entry.get("sha256"):
+        if entry and entry.get("file") and stored_file_ok(entry, key, path):
             result.skipped.append(spec.name)
         else:
             todo.append((spec, key))
@@ -460,7 +475,12 @@ def run_scene_job(job: SceneJob) -> SceneResult:
         from ccnord_usd.render.mixing import derive_mixed, light_render_name
 
         names = [light_render_name(k) for k in range(len(job.base.lights_rgb))]
-        if any(not (out_dir / f"{n}.exr").is_file() or n not in lights for n in names):
+        t0 = time.perf_counter()
+        # every per-light render gets the canonical's check (key and hash), not only a look for the file
+        lights_ok = all(stored_file_ok(lights.get(n), light_render_key(job, versions, k), out_dir / f"{n}.exr")
+                        for k, n in enumerate(names))
+        seconds["check"] += time.perf_counter() - t0
+        if not lights_ok:
             todo = [(spec, resume_key(job, spec, versions)) for spec in job.stored_specs]  # re-derive from new renders
             result.skipped.clear()
     for spec, key in todo:
@@ -523,7 +543,7 @@ def run_scene_job(job: SceneJob) -> SceneResult:
         from ccnord_usd.render.passes import finish_scene_passes
 
         record = finish_scene_passes(job, backend, versions, prior, record, seconds, base_image)
-    if record != prior:
+    if record != prior or result.written:  # the record written after each image lacks the passes section
         atomic_write_text(out_dir / RECORD_NAME, _json(record))
     result.record = record
     return result

@@ -34,6 +34,18 @@ def _lit_like(shape: tuple[int, int], key: int) -> np.ndarray:
     return lit
 
 
+def _reference_box_filter(image: np.ndarray, f: int) -> np.ndarray:
+    """The box filter as first written: one float64 accumulator for all channels, sub-images in row-major order."""
+    if f == 1:
+        return np.ascontiguousarray(image, dtype=np.float32)
+    acc = np.zeros((image.shape[0] // f, image.shape[1] // f, image.shape[2]), dtype=np.float64)
+    for a in range(f):
+        for b in range(f):
+            acc += image[a::f, b::f]
+    acc /= f * f
+    return acc.astype(np.float32)
+
+
 def _vis_like(shape: tuple[int, int], key: int) -> np.ndarray:
     g = rng_for(9, key, "test-vtk-render-fast-vis")
     vis = np.where(g.uniform(size=shape) < 0.7, np.float32(1.0), np.float32(0.0)).astype(np.float32)
@@ -64,10 +76,26 @@ def test_shadowed_box_filter_is_the_product_then_box_filter_bit_for_bit(monkeypa
     vis = _vis_like(shape, factor * 1000 + out_shape[1])
     rgb = np.array(lit[..., :3])
     rgb *= vis[..., None]  # the former in-place product of the read-back
-    want = B.box_filter(rgb, factor)
+    want = _reference_box_filter(rgb, factor)
     got = B.shadowed_box_filter(lit, vis, factor)
     assert got.dtype == np.float32 and got.flags["C_CONTIGUOUS"] and got.shape == (*out_shape, 3)
     assert got.tobytes() == want.tobytes()  # NaN, -0.0 and inf included, bit for bit
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered")
+@pytest.mark.parametrize("factor", [1, 2, 3])
+@pytest.mark.parametrize("channels, dtype", [(3, np.float32), (1, np.float32), (4, np.float32), (3, np.float64), (2, np.uint16)])
+def test_box_filter_channel_by_channel_is_the_former_filter_bit_for_bit(factor, channels, dtype):
+    lit = _lit_like((6 * factor, 5 * factor), 77 * factor + channels)
+    image = np.concatenate([lit, lit[..., :1] * 2], axis=2)[..., :channels]
+    if np.issubdtype(dtype, np.integer):
+        image = np.nan_to_num(np.abs(image) * 1000, posinf=60000).astype(dtype)
+    else:
+        image = image.astype(dtype)
+    got = B.box_filter(image[::-1], factor)
+    want = _reference_box_filter(image[::-1], factor)
+    assert got.dtype == np.float32 and got.flags["C_CONTIGUOUS"] and got.shape == (6, 5, channels)
+    assert got.tobytes() == want.tobytes()
 
 
 def test_bands_cover_every_row_once_in_whole_blocks(monkeypatch):

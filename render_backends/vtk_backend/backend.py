@@ -89,16 +89,26 @@ def box_filter(image: np.ndarray, factor: int) -> np.ndarray:
 
     The block sum is accumulated in float64 over the ``f^2`` strided sub-images (a fixed order, so
     the result is deterministic), then divided by ``f^2``.  NaN in a block gives NaN; infinities
-    propagate.
+    propagate.  Channel by channel (long inner loops instead of 3-value ones; the same sums).
     """
     if factor == 1:
         return np.ascontiguousarray(image, dtype=np.float32)
-    acc = np.zeros((image.shape[0] // factor, image.shape[1] // factor, image.shape[2]), dtype=np.float64)
+    out = np.empty((image.shape[0] // factor, image.shape[1] // factor, image.shape[2]), dtype=np.float32)
+    acc = np.empty(out.shape[:2], dtype=np.float64)
+    for ch in range(image.shape[2]):
+        out[..., ch] = _block_mean(image[..., ch], factor, acc)
+    return out
+
+
+def _block_mean(plane: np.ndarray, factor: int, acc: np.ndarray) -> np.ndarray:
+    """``acc`` (H, W) float64 := the mean of the ``factor x factor`` blocks of the (H*f, W*f) ``plane``:
+    ``0 + x_00 + x_01 + ... + x_(f-1)(f-1)`` in float64 in that order, divided by ``f^2``."""
+    acc.fill(0.0)
     for a in range(factor):
         for b in range(factor):
-            acc += image[a::factor, b::factor]
+            acc += plane[a::factor, b::factor]
     acc /= factor * factor
-    return acc.astype(np.float32)
+    return acc
 
 
 #: Supersampled pixels per band of :func:`lit_mask` and :func:`shadowed_box_filter`: each band's
@@ -154,8 +164,12 @@ def shadowed_box_filter(lit: np.ndarray, vis: np.ndarray, factor: int) -> np.nda
     sh, sw = vis.shape
     out = np.empty((sh // f, sw // f, 3), dtype=np.float32)
     for band in _bands(sh, sw, f):
-        prod = lit[band, :, :3] * vis[band, :, None]
-        out[band.start // f:band.stop // f] = box_filter(prod, f)
+        prod = np.empty((band.stop - band.start, sw), dtype=np.float32)
+        acc = np.empty((prod.shape[0] // f, sw // f), dtype=np.float64)
+        rows = slice(band.start // f, band.stop // f)
+        for ch in range(3):  # channel by channel: long inner loops (a 3-value inner loop is slow)
+            np.multiply(lit[band, :, ch], vis[band], out=prod)
+            out[rows, :, ch] = prod if f == 1 else _block_mean(prod, f, acc)
     return out
 
 

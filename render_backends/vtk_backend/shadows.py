@@ -242,7 +242,11 @@ class DepthUnprojector:
 
     def __call__(self, depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(N, 3) float32 world positions of pixels ``(rows, cols)`` (row 0 = top) of ``depth``."""
-        nz = depth[rows, cols].astype(np.float64) * 2.0 - 1.0
+        return self.points(depth[rows, cols], rows, cols)
+
+    def points(self, z: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """(N, 3) float32 world positions of pixels ``(rows, cols)`` whose depths ``z`` (N,) are already gathered."""
+        nz = z.astype(np.float64) * 2.0 - 1.0
         dist = (self.b / (nz + self.a)).astype(np.float32)
         p = self.row_term[rows]
         p += self.col_term[cols]
@@ -292,24 +296,33 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
     # output rows (every step is per pixel, so the bands give the values of one whole-image pass)
     sh, sw = shade.shape
     h, w = sh // s, sw // s
-    shade_b = shade.reshape(h, s, w, s)
     grid = np.full((h, w), np.nan, dtype=np.float32)
     candidate = np.empty((h, w), dtype=bool)
     rim = probe_angle_offsets().astype(np.float32) if r > 0 else None
     band = max(1, PREPASS_BAND_PIXELS // max(1, w))
     for y0 in range(0, h, band):
         y1 = min(h, y0 + band)
-        cand = _smooth_blocks(depth[y0 * s:y1 * s], shade[y0 * s:y1 * s], s, unproject)
+        band_depth = depth[y0 * s:y1 * s]
+        cand = _smooth_blocks(band_depth, shade[y0 * s:y1 * s], s, unproject)
         candidate[y0:y1] = cand
         rows, cols = np.nonzero(cand)
         if rows.size:
             rows += y0
-            grid[rows, cols] = _prepass_fraction(scene, depth, unproject, rows, cols, s, c, r, rim, ray_offset)
+            z = band_depth[0::s, 0::s][cand]  # = depth[rows * s, cols * s] (row-major, like np.nonzero)
+            grid[rows, cols] = _prepass_fraction(scene, z, unproject, rows, cols, s, c, r, rim, ray_offset)
     coherent = candidate & _neighbourhood_uniform(grid)
-    rest = shade_b & ~coherent[:, None, :, None]
-    vis = _subpixel_visibility(scene, depth, unproject, rest.reshape(sh, sw), s, c, r, rays_per_subpixel,
-                               ray_offset).reshape(h, s, w, s)
-    np.copyto(vis, grid[:, None, :, None], where=coherent[:, None, :, None])  # the pre-pass value, s x s times
+    # Coherent blocks take their pre-pass value s x s times; the shaded sub-pixels of the other blocks
+    # (silhouettes, shadow edges, penumbrae) are traced one by one, the rest of those blocks keeps 1.
+    by, bx = np.nonzero(~coherent)
+    corner = (np.arange(s)[:, None] * sw + np.arange(s)[None, :]).reshape(-1)
+    flat = ((by * (s * sw) + bx * s)[:, None] + corner[None, :]).reshape(-1)
+    flat.sort()  # ascending, as np.flatnonzero of the sub-pixel mask
+    flat = flat[np.ravel(shade)[flat]]
+    vis = np.empty((h, s, w, s), dtype=np.float32)
+    vis[...] = np.where(coherent, grid, np.float32(1.0))[:, None, :, None]
+    vis = vis.reshape(-1)
+    if flat.size:
+        vis[flat] = _refine_subpixels(scene, depth, unproject, flat, (sh, sw), s, c, r, rays_per_subpixel, ray_offset)
     return vis.reshape(sh, sw)
 
 
@@ -333,12 +346,12 @@ def _smooth_blocks(depth: np.ndarray, shade: np.ndarray, s: int, unproject: Dept
     return full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
 
 
-def _prepass_fraction(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, rows: np.ndarray,
+def _prepass_fraction(scene: OcclusionScene, z: np.ndarray, unproject: DepthUnprojector, rows: np.ndarray,
                       cols: np.ndarray, s: int, c: np.ndarray, r: np.float32, rim: np.ndarray | None,
                       ray_offset: float) -> np.ndarray:
     """(N,) float32 pre-pass value (0 or 1) of output pixels ``(rows, cols)``: one ray from the first
-    sub-pixel, to the light's centre (``r`` = 0) or to the rim probe of the pixel's parity."""
-    p = unproject(depth, rows * s, cols * s)
+    sub-pixel (depth ``z``), to the light's centre (``r`` = 0) or to the rim probe of the pixel's parity."""
+    p = unproject.points(z, rows * s, cols * s)
     frame = _ray_frame(p, c, r, ray_offset)
     if r <= 0:
         offsets = [(0.0, 0.0)]
@@ -415,56 +428,87 @@ SPARSE_UNIFORM_FRACTION: float = 0.125
 
 def _subpixel_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, shade: np.ndarray,
                          s: int, c: np.ndarray, r: np.float32, rays_per_subpixel: int, ray_offset: float) -> np.ndarray:
-    """Per-sub-pixel visibility of the ``shade`` sub-pixels (the others get 1), (sh, sw) float32.
-
-    Works on the flat indices of the ``shade`` sub-pixels (after the supersampled pre-pass they
-    are about 1 % of the image), class by class of sub-pixel place ``(a, b)`` in row-major order,
-    as the rays have always been cast.
-    """
+    """Per-sub-pixel visibility of the ``shade`` sub-pixels (the others get 1), (sh, sw) float32."""
     sh, sw = shade.shape
     vis = np.ones(sh * sw, dtype=np.float32)
     flat = np.flatnonzero(shade)
-    if flat.size == 0:
-        return vis.reshape(sh, sw)
+    if flat.size:
+        vis[flat] = _refine_subpixels(scene, depth, unproject, flat, (sh, sw), s, c, r, rays_per_subpixel, ray_offset)
+    return vis.reshape(sh, sw)
+
+
+#: Largest image (sub-pixels) whose all-NaN probe grid is kept between renders (:func:`_nan_grid`).
+KEPT_PROBE_GRID: int = 1 << 23
+
+_PROBE_GRIDS: list[np.ndarray] = []
+
+
+def _nan_grid(n: int) -> np.ndarray:
+    """An all-NaN float32 array of ``n`` values, kept between calls up to :data:`KEPT_PROBE_GRID` values.
+
+    The caller must set every value it writes back to NaN (the renders of a process run one at a
+    time: one GL context)."""
+    if n > KEPT_PROBE_GRID:
+        return np.full(n, np.nan, dtype=np.float32)
+    if not _PROBE_GRIDS or _PROBE_GRIDS[0].size < n:
+        _PROBE_GRIDS[:] = [np.full(n, np.nan, dtype=np.float32)]
+    return _PROBE_GRIDS[0][:n]
+
+
+def _refine_subpixels(scene: OcclusionScene, depth: np.ndarray, unproject: DepthUnprojector, flat: np.ndarray,
+                      shape: tuple[int, int], s: int, c: np.ndarray, r: np.float32, rays_per_subpixel: int,
+                      ray_offset: float) -> np.ndarray:
+    """Visibility (N,) float32 of the sub-pixels at the ascending flat indices ``flat`` of a (sh, sw) image.
+
+    Works class by class of sub-pixel place ``(a, b)`` in row-major order, as the rays have always
+    been cast: a probe (or the single ray of a point light) each; then the sub-pixels whose 3 x 3
+    neighbourhood of probes (among ``flat``) disagrees cast ``k`` refinement rays.
+    """
+    sh, sw = shape
+    values = np.empty(flat.size, dtype=np.float32)
     if s > 1:
         yy, xx = np.divmod(flat, sw)
         place = (yy % s) * s + xx % s
         del yy, xx
     rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
-    probe_grid = np.full(sh * sw, np.nan, dtype=np.float32)
+    probe_grid = _nan_grid(sh * sw)
     classes = []
-    # pass 1: per sub-pixel place (a, b): one probe (or the single ray of a point light)
-    for a in range(s):
-        for b in range(s):
-            sel = flat[place == a * s + b] if s > 1 else flat  # row-major: the order of np.nonzero per place
-            if sel.size == 0:
-                continue
-            ys, xs = np.divmod(sel, sw)
-            p = unproject(depth, ys, xs)
-            f = _ray_frame(p, c, r, ray_offset)
-            if r <= 0:
-                frac = _cast(scene, p, None, None, c, [(0.0, 0.0)], f.scale, f.tfar).astype(np.float32)
-                frac[f.near] = 1.0
-                vis[sel] = frac
-                continue
-            q = (ys % 2) * 2 + xs % 2
-            frac = _cast(scene, p, f.u, f.v, c, [(rim[q, 0], rim[q, 1])], f.scale, f.tfar).astype(np.float32)
-            probe_grid[sel] = frac
-            classes.append((a, b, sel, ys, xs, p, f, frac))
-    if r <= 0:
-        return vis.reshape(sh, sw)
-    # a sub-pixel is uniform when every probe in its 3 x 3 sub-pixel neighbourhood agrees
-    grid = probe_grid.reshape(sh, sw)
-    dense = flat.size > SPARSE_UNIFORM_FRACTION * shade.size
-    uniform_grid = _neighbourhood_uniform(grid) if dense else None
-    # pass 2: refine the sub-pixels near a probe disagreement (penumbra)
-    for a, b, sel, ys, xs, p, f, frac in classes:
-        uniform = uniform_grid[ys, xs] if dense else _uniform_at(grid, ys, xs)
-        rest = np.nonzero(~uniform)[0]
-        if rest.size:
-            visible = _cast(scene, p[rest], f.u[rest], f.v[rest], c, refine[a * s + b], f.scale[rest], f.tfar[rest])
-            frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
-        frac[f.near] = 1.0
-        vis[sel] = frac
-    return vis.reshape(sh, sw)
+    try:
+        # pass 1: per sub-pixel place (a, b): one probe (or the single ray of a point light)
+        for a in range(s):
+            for b in range(s):
+                pos = np.flatnonzero(place == a * s + b) if s > 1 else slice(None)
+                sel = flat[pos]  # row-major: the order of np.nonzero per place
+                if sel.size == 0:
+                    continue
+                ys, xs = np.divmod(sel, sw)
+                p = unproject(depth, ys, xs)
+                f = _ray_frame(p, c, r, ray_offset)
+                if r <= 0:
+                    frac = _cast(scene, p, None, None, c, [(0.0, 0.0)], f.scale, f.tfar).astype(np.float32)
+                    frac[f.near] = 1.0
+                    values[pos] = frac
+                    continue
+                q = (ys % 2) * 2 + xs % 2
+                frac = _cast(scene, p, f.u, f.v, c, [(rim[q, 0], rim[q, 1])], f.scale, f.tfar).astype(np.float32)
+                probe_grid[sel] = frac
+                classes.append((a, b, pos, ys, xs, p, f, frac))
+        if r <= 0:
+            return values
+        # a sub-pixel is uniform when every probe in its 3 x 3 sub-pixel neighbourhood agrees
+        grid = probe_grid.reshape(sh, sw)
+        dense = flat.size > SPARSE_UNIFORM_FRACTION * (sh * sw)
+        uniform_grid = _neighbourhood_uniform(grid) if dense else None
+        # pass 2: refine the sub-pixels near a probe disagreement (penumbra)
+        for a, b, pos, ys, xs, p, f, frac in classes:
+            uniform = uniform_grid[ys, xs] if dense else _uniform_at(grid, ys, xs)
+            rest = np.nonzero(~uniform)[0]
+            if rest.size:
+                visible = _cast(scene, p[rest], f.u[rest], f.v[rest], c, refine[a * s + b], f.scale[rest], f.tfar[rest])
+                frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
+            frac[f.near] = 1.0
+            values[pos] = frac
+        return values
+    finally:
+        probe_grid[flat] = np.nan  # all NaN again for the next call

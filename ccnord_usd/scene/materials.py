@@ -22,7 +22,7 @@ from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.version import generator_at_least
 
 __all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "ROLE_KIND_WEIGHTS_0_3_0",
-           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "role_tables", "pick_texture"]
+           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "ROLE_KIND_WEIGHTS_0_5_0", "role_tables", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -79,10 +79,25 @@ ROLE_KIND_WEIGHTS_0_4_0: dict[str, dict[str, float]] = {
 }
 
 
+#: Generator 0.5.0: less ``wood`` on the large close-up backdrop and room floor (0.4.0: 2.0 and 3.0, the
+#: commonest kind there).  Wood is the one kind of a single hue family (CIELAB hue 40-90 degrees: every
+#: chromatic wood texture orange to yellow-brown), so a wood backdrop or floor tilts a whole image
+#: towards orange; on 0.4.0's 200-scene run the 23 % of images with one had medians of Gray World,
+#: BB-CC, LSRS and DOCC 1.1-3.3 degrees above the rest, Shades of Gray and PCA-CC 0.3-0.4
+#: (docs/scene_statistics.md, "Generator 0.5.0").  Objects keep their weight.
+ROLE_KIND_WEIGHTS_0_5_0: dict[str, dict[str, float]] = {
+    **ROLE_KIND_WEIGHTS_0_4_0,
+    "closeup_surface": {**ROLE_KIND_WEIGHTS_0_4_0["closeup_surface"], "wood": 0.5},
+    "floor": {**ROLE_KIND_WEIGHTS_0_4_0["floor"], "wood": 1.0},
+}
+
+
 def role_tables(generator_version: str) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
-    """(kind weights per role, least mean luminance per role) of a generator version: 0.4.0
-    :data:`ROLE_KIND_WEIGHTS_0_4_0`; 0.3.0 :data:`ROLE_KIND_WEIGHTS_0_3_0`; both with
+    """(kind weights per role, least mean luminance per role) of a generator version: 0.5.0
+    :data:`ROLE_KIND_WEIGHTS_0_5_0`; 0.4.0 :data:`ROLE_KIND_WEIGHTS_0_4_0`; 0.3.0 :data:`ROLE_KIND_WEIGHTS_0_3_0`; both with
     :data:`ROLE_MIN_LUMINANCE_0_3_0`; else 0.2.0's tables."""
+    if generator_at_least(generator_version, "0.5.0"):
+        return ROLE_KIND_WEIGHTS_0_5_0, ROLE_MIN_LUMINANCE_0_3_0
     if generator_at_least(generator_version, "0.4.0"):
         return ROLE_KIND_WEIGHTS_0_4_0, ROLE_MIN_LUMINANCE_0_3_0
     if generator_at_least(generator_version, "0.3.0"):

@@ -95,9 +95,11 @@ class AssetPool:
             else:  # measured reflectances, natural-image kinds (docs/scenes.md, "Textures")
                 kind, tone = self.texture_plan(asset_id)
                 retuned = generator_at_least(self.spec.generator_version, "0.3.0")
+                balanced = generator_at_least(self.spec.generator_version, "0.5.0")  # chromatic colours even over hue
                 tex = textures_natural.make_natural_texture(
                     kind, rng_for(self.spec.seed, -1, f"texture:{asset_id}"), size, tone, chroma_jitter=retuned,
-                    neutral_lightness_skew=textures_natural.NEUTRAL_LIGHTNESS_SKEW_0_3_0 if retuned else reflectances.NEUTRAL_LIGHTNESS_SKEW)
+                    neutral_lightness_skew=textures_natural.NEUTRAL_LIGHTNESS_SKEW_0_3_0 if retuned else reflectances.NEUTRAL_LIGHTNESS_SKEW,
+                    hue_bins=reflectances.CHROMATIC_HUE_BINS_0_5_0 if balanced else 0)
             self._textures[asset_id] = tex
         return tex
 

@@ -39,11 +39,13 @@ __all__ = [
     "PALETTE_PATH",
     "NEAR_NEUTRAL_CHROMA",
     "NEUTRAL_LIGHTNESS_SKEW",
+    "CHROMATIC_HUE_BINS_0_5_0",
     "RGB_TO_XYZ",
     "Palette",
     "load_palette",
     "cielab_from_linear_rgb",
     "chroma_ab",
+    "draw_chromatic",
     "draw_albedos",
     "palette_colours",
     "in_measured_gamut",
@@ -65,6 +67,13 @@ RGB_TO_XYZ = np.array(
 #: [L0, L1] = [10, 97], u uniform: light greys and whites (walls, paper, appliances) are commoner than
 #: dark greys; median L* 63 (a choice, docs/scenes.md).
 NEUTRAL_LIGHTNESS_SKEW = 0.7
+
+#: Generator 0.5.0: chromatic colours are drawn evenly over CIELAB hue, in this many bins of equal
+#: width starting at hue 0 (6: 60 degrees each), uniformly within a bin.  The palette's chromatic
+#: entries are uneven over hue (the out-of-gamut exclusion removes greens and blue-greens far more than
+#: reds): drawn uniformly over the entries their mean is 5.1 degrees off grey towards red, balanced over
+#: 6 bins 0.5 degrees (docs/scenes.md, "Generator 0.5.0").  0 means uniform over the entries (0.2.0-0.4.0).
+CHROMATIC_HUE_BINS_0_5_0 = 6
 
 #: Largest lightness gap (L*) between a grey and the chromatic colour that tints it.
 _TINT_LIGHTNESS_GAP = 8.0
@@ -139,6 +148,25 @@ class Palette:
         return np.flatnonzero(self.chroma >= NEAR_NEUTRAL_CHROMA)
 
     @functools.cached_property
+    def _hue_bin_cache(self) -> dict[int, tuple[np.ndarray, ...]]:
+        return {}
+
+    def chromatic_hue_bins(self, bins: int) -> tuple[np.ndarray, ...]:
+        """The chromatic entries (:attr:`chromatic`, file order) split by CIELAB hue angle
+        h = atan2(b*, a*) in [0, 360) degrees into ``bins`` (>= 1) bins of ``360 / bins`` degrees from
+        h = 0; empty bins are left out (none are for the committed palette and 6 bins).  Cached."""
+        if int(bins) != bins or bins < 1:
+            raise ValueError(f"hue bins must be an integer >= 1, got {bins!r}")
+        bins = int(bins)
+        cached = self._hue_bin_cache.get(bins)
+        if cached is None:
+            idx = self.chromatic
+            hue = np.degrees(np.arctan2(self.lab[idx, 2], self.lab[idx, 1])) % 360.0
+            which = np.minimum((hue * (bins / 360.0)).astype(np.int64), bins - 1)
+            cached = self._hue_bin_cache[bins] = tuple(idx[which == b] for b in range(bins) if np.any(which == b))
+        return cached
+
+    @functools.cached_property
     def tints(self) -> np.ndarray:
         """Indices of the low-chroma entries (C*ab in [NEAR_NEUTRAL_CHROMA, 3 NEAR_NEUTRAL_CHROMA))
         that tint greys, in file order."""
@@ -203,10 +231,32 @@ def _near_neutral(rng: np.random.Generator, n: int, palette: Palette, lightness_
     return out
 
 
+def draw_chromatic(rng: np.random.Generator, n: int, palette: Palette, hue_bins: int = 0) -> np.ndarray:
+    """Indices of ``n`` chromatic palette entries.
+
+    ``hue_bins = 0`` (generators 0.2.0-0.4.0): uniform over the entries, one ``rng.integers`` draw.
+    Else (0.5.0: :data:`CHROMATIC_HUE_BINS_0_5_0`) evenly over hue: a bin of
+    :meth:`Palette.chromatic_hue_bins` uniformly, then an entry of that bin uniformly (one
+    ``rng.integers`` and one ``rng.random`` draw of ``n`` each).
+    """
+    n = int(n)
+    if not hue_bins:
+        chromatic = palette.chromatic
+        return chromatic[rng.integers(0, chromatic.shape[0], size=n)]
+    groups = palette.chromatic_hue_bins(int(hue_bins))
+    which = rng.integers(0, len(groups), size=n)
+    u = rng.random(n)
+    out = np.empty(n, dtype=np.int64)
+    for b, members in enumerate(groups):
+        sel = which == b
+        out[sel] = members[np.minimum((u[sel] * members.shape[0]).astype(np.int64), members.shape[0] - 1)]
+    return out
+
+
 def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette: Palette | None = None,
-                 lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW) -> np.ndarray:
+                 lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW, hue_bins: int = 0) -> np.ndarray:
     """``n`` measured surface colours: near-neutral with probability ``neutral_share``, else a
-    chromatic palette entry (uniform over the entries).
+    chromatic palette entry (uniform over the entries, or evenly over hue: :func:`draw_chromatic`).
 
     Parameters
     ----------
@@ -221,6 +271,9 @@ def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette
     lightness_skew
         Exponent of the near-neutral colours' lightness draw (:data:`NEUTRAL_LIGHTNESS_SKEW`, 0.2.0;
         1.0: uniform in L*, generator 0.3.0).
+    hue_bins
+        0: chromatic entries uniformly (generators 0.2.0-0.4.0); else evenly over that many CIELAB
+        hue bins (generator 0.5.0: :data:`CHROMATIC_HUE_BINS_0_5_0`), see :func:`draw_chromatic`.
 
     Returns
     -------
@@ -232,13 +285,13 @@ def draw_albedos(rng: np.random.Generator, n: int, neutral_share: float, palette
     palette = load_palette() if palette is None else palette
     n = int(n)
     neutral = rng.random(n) < neutral_share
-    chromatic = palette.chromatic
-    out = palette.rgb[chromatic[rng.integers(0, chromatic.shape[0], size=n)]]
+    out = palette.rgb[draw_chromatic(rng, n, palette, hue_bins)]
     out[neutral] = _near_neutral(rng, int(neutral.sum()), palette, lightness_skew)
     return out
 
 
-def palette_colours(neutral_share: float, palette: Palette | None = None, lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW):
+def palette_colours(neutral_share: float, palette: Palette | None = None, lightness_skew: float = NEUTRAL_LIGHTNESS_SKEW,
+                    hue_bins: int = 0):
     """A :data:`ccnord_usd.scene.textures.ColourSource` drawing measured colours (:func:`draw_albedos`).
 
     With a ``min_distance`` it draws ``6 n`` candidates and keeps ``n`` that differ pairwise by that
@@ -247,8 +300,8 @@ def palette_colours(neutral_share: float, palette: Palette | None = None, lightn
 
     def source(rng: np.random.Generator, n: int, min_distance: float | None) -> np.ndarray:
         if min_distance is None:
-            return draw_albedos(rng, n, neutral_share, palette, lightness_skew)
-        return pick_distinct(draw_albedos(rng, 6 * n, neutral_share, palette, lightness_skew), n, min_distance)
+            return draw_albedos(rng, n, neutral_share, palette, lightness_skew, hue_bins)
+        return pick_distinct(draw_albedos(rng, 6 * n, neutral_share, palette, lightness_skew, hue_bins), n, min_distance)
 
     return source
 

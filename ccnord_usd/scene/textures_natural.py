@@ -471,10 +471,11 @@ def _with_grain(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     return np.take(lut, index)
 
 
-def _with_chroma_jitter(rng: np.random.Generator, image: np.ndarray, palette: refl.Palette) -> np.ndarray:
+def _with_chroma_jitter(rng: np.random.Generator, image: np.ndarray, palette: refl.Palette, hue_bins: int = 0) -> np.ndarray:
     """``image`` (uint8 sRGB) with fine chromatic micro-variation (generator 0.3.0).
 
-    Two chromatic palette entries ``j1, j2`` are drawn (uniformly); each texel's linear value ``x`` becomes
+    Two chromatic palette entries ``j1, j2`` are drawn (uniformly over the entries; with ``hue_bins``,
+    generator 0.5.0, evenly over hue: :func:`ccnord_usd.scene.reflectances.draw_chromatic`); each texel's linear value ``x`` becomes
     ``(1 - w1 - w2) x + w1 s1 j1 + w2 s2 j2`` with ``s_i = min(1, Y(x) / Y(j_i))`` (the jitter colour
     darkened to the texel's luminance where it is lighter: the luminance never rises, and drops
     where a jitter colour is darker than the texel, by 10 % or so on average) and
@@ -488,8 +489,7 @@ def _with_chroma_jitter(rng: np.random.Generator, image: np.ndarray, palette: re
     """
     size = image.shape[0]
     a = float(rng.uniform(*CHROMA_JITTER_WEIGHT))
-    chromatic = palette.chromatic
-    picks = palette.rgb[chromatic[rng.integers(0, chromatic.shape[0], size=2)]]  # (2, 3)
+    picks = palette.rgb[refl.draw_chromatic(rng, 2, palette, hue_bins)]  # (2, 3)
     w = np.stack([0.5 * a * np.clip(gaussian_field(rng, size, CHROMA_JITTER_POWER_SLOPE, low_cut=CHROMA_JITTER_LOW_CUT), 0.0, 2.0)
                   for _ in range(2)])  # (2, size, size), each in [0, a]: w1 + w2 <= 2 a < 1
     x = tex0.srgb_decode(image / 255.0)
@@ -515,7 +515,7 @@ _NATURAL_BUILDERS = {
 
 def make_natural_texture(
     kind: str, rng: np.random.Generator, size: int = 256, tone: str = "chromatic", palette: refl.Palette | None = None,
-    *, chroma_jitter: bool = False, neutral_lightness_skew: float = refl.NEUTRAL_LIGHTNESS_SKEW,
+    *, chroma_jitter: bool = False, neutral_lightness_skew: float = refl.NEUTRAL_LIGHTNESS_SKEW, hue_bins: int = 0,
 ) -> np.ndarray:
     """A generator-0.2.0 texture of ``kind`` and ``tone``.
 
@@ -540,6 +540,10 @@ def make_natural_texture(
     neutral_lightness_skew
         Exponent of the near-neutral colours' lightness draw
         (:func:`ccnord_usd.scene.reflectances.draw_albedos`; 0.3.0: :data:`NEUTRAL_LIGHTNESS_SKEW_0_3_0`).
+    hue_bins
+        How chromatic colours (the texture's and the jitter's) are drawn: 0 uniformly over the
+        palette's chromatic entries (generators 0.2.0-0.4.0), else evenly over that many CIELAB hue
+        bins (generator 0.5.0: :data:`ccnord_usd.scene.reflectances.CHROMATIC_HUE_BINS_0_5_0`).
 
     Returns
     -------
@@ -559,7 +563,7 @@ def make_natural_texture(
     if int(size) != size or size < 8:
         raise ValueError(f"texture size must be an integer >= 8, got {size!r}")
     palette = refl.load_palette() if palette is None else palette
-    source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette, neutral_lightness_skew)
+    source = refl.palette_colours(1.0 if tone == "neutral" else CHROMATIC_NEUTRAL_SHARE, palette, neutral_lightness_skew, hue_bins)
     if kind in tex0.TEXTURE_KINDS:
         image = tex0.make_texture(kind, rng, int(size), colours=source)
         if rng.random() < GRAIN_SHARE:
@@ -567,5 +571,5 @@ def make_natural_texture(
     else:
         image = _NATURAL_BUILDERS[kind](rng, int(size), source, palette, tone)
     if chroma_jitter and tone == "chromatic" and kind != "paper":
-        image = _with_chroma_jitter(rng, image, palette)
+        image = _with_chroma_jitter(rng, image, palette, hue_bins)
     return np.ascontiguousarray(image, dtype=np.uint8)

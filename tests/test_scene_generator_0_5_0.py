@@ -1,0 +1,113 @@
+"""Generator 0.5.0's changes (issue 11, docs/scenes.md): chromatic colours drawn evenly over CIELAB hue,
+and less wood on floors and close-up backdrops.
+
+Each test checks the new behaviour and that generator 0.4.0 (chromatic colours uniform over the
+palette's entries, 0.4.0's kind weights) does not have it, so the check can fail.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccnord_usd.scene import reflectances as refl
+from ccnord_usd.scene import textures
+from ccnord_usd.scene import textures_natural as tn
+from ccnord_usd.scene.pool import AssetPool
+from ccnord_usd.spec import spec_from_recipe
+
+BINS = refl.CHROMATIC_HUE_BINS_0_5_0
+
+
+def _degrees_off_grey(rgb: np.ndarray) -> float:
+    """Angle (degrees) between a mean linear colour and the grey axis (1, 1, 1)."""
+    v = np.asarray(rgb, dtype=np.float64)
+    return float(np.degrees(np.arccos(np.clip(v.sum() / (np.sqrt(3.0) * np.linalg.norm(v)), -1.0, 1.0))))
+
+
+def _hue_bin(rgb: np.ndarray, bins: int = BINS) -> np.ndarray:
+    lab = refl.cielab_from_linear_rgb(rgb)
+    hue = np.degrees(np.arctan2(lab[..., 2], lab[..., 1])) % 360.0
+    return np.minimum((hue * bins / 360.0).astype(np.int64), bins - 1)
+
+
+def test_the_hue_bins_split_the_chromatic_entries_by_cielab_hue() -> None:
+    palette = refl.load_palette()
+    groups = palette.chromatic_hue_bins(BINS)
+    assert len(groups) == BINS == 6  # no empty 60-degree bin in the measured palette
+    together = np.sort(np.concatenate(groups))
+    assert np.array_equal(together, np.sort(palette.chromatic))  # every chromatic entry once
+    for b, members in enumerate(groups):
+        assert np.all(_hue_bin(palette.rgb[members]) == b)
+    # uneven: the out-of-gamut exclusion left far fewer greens / blue-greens than reds or purples
+    sizes = [g.shape[0] for g in groups]
+    assert max(sizes) > 2.5 * min(sizes), sizes
+
+
+def test_hue_balanced_draws_are_even_over_hue_and_average_to_grey() -> None:
+    palette = refl.load_palette()
+    n = 60_000
+    balanced = refl.draw_chromatic(np.random.default_rng(3), n, palette, BINS)
+    uniform = refl.draw_chromatic(np.random.default_rng(3), n, palette, 0)
+    share_b = np.bincount(_hue_bin(palette.rgb[balanced]), minlength=BINS) / n
+    share_u = np.bincount(_hue_bin(palette.rgb[uniform]), minlength=BINS) / n
+    assert np.all(np.abs(share_b - 1.0 / BINS) < 0.01), share_b
+    assert np.max(np.abs(share_u - 1.0 / BINS)) > 0.05, share_u  # the old draw follows the entries' counts
+    # the mean colour: about 5 degrees off grey (towards red) for the old draw, within 1.2 for the new
+    off_b = _degrees_off_grey(palette.rgb[balanced].mean(axis=0))
+    off_u = _degrees_off_grey(palette.rgb[uniform].mean(axis=0))
+    assert off_b < 1.2 < 4.0 < off_u, (off_b, off_u)
+    mean_u = palette.rgb[uniform].mean(axis=0)
+    assert mean_u[0] > mean_u[1] and mean_u[0] > mean_u[2]  # the old bias is towards red
+    # the edge between two random colours, pooled with the Minkowski norms of the methods (p = 1, 2, 5)
+    rng = np.random.default_rng(4)
+    for draw, low in ((lambda k: refl.draw_chromatic(rng, k, palette, BINS), True), (lambda k: refl.draw_chromatic(rng, k, palette, 0), False)):
+        edge = np.abs(palette.rgb[draw(20_000)] - palette.rgb[draw(20_000)])
+        offs = [_degrees_off_grey(np.mean(edge**p, axis=0) ** (1.0 / p)) for p in (1.0, 2.0, 5.0)]
+        if low:
+            assert max(offs) < 1.6, offs  # about 1 degree for every p
+        else:
+            assert offs[0] > 2.5 and offs[0] > offs[1] > offs[2], offs  # depends on p: favours p = 5
+
+
+def test_the_old_draw_keeps_its_random_stream() -> None:
+    """``hue_bins = 0`` is 0.2.0-0.4.0's draw exactly (their datasets' bytes depend on it)."""
+    palette = refl.load_palette()
+    a = refl.draw_chromatic(np.random.default_rng(9), 500, palette, 0)
+    b = palette.chromatic[np.random.default_rng(9).integers(0, palette.chromatic.shape[0], size=500)]
+    assert np.array_equal(a, b)
+    assert not np.array_equal(refl.draw_chromatic(np.random.default_rng(9), 500, palette, BINS), a)
+
+
+def test_0_5_0_textures_stay_in_the_measured_gamut_and_only_0_5_0_pools_balance_hue() -> None:
+    palette = refl.load_palette()
+    hull = palette.rgb
+    for kind in ("sharp", "mosaic", "fine_noise", "stone"):
+        image = tn.make_natural_texture(kind, np.random.default_rng(21), 64, "chromatic", palette, chroma_jitter=True,
+                                        neutral_lightness_skew=tn.NEUTRAL_LIGHTNESS_SKEW_0_3_0, hue_bins=BINS)
+        texels = textures.srgb_decode(np.unique(image.reshape(-1, 3), axis=0) / 255.0)
+        assert refl.in_measured_gamut(texels, hull, 7.8e-3).all(), kind
+    # the pool passes the version's draw down: the same texture id differs between 0.4.0 and 0.5.0,
+    # while 0.4.0's is the texture the old draw makes
+    new = AssetPool(spec_from_recipe(5, 1, texture_size=64, generator_version="0.5.0"))
+    old = AssetPool(spec_from_recipe(5, 1, texture_size=64, generator_version="0.4.0"))
+    chromatic = [t for t in old.texture_ids() if old.texture_plan(t) == ("mosaic", "chromatic")]
+    assert chromatic and new.texture_plan(chromatic[0]) == old.texture_plan(chromatic[0])
+    assert not np.array_equal(new.texture(chromatic[0]), old.texture(chromatic[0]))
+
+
+def test_0_5_0_puts_less_wood_on_floors_and_backdrops_only() -> None:
+    from ccnord_usd.scene.materials import pick_texture, role_tables
+
+    new, old = role_tables("0.5.0")[0], role_tables("0.4.0")[0]
+    assert new["object"] == old["object"] and new["wall"] == old["wall"]
+    for role in ("floor", "closeup_surface"):
+        assert new[role]["wood"] < 0.5 * old[role]["wood"], role
+        assert {k: v for k, v in new[role].items() if k != "wood"} == {k: v for k, v in old[role].items() if k != "wood"}
+    # drawn: the share of wood floors falls (wood is chromatic: the tone draw is the same in both)
+    shares = {}
+    for version in ("0.4.0", "0.5.0"):
+        pool = AssetPool(spec_from_recipe(5, 1, texture_size=32, generator_version=version))
+        rng = np.random.default_rng(8)
+        picks = [pool.texture_plan(pick_texture(rng, pool, "floor"))[0] for _ in range(300)]
+        shares[version] = picks.count("wood") / len(picks)
+    assert shares["0.5.0"] < 0.6 * shares["0.4.0"] and shares["0.4.0"] > 0.2, shares

@@ -141,3 +141,65 @@ def test_kept_read_back_buffers_do_not_leak_between_renders(backend, tmp_path):
     assert again.tobytes() == first.tobytes()
     first.fill(-1.0)  # the returned image is the caller's own: writing it changes no later render
     assert backend.render(soft, None, opts).tobytes() == again.tobytes()
+
+
+def _reference_frame(p: np.ndarray, c: np.ndarray, r: np.float32, offset: float):
+    """The ray frame as first written, on (N, 3) points (einsum distance, column-wise axes)."""
+    to_c = c[None, :] - p
+    dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
+    inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
+    scale = np.float32(offset) * inv
+    tfar = np.float32(1.0) - np.float32(2.0) * scale
+    wd = to_c * inv[:, None]
+    sign = np.where(wd[:, 2] >= 0, np.float32(1.0), np.float32(-1.0))
+    aa = np.float32(-1.0) / (sign + wd[:, 2])
+    bb = wd[:, 0] * wd[:, 1] * aa
+    u = np.stack([(1.0 + sign * wd[:, 0] ** 2 * aa) * r, sign * bb * r, -sign * wd[:, 0] * r], axis=1)
+    v = np.stack([bb * r, (sign + wd[:, 1] ** 2 * aa) * r, -wd[:, 1] * r], axis=1)
+    return scale, tfar <= 0, np.maximum(tfar, np.float32(0.0)), u, v
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered", "ignore:divide by zero")
+def test_component_major_ray_frames_and_rays_are_the_former_ones_bit_for_bit():
+    g = rng_for(9, 1, "test-vtk-render-fast-frames")
+    n = 200_000
+    p = (g.normal(0.0, 3.0, (n, 3)) * np.exp(g.uniform(-12, 3, (n, 1)))).astype(np.float32)
+    p[:50] = [0.5, -0.25, 2.0]  # at the light: distance 0
+    p[50:100, :2] = [0.5, -0.25]  # straight below the light (the basis's sign switch)
+    c = np.array([0.5, -0.25, 2.0], dtype=np.float32)
+    r = np.float32(0.07)
+    f = S._ray_frame(np.ascontiguousarray(p.T), c, r, 1e-3)
+    scale, near, tfar, u, v = _reference_frame(p, c, r, 1e-3)
+    for got, want in [(f.scale, scale), (f.near, near), (f.tfar, tfar), (f.u.T, u), (f.v.T, v)]:
+        assert np.ascontiguousarray(got).tobytes() == np.ascontiguousarray(want).tobytes()
+
+    # the rays handed to Embree: d = u*ox + v*oy + c - p, origin = d*scale + p, (N, 3) float32
+    class Recorder:
+        def occluded(self, origins, dirs, tf):
+            self.seen = (origins.copy(), dirs.copy(), tf.copy())
+            return np.zeros(origins.shape[0], dtype=bool)
+
+    ox, oy = g.uniform(-1, 1, n).astype(np.float32), g.uniform(-1, 1, n).astype(np.float32)
+    rec = Recorder()
+    assert (S._cast(rec, np.ascontiguousarray(p.T), f.u, f.v, c, [(ox, oy)], f.scale, f.tfar) == 1).all()
+    d = u * ox[:, None]
+    d += v * oy[:, None]
+    d += c[None, :]
+    d -= p
+    origins = d * scale[:, None]
+    origins += p
+    assert rec.seen[0].tobytes() == origins.tobytes() and rec.seen[1].tobytes() == d.tobytes()
+    S._cast(rec, np.ascontiguousarray(p.T), None, None, c, [(0.0, 0.0)], f.scale, f.tfar)  # a point light
+    d = c[None, :] - p
+    assert rec.seen[1].tobytes() == d.tobytes() and rec.seen[0].tobytes() == (d * scale[:, None] + p).tobytes()
+
+
+def test_versions_are_looked_up_once_and_handed_out_as_copies(backend):
+    from importlib.metadata import version
+
+    first = backend.versions()
+    assert first["vtk"] == version("vtk") and first["numpy"] == version("numpy") and first["embreex"] == version("embreex")
+    assert "gl_renderer" in first
+    first["vtk"] = "tampered"
+    again = B.VTKBackend().versions()  # another instance of the process: the same lookup
+    assert again["vtk"] == version("vtk") and again == backend.versions()

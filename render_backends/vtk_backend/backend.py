@@ -573,9 +573,15 @@ class VTKBackend:
         return light_visibility(occ, depth, unproject, shade, s, light_data.position, radius, k, RAY_OFFSET_FRACTION * diag)
 
     def versions(self) -> dict[str, str]:
-        """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels)."""
+        """Versions of VTK, the GL driver, Embree, numpy and USD (everything that affects the pixels).
+
+        Looked up once per process (the installed packages and the GL driver do not change while it
+        runs; a lookup costs about 10 ms, and the pipeline asks once per scene); a copy is returned.
+        """
         from importlib.metadata import PackageNotFoundError, version
 
+        if "versions" in _SHARED_GL:
+            return dict(_SHARED_GL["versions"])
         out: dict[str, str] = {"backend": "vtk"}
         for dist in ("vtk", "embreex", "numpy", "usd-core", "Pillow"):
             try:
@@ -587,6 +593,8 @@ class VTKBackend:
             out.update(self._gl_info)
         except BackendError as exc:
             out["gl"] = f"unavailable: {exc}"
+            return out  # not kept: a later call tries the driver again
+        _SHARED_GL["versions"] = dict(out)
         return out
 
     def close(self) -> None:

@@ -161,27 +161,36 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
           offsets: np.ndarray, scale: np.ndarray, tfar: np.ndarray) -> np.ndarray:
     """Number of visible rays (N,) from points ``p`` to ``c + u*ox + v*oy`` for each (ox, oy) in ``offsets``.
 
-    ``ox``/``oy`` are scalars or (N,) float32 arrays.  ``u``/``v`` None: the rays go to ``c``.
-    Origins are moved ``scale`` of the ray along it.
+    ``p``, ``u``, ``v`` are (3, N) float32, component by component (long inner loops; the rays
+    are assembled (N, 3) for Embree); ``ox``/``oy`` are scalars or (N,) float32 arrays.  ``u``/``v``
+    None: the rays go to ``c``.  Origins are moved ``scale`` of the ray along it.  Per value the
+    arithmetic is ``d = u*ox + v*oy + c - p`` and ``origin = d*scale + p`` in float32, in that order.
     """
-    n = p.shape[0]
+    n = p.shape[1]
     visible = np.zeros(n, dtype=np.int32)
     for start in range(0, n, RAY_CHUNK):
         sl = slice(start, min(n, start + RAY_CHUNK))
-        ps, sc, tf = p[sl], scale[sl, None], tfar[sl]
+        sc, tf = scale[sl], tfar[sl]
+        origins = np.empty((sl.stop - sl.start, 3), dtype=np.float32)
+        dirs = np.empty_like(origins)
         for ox, oy in offsets:
-            if u is None:
-                d = c[None, :] - ps  # (offsets ignored: a point light)
-            else:
-                ox = ox[sl, None] if np.ndim(ox) else np.float32(ox)
-                oy = oy[sl, None] if np.ndim(oy) else np.float32(oy)
-                d = u[sl] * ox
-                d += v[sl] * oy
-                d += c[None, :]
-                d -= ps
-            origins = d * sc
-            origins += ps
-            visible[sl] += ~scene.occluded(origins, d, tf)
+            if u is not None:
+                ox = ox[sl] if np.ndim(ox) else np.float32(ox)
+                oy = oy[sl] if np.ndim(oy) else np.float32(oy)
+            for k in range(3):
+                pk = p[k, sl]
+                if u is None:
+                    d = c[k] - pk  # (offsets ignored: a point light)
+                else:
+                    d = u[k, sl] * ox
+                    d += v[k, sl] * oy
+                    d += c[k]
+                    d -= pk
+                dirs[:, k] = d
+                d *= sc
+                d += pk
+                origins[:, k] = d
+            visible[sl] += ~scene.occluded(origins, dirs, tf)
     return visible
 
 
@@ -218,6 +227,9 @@ class DepthUnprojector:
         self.col_term = (nx[:, None] * dx[None, :]).astype(np.float32)
         self.row_term = (d0[None, :] + ny[:, None] * dy[None, :]).astype(np.float32)
         self.eye32 = self.eye.astype(np.float32)
+        # the same float32 values, component-major, for (3, N) points
+        self.col_term_t = np.ascontiguousarray(self.col_term.T)
+        self.row_term_t = np.ascontiguousarray(self.row_term.T)
 
     def eye_distance(self, depth: np.ndarray) -> np.ndarray:
         """Distance along the viewing axis for every pixel of ``depth`` (float64, ``far`` for the background)."""
@@ -242,16 +254,17 @@ class DepthUnprojector:
 
     def __call__(self, depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(N, 3) float32 world positions of pixels ``(rows, cols)`` (row 0 = top) of ``depth``."""
-        return self.points(depth[rows, cols], rows, cols)
+        return np.ascontiguousarray(self.points(depth[rows, cols], rows, cols).T)
 
     def points(self, z: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """(N, 3) float32 world positions of pixels ``(rows, cols)`` whose depths ``z`` (N,) are already gathered."""
+        """(3, N) float32 world positions (component-major) of pixels ``(rows, cols)`` whose depths
+        ``z`` (N,) are already gathered: ``(row_term + col_term) * d + eye`` in float32."""
         nz = z.astype(np.float64) * 2.0 - 1.0
         dist = (self.b / (nz + self.a)).astype(np.float32)
-        p = self.row_term[rows]
-        p += self.col_term[cols]
-        p *= dist[:, None]
-        p += self.eye32
+        p = self.row_term_t[:, rows]
+        p += self.col_term_t[:, cols]
+        p *= dist
+        p += self.eye32[:, None]
         return p
 
 
@@ -371,9 +384,17 @@ class _RayFrame:
 
 
 def _ray_frame(p: np.ndarray, c: np.ndarray, r: np.float32, ray_offset: float) -> _RayFrame:
+    """The :class:`_RayFrame` of (3, N) float32 points ``p`` towards a light at ``c`` of radius ``r``.
+
+    The distance is ``sqrt((x*x + y*y) + z*z)`` in float32 (the order of a 3-term float32 dot
+    product, ``einsum("ij,ij->i")`` of (N, 3) points, as first written)."""
     f = _RayFrame()
-    to_c = c[None, :] - p
-    dist = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
+    to_c = c[:, None] - p
+    x, y, z = to_c
+    sq = x * x
+    sq += y * y
+    sq += z * z
+    dist = np.sqrt(sq)
     inv = np.float32(1.0) / np.maximum(dist, np.float32(1e-30))
     f.scale = np.float32(ray_offset) * inv
     tfar = np.float32(1.0) - np.float32(2.0) * f.scale
@@ -382,18 +403,18 @@ def _ray_frame(p: np.ndarray, c: np.ndarray, r: np.float32, ray_offset: float) -
     f.u = f.v = None
     if r > 0:
         # orthonormal basis perpendicular to the direction to the light (Duff et al. 2017)
-        wd = to_c * inv[:, None]
-        sign = np.where(wd[:, 2] >= 0, np.float32(1.0), np.float32(-1.0))
-        aa = np.float32(-1.0) / (sign + wd[:, 2])
-        bb = wd[:, 0] * wd[:, 1] * aa
+        w0, w1, w2 = to_c * inv
+        sign = np.where(w2 >= 0, np.float32(1.0), np.float32(-1.0))
+        aa = np.float32(-1.0) / (sign + w2)
+        bb = w0 * w1 * aa
         u = np.empty_like(p)
-        u[:, 0] = (1.0 + sign * wd[:, 0] ** 2 * aa) * r
-        u[:, 1] = sign * bb * r
-        u[:, 2] = -sign * wd[:, 0] * r
+        u[0] = (1.0 + sign * w0 ** 2 * aa) * r
+        u[1] = sign * bb * r
+        u[2] = -sign * w0 * r
         v = np.empty_like(p)
-        v[:, 0] = bb * r
-        v[:, 1] = (sign + wd[:, 1] ** 2 * aa) * r
-        v[:, 2] = -wd[:, 1] * r
+        v[0] = bb * r
+        v[1] = (sign + w1 ** 2 * aa) * r
+        v[2] = -w1 * r
         f.u, f.v = u, v
     return f
 
@@ -483,7 +504,7 @@ def _refine_subpixels(scene: OcclusionScene, depth: np.ndarray, unproject: Depth
                 if sel.size == 0:
                     continue
                 ys, xs = np.divmod(sel, sw)
-                p = unproject(depth, ys, xs)
+                p = unproject.points(depth[ys, xs], ys, xs)
                 f = _ray_frame(p, c, r, ray_offset)
                 if r <= 0:
                     frac = _cast(scene, p, None, None, c, [(0.0, 0.0)], f.scale, f.tfar).astype(np.float32)
@@ -505,7 +526,8 @@ def _refine_subpixels(scene: OcclusionScene, depth: np.ndarray, unproject: Depth
             uniform = uniform_grid[ys, xs] if dense else _uniform_at(grid, ys, xs)
             rest = np.nonzero(~uniform)[0]
             if rest.size:
-                visible = _cast(scene, p[rest], f.u[rest], f.v[rest], c, refine[a * s + b], f.scale[rest], f.tfar[rest])
+                visible = _cast(scene, p[:, rest], f.u[:, rest], f.v[:, rest], c, refine[a * s + b], f.scale[rest],
+                                f.tfar[rest])
                 frac[rest] = visible.astype(np.float32) / np.float32(refine.shape[1])
             frac[f.near] = 1.0
             values[pos] = frac

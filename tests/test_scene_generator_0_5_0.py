@@ -111,3 +111,42 @@ def test_0_5_0_puts_less_wood_on_floors_and_backdrops_only() -> None:
         picks = [pool.texture_plan(pick_texture(rng, pool, "floor"))[0] for _ in range(300)]
         shares[version] = picks.count("wood") / len(picks)
     assert shares["0.5.0"] < 0.6 * shares["0.4.0"] and shares["0.4.0"] > 0.2, shares
+
+
+def test_clip_limited_intensity_lowers_only_an_intensity_that_clips() -> None:
+    from ccnord_usd.scene.exposure import ExposureRule, clip_limited_intensity
+
+    rule = ExposureRule(clip_headroom=0.85)
+    radiance = np.full((10_000, 3), 0.01)
+    radiance[:30] = (0.5, 0.1, 0.1)  # 0.3 % of the rays: the 99.9th percentile of the largest channel is 0.5
+    assert clip_limited_intensity(radiance, rule, 1.0) == 1.0  # 0.5 <= 0.85: kept exactly
+    lowered = clip_limited_intensity(radiance, rule, 4.0)
+    assert lowered < 4.0 and 0.85 * 2 ** (-1 / 64) < 0.5 * lowered <= 0.85
+    assert clip_limited_intensity(np.zeros((100, 3)), rule, 3.0) == 3.0  # nothing lit: nothing to limit
+    nan = radiance.copy()
+    nan[0] = np.nan
+    assert clip_limited_intensity(nan, rule, 4.0) == lowered  # NaN counts as 0 (one ray of 10,000)
+
+
+def test_0_5_0_checks_the_clip_on_a_finer_grid() -> None:
+    """Seed 777 scene 50 (a room whose lamp stands right beside a surface at the frame's bottom edge): the
+    generator's 64-column estimate puts the clip percentile within the headroom, the 128-column one does not;
+    0.5.0 lowers the intensity until the finer grid is within it (0.4.0 kept the coarse choice)."""
+    from ccnord_usd.dataset import catalogue_for
+    from ccnord_usd.scene.exposure import CLIP_CHECK_COLUMNS_0_5_0, estimate_scene, intensity_for_target
+    from ccnord_usd.scene.generate import exposure_rule, generate_scene
+
+    spec = spec_from_recipe(777, 200, resolution=(700, 482), generator_version="0.5.0")
+    pool = AssetPool(spec)
+    scene = generate_scene(spec, pool, catalogue_for(spec), 50)
+    rule = exposure_rule(spec)
+    coarse_choice, _binding = intensity_for_target(estimate_scene(scene, pool).radiance, rule, fallback=1.0)
+    fine = estimate_scene(scene, pool, columns=CLIP_CHECK_COLUMNS_0_5_0).radiance
+
+    def clip_level(intensity: float) -> float:
+        return float(np.percentile((fine * intensity).max(axis=1), 100.0 * (1.0 - rule.clip_fraction)))
+
+    assert clip_level(coarse_choice) > 1.2 * rule.clip_headroom  # what the coarse grid alone would give
+    assert scene.light.intensity < coarse_choice
+    assert rule.clip_headroom * 0.97 < clip_level(scene.light.intensity) <= rule.clip_headroom * 1.001
+    assert scene.composition.median_luminance > 0.1  # still exposed like a camera

@@ -46,6 +46,8 @@ __all__ = [
     "SceneRayCaster",
     "camera_ray_grid",
     "intensity_for_target",
+    "clip_limited_intensity",
+    "CLIP_CHECK_COLUMNS_0_5_0",
     "scene_meshes",
     "estimate_scene",
     "ExposureRule",
@@ -66,6 +68,11 @@ CLIP_HEADROOM = 0.87
 #: Generator 0.4.0's clip headroom: 0.87 let one image of 0.3.0's 200-scene bench clip 0.1017 % of its
 #: pixels (docs/scene_statistics.md).
 CLIP_HEADROOM_0_4_0 = 0.85
+#: Generator 0.5.0: the chosen camera and light's clip constraint is checked again on a grid of this many
+#: columns (4x the rays of :data:`GRID_COLUMNS`): with 64 columns the 99.9th percentile of the largest
+#: channel is the third-brightest of ~2,800 rays, and a small surface right beside a lamp can fall between
+#: them (0.5.0's first 200-scene bench: scene 50 clipped 0.122 % of its pixels, estimated 0.071 %).
+CLIP_CHECK_COLUMNS_0_5_0 = 128
 #: The median cap is applied at this fraction of the rule's ``median_max`` (the estimate's median is
 #: within a few per cent of the render's; at 1.0 the renders' medians landed up to 0.3 % above it).
 MEDIAN_HEADROOM = 0.97
@@ -519,5 +526,37 @@ def intensity_for_target(radiance: np.ndarray, rule: ExposureRule, fallback: flo
     if not limits:
         return float(fallback), "fallback"
     intensity, binding = min(limits)
+    return _rounded_down(intensity), binding
+
+
+def _rounded_down(intensity: float) -> float:
+    """``intensity`` (> 0) rounded down to :data:`INTENSITY_STEPS_PER_STOP` steps per stop."""
     stops = math.floor(math.log2(intensity) * INTENSITY_STEPS_PER_STOP + 1e-6) / INTENSITY_STEPS_PER_STOP
-    return float(2.0**stops), binding
+    return float(2.0**stops)
+
+
+def clip_limited_intensity(radiance: np.ndarray, rule: ExposureRule, intensity: float) -> float:
+    """``intensity``, lowered where ``radiance`` (a finer estimate) shows that it breaks the clip constraint.
+
+    Parameters
+    ----------
+    radiance
+        ``(N, 3)`` estimated canonical pixel values for unit intensity (NaN and infinities count as 0).
+    rule
+        The exposure rule; only its clip constraint (``clip_fraction``, ``clip_headroom``) is used.
+    intensity
+        The intensity chosen on the coarse estimate (> 0).
+
+    Returns
+    -------
+    float
+        ``intensity`` itself when the ``100 (1 - clip_fraction)``-th percentile of the largest channel,
+        times ``intensity``, is at most ``clip_headroom`` (or nothing is lit); else the intensity that puts
+        it there, rounded down to :data:`INTENSITY_STEPS_PER_STOP` steps per stop (never above
+        ``intensity``).
+    """
+    rgb = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0).reshape(-1, 3)
+    top = _percentile(rgb.max(axis=1), 100.0 * (1.0 - rule.clip_fraction)) if rgb.size else 0.0
+    if not top > 0.0 or intensity * top <= rule.clip_headroom:
+        return float(intensity)
+    return min(float(intensity), _rounded_down(rule.clip_headroom / top))

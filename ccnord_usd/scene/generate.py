@@ -41,10 +41,12 @@ from ccnord_usd.scene.description import (
 from ccnord_usd.scene.composition import MAX_OBJECT_COVERAGE, composition_report
 from ccnord_usd.scene.exposure import (
     CLIP_HEADROOM,
+    CLIP_CHECK_COLUMNS_0_5_0,
     CLIP_HEADROOM_0_4_0,
     ExposureRule,
     SceneRayCaster,
     camera_ray_grid,
+    clip_limited_intensity,
     intensity_for_target,
     scene_meshes,
 )
@@ -99,6 +101,8 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         if generator_at_least(spec.generator_version, "0.3.0"):
             layout, (support, camera, light, composition) = _retextured_if_dark(
                 spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
+        if generator_at_least(spec.generator_version, "0.5.0"):
+            light, composition = _clip_checked(spec, pool, support, layout.placed, camera, light, composition)
 
     scene = SceneDescription(
         dataset_seed=spec.seed,
@@ -441,6 +445,21 @@ def _retextured_if_dark(spec: DatasetSpec, pool: AssetPool, index: int, layout: 
         if _search_key(candidate[3], floor) < _search_key(best[3], floor):
             best_layout, best = candidate_layout, candidate
     return best_layout, best
+
+
+def _clip_checked(spec: DatasetSpec, pool: AssetPool, support: PlacedObject, placed, camera, light, report):
+    """Generator 0.5.0: ``(light, report)`` with the light's intensity lowered where a finer estimate
+    (:data:`ccnord_usd.scene.exposure.CLIP_CHECK_COLUMNS_0_5_0` columns) of the chosen camera and light
+    breaks the clip constraint; the report is then recomputed on the generator's grid at the new
+    intensity.  Unchanged (the same objects) otherwise."""
+    supports = scene_meshes([support], pool)
+    caster = SceneRayCaster(supports + scene_meshes(placed, pool), enclosure=len(supports))
+    fine = caster.estimate(camera, spec.resolution, light.position, columns=CLIP_CHECK_COLUMNS_0_5_0)
+    intensity = clip_limited_intensity(fine.radiance, exposure_rule(spec), light.intensity)
+    if intensity == light.intensity:
+        return light, report
+    coarse = caster.estimate(camera, spec.resolution, light.position)
+    return replace(light, intensity=intensity), composition_report(coarse, intensity, len(supports))
 
 
 def _search_key(report, floor: float = GOOD_MEDIAN_LUMINANCE) -> tuple[float, float, float]:

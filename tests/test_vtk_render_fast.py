@@ -203,3 +203,48 @@ def test_versions_are_looked_up_once_and_handed_out_as_copies(backend):
     first["vtk"] = "tampered"
     again = B.VTKBackend().versions()  # another instance of the process: the same lookup
     assert again["vtk"] == version("vtk") and again == backend.versions()
+
+
+@pytest.mark.parametrize("radius, y0", [(0.05, 0), (0.05, 3), (0.0, 2)])
+def test_band_grid_pre_pass_is_the_per_pixel_pre_pass(radius, y0):
+    """Positions, frames and probe rays for a whole band grid, then masked, equal the per-pixel path
+    (gathered points, :func:`_ray_frame`, :func:`_cast` with the parity's rim probe), with real Embree."""
+    from embreex import rtcore
+    from vtkmodules.vtkRenderingCore import vtkCamera
+
+    cam = vtkCamera()
+    cam.SetPosition(0.2, -3.0, 2.0)
+    cam.SetFocalPoint(0.0, 0.0, 0.3)
+    cam.SetViewAngle(45.0)
+    cam.SetClippingRange(0.1, 20.0)
+    s, w, rows = 2, 23, 7
+    sw, sh = w * s, (y0 + rows + 2) * s
+
+    def matrix(m):
+        return np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+
+    un = S.DepthUnprojector(matrix(cam.GetCompositeProjectionTransformMatrix(sw / sh, -1, 1)),
+                            matrix(cam.GetProjectionTransformMatrix(sw / sh, -1, 1)), sw, sh)
+    g = rng_for(9, y0, "test-vtk-render-fast-prepass")
+    depth = g.uniform(0.90, 0.999, (sh, sw)).astype(np.float32)
+    cand = g.uniform(size=(rows, w)) < 0.8
+    tris = g.uniform(-1.0, 1.0, (40, 3, 3)).astype(np.float32)
+    tris[..., 2] = g.uniform(0.5, 1.5, (40, 3))  # occluders between the floor region and the light
+    occ = S.OcclusionScene(rtcore.EmbreeDevice(), tris)
+    c = np.array([0.3, 0.1, 2.5], dtype=np.float32)
+    r = np.float32(radius)
+    rim = S.probe_angle_offsets().astype(np.float32)
+    band = depth[y0 * s:(y0 + rows) * s]
+    got = S._prepass_fraction(occ, band[0::s, 0::s], cand, y0, s, un, c, r, rim, 1e-3)
+
+    rr, cc = np.nonzero(cand)
+    rr = rr + y0
+    p = un.points(depth[rr * s, cc * s], rr * s, cc * s)
+    f = S._ray_frame(p, c, r, 1e-3)
+    q = (rr % 2) * 2 + cc % 2
+    want = S._cast(occ, p, f.u, f.v, c, [(rim[q, 0], rim[q, 1])], f.scale, f.tfar).astype(np.float32)
+    want[f.near] = 1.0
+    assert got.tobytes() == want.tobytes()
+    assert 0 < want.sum() < want.size  # some rays blocked, some not
+    grid = un.grid_points(band[0::s, 0::s], slice(y0 * s, (y0 + rows) * s, s), slice(0, sw, s))
+    assert grid[:, cand].tobytes() == p.tobytes()

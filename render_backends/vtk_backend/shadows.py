@@ -170,28 +170,35 @@ def _cast(scene: OcclusionScene, p: np.ndarray, u: np.ndarray | None, v: np.ndar
     visible = np.zeros(n, dtype=np.int32)
     for start in range(0, n, RAY_CHUNK):
         sl = slice(start, min(n, start + RAY_CHUNK))
-        sc, tf = scale[sl], tfar[sl]
         origins = np.empty((sl.stop - sl.start, 3), dtype=np.float32)
         dirs = np.empty_like(origins)
         for ox, oy in offsets:
             if u is not None:
                 ox = ox[sl] if np.ndim(ox) else np.float32(ox)
                 oy = oy[sl] if np.ndim(oy) else np.float32(oy)
-            for k in range(3):
-                pk = p[k, sl]
-                if u is None:
-                    d = c[k] - pk  # (offsets ignored: a point light)
-                else:
-                    d = u[k, sl] * ox
-                    d += v[k, sl] * oy
-                    d += c[k]
-                    d -= pk
-                dirs[:, k] = d
-                d *= sc
-                d += pk
-                origins[:, k] = d
-            visible[sl] += ~scene.occluded(origins, dirs, tf)
+            _rays(p[:, sl], None if u is None else u[:, sl], None if v is None else v[:, sl], c, ox, oy, scale[sl],
+                  origins, dirs)
+            visible[sl] += ~scene.occluded(origins, dirs, tfar[sl])
     return visible
+
+
+def _rays(p: np.ndarray, u: np.ndarray | None, v: np.ndarray | None, c: np.ndarray, ox, oy, scale: np.ndarray,
+          origins: np.ndarray, dirs: np.ndarray) -> None:
+    """Fill ``dirs`` (..., 3) with ``u*ox + v*oy + c - p`` (``c - p`` when ``u`` is None) and ``origins``
+    (..., 3) with ``dirs*scale + p``, float32 in that order, from component-major (3, ...) ``p``, ``u``, ``v``."""
+    for k in range(3):
+        pk = p[k]
+        if u is None:
+            d = c[k] - pk  # a point light: the offsets do not matter
+        else:
+            d = u[k] * ox
+            d += v[k] * oy
+            d += c[k]
+            d -= pk
+        dirs[..., k] = d
+        d *= scale
+        d += pk
+        origins[..., k] = d
 
 
 class DepthUnprojector:
@@ -259,12 +266,22 @@ class DepthUnprojector:
     def points(self, z: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(3, N) float32 world positions (component-major) of pixels ``(rows, cols)`` whose depths
         ``z`` (N,) are already gathered: ``(row_term + col_term) * d + eye`` in float32."""
-        nz = z.astype(np.float64) * 2.0 - 1.0
-        dist = (self.b / (nz + self.a)).astype(np.float32)
         p = self.row_term_t[:, rows]
         p += self.col_term_t[:, cols]
+        return self._along_rays(p, z)
+
+    def grid_points(self, z: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
+        """(3, R, C) float32 world positions of the pixel grid ``rows x cols`` (slices of the image's
+        rows and columns) whose depths are the (R, C) ``z``; the same arithmetic as :meth:`points`."""
+        return self._along_rays(self.row_term_t[:, rows, None] + self.col_term_t[:, None, cols], z)
+
+    def _along_rays(self, p: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """``p * d + eye`` in place for the ray terms ``p`` (3, ...) and depths ``z`` (...): ``d`` the eye
+        distance (float64, then float32)."""
+        nz = z.astype(np.float64) * 2.0 - 1.0
+        dist = (self.b / (nz + self.a)).astype(np.float32)
         p *= dist
-        p += self.eye32[:, None]
+        p += self.eye32.reshape((3,) + (1,) * (p.ndim - 1))
         return p
 
 
@@ -318,11 +335,9 @@ def light_visibility(scene: OcclusionScene, depth: np.ndarray, unproject: DepthU
         band_depth = depth[y0 * s:y1 * s]
         cand = _smooth_blocks(band_depth, shade[y0 * s:y1 * s], s, unproject)
         candidate[y0:y1] = cand
-        rows, cols = np.nonzero(cand)
-        if rows.size:
-            rows += y0
-            z = band_depth[0::s, 0::s][cand]  # = depth[rows * s, cols * s] (row-major, like np.nonzero)
-            grid[rows, cols] = _prepass_fraction(scene, z, unproject, rows, cols, s, c, r, rim, ray_offset)
+        if cand.any():  # (the mask's row-major order is np.nonzero's)
+            grid[y0:y1][cand] = _prepass_fraction(scene, band_depth[0::s, 0::s], cand, y0, s, unproject, c, r, rim,
+                                                  ray_offset)
     coherent = candidate & _neighbourhood_uniform(grid)
     # Coherent blocks take their pre-pass value s x s times; the shaded sub-pixels of the other blocks
     # (silhouettes, shadow edges, penumbrae) are traced one by one, the rest of those blocks keeps 1.
@@ -359,20 +374,31 @@ def _smooth_blocks(depth: np.ndarray, shade: np.ndarray, s: int, unproject: Dept
     return full & (d_hi - d_lo <= SMOOTH_DEPTH_FRACTION * d_lo)
 
 
-def _prepass_fraction(scene: OcclusionScene, z: np.ndarray, unproject: DepthUnprojector, rows: np.ndarray,
-                      cols: np.ndarray, s: int, c: np.ndarray, r: np.float32, rim: np.ndarray | None,
+def _prepass_fraction(scene: OcclusionScene, z: np.ndarray, cand: np.ndarray, y0: int, s: int,
+                      unproject: DepthUnprojector, c: np.ndarray, r: np.float32, rim: np.ndarray | None,
                       ray_offset: float) -> np.ndarray:
-    """(N,) float32 pre-pass value (0 or 1) of output pixels ``(rows, cols)``: one ray from the first
-    sub-pixel (depth ``z``), to the light's centre (``r`` = 0) or to the rim probe of the pixel's parity."""
-    p = unproject.points(z, rows * s, cols * s)
-    frame = _ray_frame(p, c, r, ray_offset)
-    if r <= 0:
-        offsets = [(0.0, 0.0)]
-    else:
-        q = (rows % 2) * 2 + cols % 2
-        offsets = [(rim[q, 0], rim[q, 1])]
-    frac = _cast(scene, p, frame.u, frame.v, c, offsets, frame.scale, frame.tfar).astype(np.float32)
-    frac[frame.near] = 1.0
+    """(N,) float32 pre-pass value (0 or 1) of the ``cand`` output pixels of the band of output rows
+    starting at ``y0``: one ray from each one's first sub-pixel (depth ``z``, (R, W)), to the light's
+    centre (``r`` = 0) or to the rim probe of the pixel's parity (``(row % 2) * 2 + col % 2``).
+
+    Positions, frames and rays are computed for the whole band grid (long inner loops, no
+    gathers; the arithmetic of each value is that of :meth:`DepthUnprojector.points`,
+    :func:`_ray_frame` and :func:`_rays`), then only the ``cand`` rays (row-major) go to Embree.
+    """
+    rows, w = cand.shape
+    with np.errstate(all="ignore"):  # pixels outside cand (e.g. the background) are computed and dropped
+        p = unproject.grid_points(z, slice(y0 * s, (y0 + rows) * s, s), slice(0, w * s, s))
+        frame = _ray_frame(p, c, r, ray_offset)
+        ox = oy = None
+        if r > 0:  # the rim probe of each pixel: a 2 x 2 pattern of the row and column parities
+            reps = (rows + 2) // 2, (w + 1) // 2
+            ox = np.tile(rim[:, 0].reshape(2, 2), reps)[y0 % 2:y0 % 2 + rows, :w]
+            oy = np.tile(rim[:, 1].reshape(2, 2), reps)[y0 % 2:y0 % 2 + rows, :w]
+        origins = np.empty((rows, w, 3), dtype=np.float32)
+        dirs = np.empty_like(origins)
+        _rays(p, frame.u, frame.v, c, ox, oy, frame.scale, origins, dirs)
+    frac = (~scene.occluded(origins[cand], dirs[cand], frame.tfar[cand])).astype(np.float32)
+    frac[frame.near[cand]] = 1.0
     return frac
 
 
@@ -384,12 +410,12 @@ class _RayFrame:
 
 
 def _ray_frame(p: np.ndarray, c: np.ndarray, r: np.float32, ray_offset: float) -> _RayFrame:
-    """The :class:`_RayFrame` of (3, N) float32 points ``p`` towards a light at ``c`` of radius ``r``.
+    """The :class:`_RayFrame` of (3, ...) float32 points ``p`` towards a light at ``c`` of radius ``r``.
 
     The distance is ``sqrt((x*x + y*y) + z*z)`` in float32 (the order of a 3-term float32 dot
     product, ``einsum("ij,ij->i")`` of (N, 3) points, as first written)."""
     f = _RayFrame()
-    to_c = c[:, None] - p
+    to_c = c.reshape((3,) + (1,) * (p.ndim - 1)) - p
     x, y, z = to_c
     sq = x * x
     sq += y * y

@@ -205,26 +205,33 @@ def test_versions_are_looked_up_once_and_handed_out_as_copies(backend):
     assert again["vtk"] == version("vtk") and again == backend.versions()
 
 
+def _look_at_matrices(eye, target, fov_deg: float, aspect: float, near: float = 0.1, far: float = 20.0):
+    """(world -> NDC, projection) 4 x 4 float64 of an OpenGL perspective camera at ``eye`` looking at ``target``, z up."""
+    e, t = np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    fwd = (t - e) / np.linalg.norm(t - e)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    view = np.eye(4)
+    view[:3, :3] = np.stack([right, up, -fwd])
+    view[:3, 3] = -view[:3, :3] @ e
+    f = 1.0 / np.tan(np.radians(fov_deg) / 2.0)
+    proj = np.zeros((4, 4))
+    proj[0, 0], proj[1, 1] = f / aspect, f
+    proj[2, 2], proj[2, 3] = (far + near) / (near - far), 2.0 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj @ view, proj
+
+
 @pytest.mark.parametrize("radius, y0", [(0.05, 0), (0.05, 3), (0.0, 2)])
 def test_band_grid_pre_pass_is_the_per_pixel_pre_pass(radius, y0):
     """Positions, frames and probe rays for a whole band grid, then masked, equal the per-pixel path
     (gathered points, :func:`_ray_frame`, :func:`_cast` with the parity's rim probe), with real Embree."""
     from embreex import rtcore
-    from vtkmodules.vtkRenderingCore import vtkCamera
 
-    cam = vtkCamera()
-    cam.SetPosition(0.2, -3.0, 2.0)
-    cam.SetFocalPoint(0.0, 0.0, 0.3)
-    cam.SetViewAngle(45.0)
-    cam.SetClippingRange(0.1, 20.0)
     s, w, rows = 2, 23, 7
     sw, sh = w * s, (y0 + rows + 2) * s
-
-    def matrix(m):
-        return np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
-
-    un = S.DepthUnprojector(matrix(cam.GetCompositeProjectionTransformMatrix(sw / sh, -1, 1)),
-                            matrix(cam.GetProjectionTransformMatrix(sw / sh, -1, 1)), sw, sh)
+    un = S.DepthUnprojector(*_look_at_matrices((0.2, -3.0, 2.0), (0.0, 0.0, 0.3), 45.0, sw / sh), sw, sh)
     g = rng_for(9, y0, "test-vtk-render-fast-prepass")
     depth = g.uniform(0.90, 0.999, (sh, sw)).astype(np.float32)
     cand = g.uniform(size=(rows, w)) < 0.8

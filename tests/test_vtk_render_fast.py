@@ -255,3 +255,14 @@ def test_band_grid_pre_pass_is_the_per_pixel_pre_pass(radius, y0):
     assert 0 < want.sum() < want.size  # some rays blocked, some not
     grid = un.grid_points(band[0::s, 0::s], slice(y0 * s, (y0 + rows) * s, s), slice(0, sw, s))
     assert grid[:, cand].tobytes() == p.tobytes()
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (4, 9), (23, 31)])
+def test_vectors_where_is_boolean_indexing(shape):
+    g = rng_for(9, shape[0], "test-vtk-render-fast-where")
+    a = g.normal(size=(*shape, 3)).astype(np.float32)
+    a.reshape(-1)[:3] = [np.nan, -0.0, np.inf]
+    for mask in (g.uniform(size=shape) < 0.6, np.zeros(shape, dtype=bool), np.ones(shape, dtype=bool)):
+        got = S._vectors_where(a, mask)
+        assert got.shape == (int(mask.sum()), 3) and got.dtype == np.float32
+        assert got.tobytes() == a[mask].tobytes()

@@ -397,9 +397,17 @@ def _prepass_fraction(scene: OcclusionScene, z: np.ndarray, cand: np.ndarray, y0
         origins = np.empty((rows, w, 3), dtype=np.float32)
         dirs = np.empty_like(origins)
         _rays(p, frame.u, frame.v, c, ox, oy, frame.scale, origins, dirs)
-    frac = (~scene.occluded(origins[cand], dirs[cand], frame.tfar[cand])).astype(np.float32)
+    frac = (~scene.occluded(_vectors_where(origins, cand), _vectors_where(dirs, cand), frame.tfar[cand])).astype(np.float32)
     frac[frame.near[cand]] = 1.0
     return frac
+
+
+def _vectors_where(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``a[mask]`` for a C-contiguous (..., 3) float32 ``a``: the (N, 3) vectors where ``mask`` is true,
+    row-major, the same bytes; the vectors are moved as 12-byte items (numpy's boolean indexing of
+    3-value rows is about 15x slower)."""
+    items = np.ascontiguousarray(a, dtype=np.float32).view(np.dtype((np.void, 12))).reshape(mask.shape)
+    return items[mask].view(np.float32).reshape(-1, 3)
 
 
 class _RayFrame:

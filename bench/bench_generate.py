@@ -8,6 +8,16 @@ Reports, for the stage-building step alone (description -> stage file, assets al
 in the pool), per-stage median/min/max over all scenes, and the whole generation
 wall time of ``--scenes`` scenes including shared assets and the manifest.
 Target (issue 2): 20 ms or less per stage on one core.
+
+Whole-command mode (issue 9)::
+
+    .venv/bin/python bench/bench_generate.py --whole --scenes 20 --workers 1 2 [--repeat 3] [--tree DIR]
+
+runs the real ``ccnord generate`` (imports, catalogue, texture pool, scenes, hashes, manifest) at
+the recipe's 1400x965 in a fresh process per run and reports wall and CPU seconds (the command
+and its worker processes) per run and per scene, for each ``--workers`` count, and the speed-up
+of each count against the first.  ``--tree`` runs the package found in another checkout (to
+time older code on the same machine minutes apart).
 """
 
 from __future__ import annotations
@@ -29,7 +39,14 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--generator-version", default=None, help="scene model (default: the newest)")
+    ap.add_argument("--whole", action="store_true", help="time the whole `ccnord generate` command (see above)")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--whole: worker counts to time")
+    ap.add_argument("--seed", type=int, default=2024, help="--whole: dataset seed")
+    ap.add_argument("--tree", default=None, help="--whole: checkout whose ccnord_usd package runs (default: this one)")
     args = ap.parse_args()
+    if args.whole:
+        whole_command(args)
+        return
 
     from ccnord_usd.dataset import catalogue_for, generate_dataset
     from ccnord_usd.scene.generate import generate_scene
@@ -75,6 +92,40 @@ def main() -> None:
     print(f"whole generation of {spec.scenes} scenes (cold pool, assets, hashes, manifest), {args.repeat} run(s): "
           f"median {statistics.median(totals):.2f} s, min {min(totals):.2f} s, max {max(totals):.2f} s "
           f"= {statistics.median(totals) / spec.scenes * 1e3:.2f} ms per scene")
+
+
+def whole_command(args: argparse.Namespace) -> None:
+    """Time ``ccnord generate`` end to end, in a fresh process per run: wall and CPU seconds (children included)."""
+    import resource
+    import subprocess
+    import sys
+
+    tree = Path(args.tree or Path(__file__).resolve().parent.parent).resolve()
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    print(f"ccnord generate --scenes {args.scenes} --seed {args.seed} (recipe resolution 1400x965)"
+          f"{' --generator-version ' + args.generator_version if args.generator_version else ''}; package from {tree}")
+    medians = {}
+    for workers in args.workers:
+        walls, cpus = [], []
+        for _ in range(args.repeat):
+            with tempfile.TemporaryDirectory() as tmp:
+                cmd = [sys.executable, "-m", "ccnord_usd", "generate", str(Path(tmp) / "d"), "--scenes", str(args.scenes),
+                       "--seed", str(args.seed), "--workers", str(workers), "-q"]
+                if args.generator_version:
+                    cmd += ["--generator-version", args.generator_version]
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                subprocess.run(cmd, check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
+                walls.append(time.perf_counter() - t0)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        medians[workers] = statistics.median(walls)
+        print(f"  --workers {workers}: wall median {statistics.median(walls):.2f} s (min {min(walls):.2f}, max {max(walls):.2f}) "
+              f"= {statistics.median(walls) / args.scenes:.3f} s per scene; CPU median {statistics.median(cpus):.2f} s "
+              f"(min {min(cpus):.2f}, max {max(cpus):.2f}); load average {tuple(round(x, 2) for x in os.getloadavg())}")
+    first = args.workers[0]
+    for workers in args.workers[1:]:
+        print(f"  speed-up {first} -> {workers} workers (wall medians): {medians[first] / medians[workers]:.2f}x")
 
 
 if __name__ == "__main__":

@@ -26,8 +26,6 @@ from ccnord_usd.hashing import sha256_file
 from ccnord_usd.illuminants import Catalogue, load_catalogue
 from ccnord_usd.manifest import MANIFEST_NAME, new_manifest, write_manifest
 from ccnord_usd.progress import progress
-from ccnord_usd.scene.generate import generate_scene
-from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.spec import DatasetSpec
 from ccnord_usd.usd.assets import (
     copy_shared_layers,
@@ -89,12 +87,14 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
     d.mkdir(parents=True, exist_ok=True)
 
     catalogue = catalogue or catalogue_for(spec)
-    pool = AssetPool(spec)
     files: dict[str, str] = {}
     for path in copy_shared_layers(d):
         files[path.relative_to(d).as_posix()] = sha256_file(path)
 
     if executor is None and scheduler is None and (workers or 1) == 1:
+        from ccnord_usd.scene.pool import AssetPool  # here: a chunked run's parent never builds scenes
+
+        pool = AssetPool(spec)
         scenes = []
         for index in progress(range(spec.scenes), total=spec.scenes, desc=progress_label, quiet=quiet):
             entry, used_files = _generate_one(d, spec, pool, catalogue, index, files)
@@ -109,7 +109,7 @@ def generate_dataset(dataset_dir: Path, spec: DatasetSpec, *, force: bool = Fals
     return GenerationResult(d, manifest, len(scenes), len(files) + 1)
 
 
-def _generate_one(d: Path, spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, index: int,
+def _generate_one(d: Path, spec: DatasetSpec, pool: Any, catalogue: Catalogue, index: int,
                   known: dict[str, str], *, reuse_on_disk: bool = False) -> tuple[dict[str, Any], dict[str, str]]:
     """Write scene ``index``'s stage and the assets it uses that ``known`` lacks.
 
@@ -119,6 +119,8 @@ def _generate_one(d: Path, spec: DatasetSpec, pool: AssetPool, catalogue: Catalo
 
     Returns the scene's manifest entry and ``{relpath: sha256}`` of its stage and new assets.
     """
+    from ccnord_usd.scene.generate import generate_scene
+
     scene = generate_scene(spec, pool, catalogue, index)
     used: list[str] = []
     hashes: dict[str, str] = {}
@@ -154,19 +156,82 @@ class _ChunkJob:
     stop: int
 
 
-#: A worker process's asset pools, by spec (meshes and textures are built once per process).
-_WORKER_POOLS: dict[str, AssetPool] = {}
+#: A worker process's asset pools, by spec and dataset folder (meshes are built once per process).
+_WORKER_POOLS: dict[str, Any] = {}
+
+#: Prefix of the texture files the workers of one chunked generation share (temporaries of
+#: :mod:`ccnord_usd.dataset_files`: removed when the generation ends, or by a rerun).
+SHARED_TEXTURE_PREFIX = ".tmp-pool-"
+
+
+def shared_texture_dir(dataset_dir: Path) -> Path:
+    """Where the workers of a chunked generation of ``dataset_dir`` share their pool textures."""
+    return Path(dataset_dir) / "assets" / "textures"
+
+
+class SharedTexturePool:
+    """An asset pool whose textures the worker processes of one generation build once between them.
+
+    Wraps an :class:`~ccnord_usd.scene.pool.AssetPool` (every other attribute is the wrapped
+    pool's).  :meth:`texture` reads ``<folder>/.tmp-pool-<id>.npy`` when another worker (on any
+    machine that sees the dataset folder) has built that texture, else builds it with the wrapped
+    pool and saves it there atomically.  Pool textures are pure functions of the spec and their
+    id, so a texture read back is the array this worker would have built (uint8, exact): the
+    generated files do not change.  Texture building is most of a small generation's fixed cost;
+    without sharing, every worker paid all of it again.
+    """
+
+    def __init__(self, pool: Any, folder: Path) -> None:
+        self._pool = pool
+        self._shared_dir = Path(folder)
+        self._shared: dict[str, Any] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):  # only called for names not found: never reach into the wrapped pool's privates
+            raise AttributeError(name)
+        return getattr(self._pool, name)
+
+    def texture(self, asset_id: str) -> Any:
+        """``(size, size, 3)`` uint8 sRGB texture of ``asset_id`` (as ``AssetPool.texture``)."""
+        tex = self._shared.get(asset_id)
+        if tex is None:
+            import io
+
+            import numpy as np
+
+            from ccnord_usd.atomic import atomic_write_bytes
+
+            path = self._shared_dir / f"{SHARED_TEXTURE_PREFIX}{asset_id}.npy"
+            try:
+                tex = np.load(path, allow_pickle=False)
+            except (OSError, ValueError):  # not built yet (or unreadable): build it and share it
+                tex = self._pool.texture(asset_id)
+                buffer = io.BytesIO()
+                np.save(buffer, tex, allow_pickle=False)
+                atomic_write_bytes(path, buffer.getvalue())
+            self._shared[asset_id] = tex
+        return tex
+
+
+def remove_shared_textures(dataset_dir: Path) -> None:
+    """Delete the shared texture files of a chunked generation (:class:`SharedTexturePool`)."""
+    folder = shared_texture_dir(dataset_dir)
+    if folder.is_dir():
+        for path in folder.glob(f"{SHARED_TEXTURE_PREFIX}*.npy"):
+            path.unlink(missing_ok=True)
 
 
 def _generate_chunk(job: _ChunkJob) -> tuple[list[dict[str, Any]], dict[str, str]]:
     """Generate one chunk (runs in a worker; idempotent: a rerun writes the same bytes again)."""
     import json
 
-    key = json.dumps(job.spec.to_json(), sort_keys=True)
+    key = json.dumps([job.spec.to_json(), job.dataset_dir], sort_keys=True)
     pool = _WORKER_POOLS.get(key)
     if pool is None:
         _WORKER_POOLS.clear()
-        pool = _WORKER_POOLS[key] = AssetPool(job.spec)
+        from ccnord_usd.scene.pool import AssetPool
+
+        pool = _WORKER_POOLS[key] = SharedTexturePool(AssetPool(job.spec), shared_texture_dir(Path(job.dataset_dir)))
     d = Path(job.dataset_dir)
     entries: list[dict[str, Any]] = []
     hashes: dict[str, str] = {}
@@ -205,4 +270,5 @@ def _generate_chunked(d: Path, spec: DatasetSpec, catalogue: Catalogue, files: d
     finally:
         if executor is None:
             ex.close()
+        remove_shared_textures(d)
     return [entry for j in range(len(jobs)) for entry in by_chunk[j]]

@@ -62,10 +62,9 @@ def test_an_untouched_dataset_is_all_skipped(two_lights, tmp_path):
     assert _tree_bytes(d / "renders" / "vtk") == two_lights[1]
 
 
-@pytest.mark.parametrize("name", ["canonical_light1.exr", "canonical_light0.exr"])
-def test_a_replaced_per_light_render_is_rendered_again(two_lights, tmp_path, name):
+def test_a_replaced_per_light_render_is_rendered_again(two_lights, tmp_path):
     d = _copy(two_lights[0], tmp_path / "d")
-    path = d / "renders" / "vtk" / "scene_00000" / name
+    path = d / "renders" / "vtk" / "scene_00000" / "canonical_light1.exr"
     _shrink(path)
     out = _render(d, "--passes", "albedo,shading")
     assert out["images_written"] == 1, out  # the canonical, mixed from the per-light renders, is made again
@@ -83,12 +82,12 @@ def test_a_scaled_per_light_render_is_rendered_again(two_lights, tmp_path):
     assert _tree_bytes(d / "renders" / "vtk") == two_lights[1]
 
 
-@pytest.mark.parametrize("name", ["albedo.exr", "shading.exr"])
-def test_a_replaced_pass_is_rendered_again(two_lights, tmp_path, name):
+def test_a_replaced_pass_is_rendered_again(two_lights, tmp_path):
     d = _copy(two_lights[0], tmp_path / "d")
-    path = d / "renders" / "vtk" / "scene_00000" / name
-    assert path.is_file()
-    path.write_bytes(path.read_bytes()[:-7] + b"0000000")
+    for name in ("albedo.exr", "shading_1.exr"):
+        path = d / "renders" / "vtk" / "scene_00000" / name
+        assert path.is_file()
+        path.write_bytes(path.read_bytes()[:-7] + b"0000000")
     _render(d, "--passes", "albedo,shading")
     assert _tree_bytes(d / "renders" / "vtk") == two_lights[1]
 

@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pxr import Gf, Sdf, Vt
 
 from ccnord_usd.atomic import atomic_path, atomic_write_bytes
-from ccnord_usd.scene.meshes import MeshData
 from ccnord_usd.scene.textures import encode_png
 from ccnord_usd.usd.sdf_helpers import add_attr
+
+if TYPE_CHECKING:  # a type only: importing the mesh builders (trimesh) costs a chunked generation's parent 1-2 s
+    from ccnord_usd.scene.meshes import MeshData
 
 #: Shared layers shipped as package data (``ccnord_usd/usd/layers/``).
 PACKAGE_LAYERS = Path(__file__).resolve().parent / "layers"

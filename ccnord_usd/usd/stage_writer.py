@@ -21,6 +21,7 @@ stage is written in a few milliseconds and its bytes depend only on the descript
 
 from __future__ import annotations
 
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,6 @@ from pxr import Gf, Sdf, Vt
 from ccnord_usd.atomic import atomic_path
 from ccnord_usd.illuminants.types import Illuminant
 from ccnord_usd.scene.description import SceneDescription, scene_name
-from ccnord_usd.scene.generate import camera_matrix
 from ccnord_usd.usd.assets import layer_relpath, mesh_relpath, texture_relpath
 from ccnord_usd.usd.conventions import LINEAR_REC709, StageFeatures, mm_to_lens_units, stage_features
 from ccnord_usd.usd.sdf_helpers import add_attr, add_rel, apply_api, connect
@@ -54,13 +54,58 @@ def material_name(texture_id: str) -> str:
     return f"M_{texture_id}"
 
 
+def _srgb_u8_decode_table() -> np.ndarray:
+    """(256,) float64: the linear value of each 8-bit sRGB code, ``c = k / 255`` decoded per IEC 61966-2-1
+    (``c / 12.92`` up to 0.04045, else ``((c + 0.055) / 1.055) ** 2.4``), the same float64 operations
+    per value as decoding every texel (so indexing it gives the same bits)."""
+    c = np.arange(256, dtype=np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+_SRGB_U8_LINEAR = _srgb_u8_decode_table()
+
+#: mean_linear_albedo's results by texture array (id -> (weak reference, result)): the pool hands
+#: out one array per texture, so a texture shown in many scenes is averaged once per process.
+_ALBEDO_CACHE: dict[int, tuple[Any, tuple[float, float, float]]] = {}
+
+
 def mean_linear_albedo(rgb_u8: np.ndarray) -> tuple[float, float, float]:
     """Mean linear Rec.709 albedo of an 8-bit sRGB texture (sRGB decoding per IEC 61966-2-1), float64.
 
-    Black gives 0, white 1; the result is rounded to 6 decimals so it is stable across platforms.
+    Parameters
+    ----------
+    rgb_u8
+        ``(..., C)`` sRGB codes 0..255, ``C >= 3`` (channels after the third are ignored).
+
+    Returns
+    -------
+    tuple of float
+        Mean linear R, G, B in [0, 1]: black gives 0, white 1, an empty texture (0, 0, 0); rounded
+        to 6 decimals so it is stable across platforms.
+
+    Notes
+    -----
+    A uint8 array is decoded through a 256-entry table (bit-identical to decoding each texel) and
+    its result is cached by array identity while the array lives (pool textures are never changed
+    in place), so a texture shown in many scenes costs one pass per process; any other dtype is
+    decoded texel by texel with the same formula (values outside 0..255 are not clipped).
     """
+    if isinstance(rgb_u8, np.ndarray) and rgb_u8.dtype == np.uint8:
+        hit = _ALBEDO_CACHE.get(id(rgb_u8))
+        if hit is not None and hit[0]() is rgb_u8:
+            return hit[1]
+        lin = _SRGB_U8_LINEAR[rgb_u8[..., :3].reshape(-1, 3)]
+        result = _rounded_mean(lin)
+        if len(_ALBEDO_CACHE) > 4096:  # forget arrays that are gone
+            for key in [k for k, v in _ALBEDO_CACHE.items() if v[0]() is None]:
+                del _ALBEDO_CACHE[key]
+        _ALBEDO_CACHE[id(rgb_u8)] = (weakref.ref(rgb_u8), result)
+        return result
     c = np.asarray(rgb_u8, dtype=np.float64)[..., :3].reshape(-1, 3) / 255.0
-    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return _rounded_mean(np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4))
+
+
+def _rounded_mean(lin: np.ndarray) -> tuple[float, float, float]:
     mean = lin.mean(axis=0) if lin.shape[0] else np.zeros(3)
     return tuple(round(float(v), 6) for v in mean)  # type: ignore[return-value]
 
@@ -210,6 +255,8 @@ def _author_geometry(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFe
 
 def _author_camera(s: Sdf.PrimSpec, scene: SceneDescription, features: StageFeatures) -> None:
     cam = Sdf.PrimSpec(s, "Camera", Sdf.SpecifierOver)
+    from ccnord_usd.scene.generate import camera_matrix  # here: importing the generator (trimesh) costs 1-2 s
+
     add_attr(cam, "xformOp:transform", T.Matrix4d, _matrix(camera_matrix(scene.camera)))
     add_attr(cam, "xformOpOrder", T.TokenArray, ["xformOp:transform"], uniform=True)
     add_attr(cam, "clippingRange", T.Float2, Gf.Vec2f(*scene.camera.clipping_range))

@@ -56,6 +56,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=9)
     ap.add_argument("--materialize", action="store_true", help="write every variant's file (the old storage)")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler (local or tcp://HOST:PORT), if supported")
+    ap.add_argument("--generator-version", default=None, help="generator version of the scenes (default: the newest)")
     ap.add_argument("--keep", default=None, metavar="DIR", help="keep the last dataset in DIR")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -70,7 +71,8 @@ def main() -> int:
     for workers in (int(x) for x in args.workers.split(",")):
         with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
             d = Path(tmp) / "ds"
-            spec = spec_from_recipe(args.seed, args.scenes, resolution=(w, h))
+            extra = {"generator_version": args.generator_version} if args.generator_version else {}
+            spec = spec_from_recipe(args.seed, args.scenes, resolution=(w, h), **extra)
             c0 = cpu_seconds()
             ex = make_executor(workers, args.scheduler) if args.scheduler else make_executor(workers)
             try:
@@ -107,7 +109,10 @@ def main() -> int:
             if args.keep:
                 shutil.rmtree(args.keep, ignore_errors=True)
                 shutil.copytree(d, args.keep)
-    report = {"machine": machine_info(), "scenes": args.scenes, "resolution": [w, h], "materialize": args.materialize,
+    import render_backends.vtk_backend.backend as vtk_backend
+
+    report = {"machine": machine_info(), "scenes": args.scenes, "vtk_backend_file": vtk_backend.__file__,
+              "generator_version": spec.generator_version, "resolution": [w, h], "materialize": args.materialize,
               "scheduler": args.scheduler, "runs": runs}
     by_w = {r["workers"]: r for r in runs}
     if 1 in by_w and 2 in by_w:

@@ -392,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline-shadows", metavar="REV", help="compare REV's shadows.py with today's (see above)")
     ap.add_argument("--baseline", metavar="REV", help="compare REV's whole VTK backend with today's (see above)")
     ap.add_argument("--ss", default="1,2,3", help="supersampling factors of the comparison (default 1,2,3)")
+    ap.add_argument("--generator-version", default=None, help="generator version of the generated scenes (default: the newest)")
     ap.add_argument("--only", default=None, help="comma-separated scene names to keep (e.g. generated_00000,synthetic)")
     args = ap.parse_args(argv)
     if args.cores > 0:
@@ -410,7 +411,8 @@ def main(argv: list[str] | None = None) -> int:
             from ccnord_usd.dataset import generate_dataset
             from ccnord_usd.spec import spec_from_recipe
 
-            generate_dataset(work / "generated", spec_from_recipe(2024, args.generated), quiet=True)
+            extra = {"generator_version": args.generator_version} if args.generator_version else {}
+            generate_dataset(work / "generated", spec_from_recipe(2024, args.generated, **extra), quiet=True)
             for p in sorted((work / "generated" / "stages").glob("scene_*.usda")):
                 scenes[f"generated_{p.stem[-5:]}"] = p
         except Exception as exc:  # noqa: BLE001 - the generator is optional here
@@ -450,7 +452,7 @@ def main(argv: list[str] | None = None) -> int:
     results["shadow_map_pass"] = {}
     import subprocess
 
-    for ss in (1, 2):
+    for ss in (1, 2) if "synthetic" in scenes else ():  # (--only may leave it out)
         proc = subprocess.run([sys.executable, __file__, "--cores", str(args.cores), "--repeats", str(args.repeats),
                                "--shadow-map-timing", str(scenes["synthetic"]), str(ss)], capture_output=True, text=True)
         try:
@@ -461,7 +463,8 @@ def main(argv: list[str] | None = None) -> int:
         results["shadow_map_pass"][f"synthetic@ss{ss}"] = r
         print(f"| synthetic | {ss} | {r['median_s']:.3f} | {r['min_s']:.3f} | {r['max_s']:.3f} | {r['cpu_median_s']:.3f} |", flush=True)
     if not args.skip_ss_study:
-        study_scenes = ["synthetic", "synthetic_hard"] + [n for n in scenes if n.startswith("generated_") and not n.endswith("_hard")][:1]
+        study_scenes = [n for n in ("synthetic", "synthetic_hard") if n in scenes]
+        study_scenes += [n for n in scenes if n.startswith("generated_") and not n.endswith("_hard")][:1]
         print(f"\n## supersampling against a reference at ss={args.reference_ss} (1400x965)")
         print("| scene | ss | s/render | max abs | mean abs | RMSE | p99 abs | max rel (ref > 5% max) |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- |")

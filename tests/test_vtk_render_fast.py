@@ -266,3 +266,13 @@ def test_vectors_where_is_boolean_indexing(shape):
         got = S._vectors_where(a, mask)
         assert got.shape == (int(mask.sum()), 3) and got.dtype == np.float32
         assert got.tobytes() == a[mask].tobytes()
+
+
+def test_kept_probe_grid_is_all_nan_again_after_each_use(backend, tmp_path):
+    stage = _shadow_stage(tmp_path, radius=0.1)
+    first = backend.render(stage, None, RenderOptions(supersampling=1))  # s = 1: every shaded sub-pixel probes
+    assert S._PROBE_GRIDS and np.isnan(S._PROBE_GRIDS[0]).all()
+    assert not S._PROBE_GRID_LOCK.locked()
+    with S._PROBE_GRID_LOCK:  # another user holds the kept grid: this render gets a fresh one, same bits
+        assert backend.render(stage, None, RenderOptions(supersampling=1)).tobytes() == first.tobytes()
+    assert np.isnan(S._PROBE_GRIDS[0]).all()

@@ -42,6 +42,7 @@ T. Duff et al. (2017), "Building an orthonormal basis, revisited", JCGT 6(1).
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -497,13 +498,15 @@ KEPT_PROBE_GRID: int = 1 << 23
 
 _PROBE_GRIDS: list[np.ndarray] = []
 
+#: Held while the kept probe grid is in use (a second, concurrent user gets a fresh grid).
+_PROBE_GRID_LOCK = threading.Lock()
 
-def _nan_grid(n: int) -> np.ndarray:
-    """An all-NaN float32 array of ``n`` values, kept between calls up to :data:`KEPT_PROBE_GRID` values.
 
-    The caller must set every value it writes back to NaN (the renders of a process run one at a
-    time: one GL context)."""
-    if n > KEPT_PROBE_GRID:
+def _nan_grid(n: int, keep: bool = True) -> np.ndarray:
+    """An all-NaN float32 array of ``n`` values, kept between calls up to :data:`KEPT_PROBE_GRID` values
+    (``keep`` False: a fresh one).  The user of the kept one holds :data:`_PROBE_GRID_LOCK` and sets
+    every value it writes back to NaN."""
+    if n > KEPT_PROBE_GRID or not keep:
         return np.full(n, np.nan, dtype=np.float32)
     if not _PROBE_GRIDS or _PROBE_GRIDS[0].size < n:
         _PROBE_GRIDS[:] = [np.full(n, np.nan, dtype=np.float32)]
@@ -527,7 +530,8 @@ def _refine_subpixels(scene: OcclusionScene, depth: np.ndarray, unproject: Depth
         del yy, xx
     rim = probe_angle_offsets().astype(np.float32)
     refine = subpixel_sample_offsets(s, max(1, int(rays_per_subpixel)))
-    probe_grid = _nan_grid(sh * sw)
+    kept = _PROBE_GRID_LOCK.acquire(blocking=False)
+    probe_grid = _nan_grid(sh * sw, keep=kept)
     classes = []
     try:
         # pass 1: per sub-pixel place (a, b): one probe (or the single ray of a point light)
@@ -567,4 +571,6 @@ def _refine_subpixels(scene: OcclusionScene, depth: np.ndarray, unproject: Depth
             values[pos] = frac
         return values
     finally:
-        probe_grid[flat] = np.nan  # all NaN again for the next call
+        if kept:
+            probe_grid[flat] = np.nan  # all NaN again for the next call
+            _PROBE_GRID_LOCK.release()

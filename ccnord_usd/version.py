@@ -14,18 +14,19 @@ old ones stay available, so datasets made by an older version stay reproducible:
            micro-variation in every chromatic texture, fewer smooth uniform objects, near-neutral
            proportions and lightness, indoor lighting and a higher luminance floor;
 ``0.4.0``  0.3.0 with a ``mosaic`` texture kind (fine chips of many hues) and a clip headroom of 0.85
-           (the default; docs/scene_statistics.md);
-``0.5.0``  0.4.0 with chromatic colours drawn evenly over CIELAB hue and less wood on floors and
-           close-up backdrops (docs/scenes.md, docs/scene_statistics.md).
+           (docs/scene_statistics.md);
+``0.5.0``  0.4.0 with chromatic colours drawn evenly over CIELAB hue, less wood on floors and
+           close-up backdrops and the clip constraint checked again on a finer grid (the default;
+           docs/scenes.md, docs/scene_statistics.md).
 """
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 #: Every generator version this package can reproduce, oldest first.
 GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0", "0.3.0", "0.4.0", "0.5.0")
 
 #: The generator version of new datasets.
-GENERATOR_VERSION = "0.4.0"
+GENERATOR_VERSION = "0.5.0"
 
 #: The version that specs written before the field existed (manifests without it) were made by.
 LEGACY_GENERATOR_VERSION = "0.1.0"

@@ -135,3 +135,4 @@ def test_the_default_generator_does_not_depend_on_the_blas_thread_count(tmp_path
     assert a == b
     assert a != json.loads(GOLDEN_0_2_0.read_text())["sha256"]  # a new version: new bytes
     assert a != json.loads(GOLDEN_0_3_0.read_text())["sha256"]
+    assert a != json.loads(GOLDEN_0_4_0.read_text())["sha256"]

@@ -127,7 +127,9 @@ def rendered(tmp_path_factory):
             scene = generate_scene(spec, pool, catalogue, i)
             img = backend.render(root / stage_relpath(i), "canonical", RenderOptions(supersampling=2))
             est = estimate_scene(scene, pool)
-            _, binding = intensity_for_target(est.radiance, exposure_rule(spec), fallback=0.0)
+            coarse, binding = intensity_for_target(est.radiance, exposure_rule(spec), fallback=0.0)
+            if scene.light.intensity < coarse:  # generator 0.5.0: the finer clip check lowered it
+                binding = "clip"
             out.append((scene, img.astype(np.float64), binding))
     finally:
         backend.close()

@@ -126,6 +126,40 @@ def whole_command(args: argparse.Namespace) -> None:
     first = args.workers[0]
     for workers in args.workers[1:]:
         print(f"  speed-up {first} -> {workers} workers (wall medians): {medians[first] / medians[workers]:.2f}x")
+    split_cpu(args, tree)
+
+
+def split_cpu(args: argparse.Namespace, tree: Path) -> None:
+    """CPU seconds of the parent and of the workers of one generation per worker count, in a fresh process each.
+
+    On a loaded machine the wall clock of a parallel run says little; the parent's CPU (its
+    serial part: imports, catalogue, manifest) plus the workers' CPU divided by their number is
+    the wall time the run would take on that many free cores with the work evenly spread.
+    """
+    import subprocess
+    import sys
+
+    code = (
+        "import os, resource, sys, tempfile, time\n"
+        "from pathlib import Path\n"
+        "c0 = time.process_time()\n"
+        "from ccnord_usd.dataset import generate_dataset\n"
+        "from ccnord_usd.spec import spec_from_recipe\n"
+        "kw = {'generator_version': sys.argv[3]} if sys.argv[3] else {}\n"
+        "spec = spec_from_recipe(int(sys.argv[1]), int(sys.argv[2]), **kw)\n"
+        "with tempfile.TemporaryDirectory() as tmp:\n"
+        "    generate_dataset(Path(tmp) / 'd', spec, quiet=True, workers=int(sys.argv[4]))\n"
+        "own = time.process_time() - c0\n"
+        "ch = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+        "print(own, ch.ru_utime + ch.ru_stime)\n"
+    )
+    for workers in args.workers:
+        r = subprocess.run([sys.executable, "-c", code, str(args.seed), str(args.scenes), args.generator_version or "", str(workers)],
+                           check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True)
+        own, children = (float(x) for x in r.stdout.split())
+        ideal = own + children / workers if workers > 1 else own
+        print(f"  --workers {workers}: CPU parent {own:.2f} s, workers {children:.2f} s; on {workers} free core(s): "
+              f"about {ideal:.2f} s = {ideal / args.scenes:.3f} s per scene; load average {tuple(round(x, 2) for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

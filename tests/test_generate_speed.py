@@ -23,6 +23,10 @@ def test_two_workers_write_the_bytes_of_one_and_leave_no_shared_textures(tmp_pat
     out = {}
     for workers in (1, 2):
         d = tmp_path / f"w{workers}"
+        if workers == 2:  # a killed chunked run's shared texture, wrong for this spec: removed, never read
+            stale = d / "assets" / "textures" / ".tmp-pool-tex_0000.npy"
+            stale.parent.mkdir(parents=True)
+            np.save(stale, np.full((256, 256, 3), 7, np.uint8))
         r = run_ccnord("generate", str(d), "--scenes", "4", "--seed", "31", "--resolution", "64x44",
                        "--generator-version", "0.4.0", "--workers", str(workers), "-q")
         assert r.returncode == 0, r.stderr

@@ -297,6 +297,27 @@ def test_float32_ciede2000_of_published_pairs_and_huge_chroma():
         assert np.isfinite(_ciede2000_planes(big[:1].T.astype(np.float32), other[:1].T.astype(np.float32), 1.0, 1.0, 1.0)).all()
 
 
+def test_float32_nearly_opposite_hues_whose_unit_vectors_cancel_are_finite():
+    """Found on generator 0.5.0 renders (NaN image means in the demo's benchmark): nearly opposite
+    hues with a tiny b* whose float32 unit hue vectors sum to exactly zero (their cross term is not 0, so
+    the exact-opposite fix did not catch them). The mean hue then comes from Sharma's degree rule."""
+    from ccnord_usd.constancy.ciede2000 import _ciede2000_planes
+
+    x1 = np.array([[50.0, 0.21327155828475952, 8.353639913138977e-08],
+                   [50.0, 2.65014045908174e-06, -1.2098421223183387e-12],
+                   [50.0, 0.00687788613140583, 1.9471242751478712e-07]])
+    x2 = np.array([[50.0, -0.35785341262817383, -1.4016771388014604e-07],
+                   [50.0, -4.970004738424905e-06, 2.2689066337538977e-12],
+                   [50.0, -0.0046903337351977825, -1.3278298638397246e-07]])
+    with np.errstate(divide="raise", invalid="raise"):
+        d32 = _ciede2000_planes(x1.T.astype(np.float32), x2.T.astype(np.float32), 1.0, 1.0, 1.0)
+    want = np.array([_sharma(a, b) for a, b in zip(x1.astype(np.float32).astype(np.float64),
+                                                      x2.astype(np.float32).astype(np.float64))])
+    np.testing.assert_allclose(d32, want, rtol=1e-3)
+    # and the float64 path agrees with the written-out equations on the same pairs
+    np.testing.assert_allclose(delta_e_ciede2000(x1, x2), [_sharma(a, b) for a, b in zip(x1, x2)], rtol=1e-8)
+
+
 def test_mean_delta_e_rgb_shape_errors_are_named():
     from ccnord_usd.constancy.ciede2000 import RGB_TO_XYZ_WHITE, mean_delta_e_rgb
 

@@ -214,7 +214,15 @@ def _ciede2000_planes(
         opposite = special & (prod > 0.0) & (dot < 0.0)
         if opposite.any():
             _opposite_fix(opposite, ap1, b1, ap2, b2, prod, mc, ms, d_hp)
-    inv_m = 1.0 / np.sqrt(mc * mc + ms * ms)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_m = 1.0 / np.sqrt(mc * mc + ms * ms)
+    # Nearly opposite hues whose unit vectors cancel (or whose sum underflows when squared) in the
+    # working precision, mostly float32 with a tiny b*: the direction is lost, so those pixels take
+    # Sharma's degree rule for the mean hue (NaN input stays NaN there).
+    lost = np.flatnonzero(~np.isfinite(inv_m))
+    if lost.size:
+        _mean_hue_fix(lost, ap1, b1, ap2, b2, mc, ms)
+        inv_m[lost] = 1.0 / np.sqrt(mc[lost] * mc[lost] + ms[lost] * ms[lost])
     ch = mc * inv_m
     sh = ms * inv_m
     h_bar = np.arctan2(sh, ch)
@@ -260,14 +268,26 @@ def _ciede2000_planes(
     return np.sqrt(out, out=out)
 
 
+def _sharma_mean_hue(h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """Sharma et al.'s mean hue (degrees) of two chromatic hues in [0, 360)."""
+    hs = h1 + h2
+    return np.where(np.abs(h1 - h2) > 180.0, np.where(hs < 360.0, (hs + 360.0) * 0.5, (hs - 360.0) * 0.5), hs * 0.5)
+
+
 def _opposite_fix(sel, ap1, b1, ap2, b2, prod, mc, ms, d_hp) -> None:
     """Exactly opposite hues: Sharma's degree formulas for the hue difference and mean hue."""
     h1 = _hue_deg(b1[sel], ap1[sel])
     h2 = _hue_deg(b2[sel], ap2[sel])
     dh = h2 - h1  # |dh| = 180 exactly: no wrap
     d_hp[sel] = 2.0 * np.sqrt(prod[sel]) * np.sin(dh * (0.5 * _RAD))
-    hs = h1 + h2
-    hb = np.where(np.abs(h1 - h2) > 180.0, np.where(hs < 360.0, (hs + 360.0) * 0.5, (hs - 360.0) * 0.5), hs * 0.5)
+    hb = _sharma_mean_hue(h1, h2)
+    mc[sel] = np.cos(hb * _RAD)
+    ms[sel] = np.sin(hb * _RAD)
+
+
+def _mean_hue_fix(sel, ap1, b1, ap2, b2, mc, ms) -> None:
+    """Mean hue direction of the pixels ``sel`` by Sharma's degree rule (their unit vectors cancelled)."""
+    hb = _sharma_mean_hue(_hue_deg(b1[sel], ap1[sel]), _hue_deg(b2[sel], ap2[sel]))
     mc[sel] = np.cos(hb * _RAD)
     ms[sel] = np.sin(hb * _RAD)
 

@@ -150,3 +150,42 @@ def test_0_5_0_checks_the_clip_on_a_finer_grid() -> None:
     assert scene.light.intensity < coarse_choice
     assert rule.clip_headroom * 0.97 < clip_level(scene.light.intensity) <= rule.clip_headroom * 1.001
     assert scene.composition.median_luminance > 0.1  # still exposed like a camera
+
+
+def test_objects_in_frame_agrees_with_usd_and_0_5_0_rooms_face_their_content(tmp_path) -> None:
+    """The facing rule: the generator's frustum count equals USD's own (Gf.Frustum of the written
+    camera) on generated stages, every 0.5.0 room frames at least max(1, n // 3) object centres, and a
+    camera turned away from the content breaks the rule."""
+    from dataclasses import replace
+
+    from pxr import Gf, Usd, UsdGeom
+
+    from ccnord_usd.dataset import generate_dataset
+    from ccnord_usd.illuminants.catalogue import load_catalogue
+    from ccnord_usd.scene.generate import FACING_POINT_HEIGHT_M, faces_content, generate_scene, objects_in_frame
+
+    spec = spec_from_recipe(11, 6, resolution=(160, 110))
+    assert spec.generator_version == "0.5.0"
+    generate_dataset(tmp_path / "d", spec, quiet=True)
+    pool, catalogue = AssetPool(spec), load_catalogue()
+    rooms = 0
+    for index in range(spec.scenes):
+        stage = Usd.Stage.Open(str(tmp_path / "d" / "stages" / f"scene_{index:05d}.usda"))
+        if not stage.GetPrimAtPath("/Scene/Geometry/Room"):
+            continue
+        rooms += 1
+        cache = UsdGeom.XformCache()
+        frustum = UsdGeom.Camera(stage.GetPrimAtPath("/Scene/Camera")).GetCamera().frustum
+        centres = [cache.GetLocalToWorldTransform(p).ExtractTranslation() for p in stage.Traverse()
+                   if p.IsA(UsdGeom.Mesh) and p.GetName().startswith("obj_")]
+        usd_count = sum(frustum.Intersects(Gf.Vec3d(c[0], c[1], FACING_POINT_HEIGHT_M)) for c in centres)
+        assert usd_count >= max(1, len(centres) // 3), index
+        scene = generate_scene(spec, pool, catalogue, index)
+        placed = scene.objects[1:]
+        assert objects_in_frame(scene.camera, placed) == usd_count
+        assert faces_content(scene.camera, placed)
+        # turned around (target mirrored through the camera): nothing of the content in view
+        p, t = np.array(scene.camera.position), np.array(scene.camera.target)
+        away = replace(scene.camera, target=tuple(2 * p - t))
+        assert objects_in_frame(away, placed) == 0 and not faces_content(away, placed)
+    assert rooms >= 2

@@ -101,6 +101,9 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         if generator_at_least(spec.generator_version, "0.3.0"):
             layout, (support, camera, light, composition) = _retextured_if_dark(
                 spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
+        if generator_at_least(spec.generator_version, "0.5.0") and layout.room is not None:
+            support, camera, light, composition = _facing_content(
+                spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
         if generator_at_least(spec.generator_version, "0.5.0"):
             light, composition = _clip_checked(spec, pool, support, layout.placed, camera, light, composition)
 
@@ -445,6 +448,49 @@ def _retextured_if_dark(spec: DatasetSpec, pool: AssetPool, index: int, layout: 
         if _search_key(candidate[3], floor) < _search_key(best[3], floor):
             best_layout, best = candidate_layout, candidate
     return best_layout, best
+
+
+#: Generator 0.5.0: a room whose chosen camera frames fewer than a third of the placed objects'
+#: centres (at least one) is composed again from ``rng_for(seed, index, "facing:<k>")``, at most this
+#: many times; the first composition that faces the content is kept (else the original).
+FACING_ATTEMPTS = 4
+#: Height (m) above the floor of the object centre that must project inside the frame.
+FACING_POINT_HEIGHT_M = 0.05
+
+
+def objects_in_frame(camera: CameraDescription, placed) -> int:
+    """How many placed objects' centres (their xy, :data:`FACING_POINT_HEIGHT_M` high) lie inside the
+    camera's view frustum (in front, between its clipping planes, inside both apertures)."""
+    m = np.asarray(camera_matrix(camera), dtype=np.float64)
+    count = 0
+    for obj in placed:
+        t = np.asarray(obj.transform, dtype=np.float64)[3, :3]
+        d = np.array([t[0], t[1], FACING_POINT_HEIGHT_M]) - m[3, :3]
+        x, y, z = float(d @ m[0, :3]), float(d @ m[1, :3]), float(-(d @ m[2, :3]))  # z: depth along the view
+        near, far = camera.clipping_range
+        if not near <= z <= far:
+            continue
+        if abs(x) * camera.focal_length_mm <= 0.5 * camera.horizontal_aperture_mm * z and \
+                abs(y) * camera.focal_length_mm <= 0.5 * camera.vertical_aperture_mm * z:
+            count += 1
+    return count
+
+
+def faces_content(camera: CameraDescription, placed) -> bool:
+    """The 0.5.0 facing rule: at least ``max(1, n // 3)`` of the ``n`` placed objects in the frame."""
+    return objects_in_frame(camera, placed) >= max(1, len(placed) // 3)
+
+
+def _facing_content(spec: DatasetSpec, pool: AssetPool, index: int, layout: _Layout, vertical_aperture: float, composed):
+    """``composed`` (``(support, camera, light, report)``) if its camera faces the content, else the first
+    new composition of the same layout that does (each attempt from its own rng), else ``composed``."""
+    if faces_content(composed[1], layout.placed):
+        return composed
+    for attempt in range(FACING_ATTEMPTS):
+        candidate = _compose(spec, pool, rng_for(spec.seed, index, f"facing:{attempt}"), layout, vertical_aperture)
+        if faces_content(candidate[1], layout.placed):
+            return candidate
+    return composed
 
 
 def _clip_checked(spec: DatasetSpec, pool: AssetPool, support: PlacedObject, placed, camera, light, report):

@@ -54,9 +54,12 @@ def check_render_replaces_nothing(dataset_dir: str | Path, backend: str, options
     if found is None:
         return
     path, header = found
-    old_opts = str(header.get("ccnord:options", ""))
     new_opts = json.dumps(options, sort_keys=True, separators=(",", ":"))
-    old_strategy = str(header.get("ccnord:strategy", ""))
+    if "ccnord:options" not in header or "ccnord:strategy" not in header:
+        raise InputError(f"{path}: a stored image without the ccnord:options / ccnord:strategy header (not written by "
+                         "`ccnord render`, or damaged); this run would replace it (pass --force to re-render)")
+    old_opts = str(header["ccnord:options"])
+    old_strategy = str(header["ccnord:strategy"])
     if old_opts != new_opts or old_strategy != strategy:
         raise InputError(f"{path}: stored images were rendered with strategy {old_strategy} and options {old_opts}; "
                          f"this run asks for strategy {strategy} and options {new_opts} and would replace them "

@@ -15,6 +15,21 @@ def test_render_with_other_options_refused_without_force(ren_copy, capsys):
     assert tree_digest(ren_copy) != before
 
 
+def test_a_stored_image_without_the_render_header_is_named_not_an_empty_options_line(ren_copy, capsys):
+    import numpy as np
+
+    from ccnord_usd.exr import read_exr, write_exr
+
+    exr = sorted((ren_copy / "renders" / "vtk").glob("scene_*/canonical.exr"))[0]
+    write_exr(exr, read_exr(exr)[0])  # the same pixels, no ccnord:* header
+    before = tree_digest(ren_copy)
+    rc, _, err = cli(capsys, "render", ren_copy, "--workers", "1", "--supersampling", "1")
+    line = error_lines(err)[-1]
+    assert rc == 2 and str(exr) in line and "without the ccnord:options / ccnord:strategy header" in line, err
+    assert "options ;" not in line and tree_digest(ren_copy) == before
+    assert np.isfinite(read_exr(exr)[0]).all()
+
+
 def test_render_same_options_other_variants_needs_no_force(ren_copy, capsys):
     assert cli(capsys, "render", ren_copy, "--workers", "1", "--variants", "canonical")[0] == 0
 

@@ -1,6 +1,6 @@
 """``ccnord render DIR --spectral --camera``, ``open_dataset(camera=)``, ``benchmark --camera`` (issue 15).
 
-Real generated stages, real VTK renders (48x34), real EXR files, the real CLI (in process).
+Real generated stages, real VTK renders (96x68), real EXR files, the real CLI (in process).
 """
 
 from __future__ import annotations
@@ -18,15 +18,17 @@ VARIANTS = "canonical,cluster_00,cluster_01,offctc_02"
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    """Two generated scenes, 48x34, with the RGB canonical render and its albedo/shading passes, then the
-    Nikon spectral render (which reuses those passes)."""
+    """Two generated scenes, 96x68, with the RGB canonical render and its albedo/shading passes, then the
+    Nikon spectral render (which reuses those passes).  At 48x34 the mosaic chips of generator 0.5.0's
+    scenes are sub-pixel, and the separately filtered albedo x shading passes drift from the render
+    (mean CIEDE2000 0.53 against the 0.5 of the consistency test)."""
     from ccnord_usd.dataset import generate_dataset
     from ccnord_usd.render.pipeline import render_dataset
     from ccnord_usd.spec import spec_from_recipe
     from ccnord_usd.spectral.dataset import render_spectral_dataset
 
     d = tmp_path_factory.mktemp("spectral") / "ds"
-    generate_dataset(d, spec_from_recipe(5, 2, resolution=(48, 34)), quiet=True)
+    generate_dataset(d, spec_from_recipe(5, 2, resolution=(96, 68)), quiet=True)
     fresh = d.parent / "fresh"
     shutil.copytree(d, fresh)
     render_dataset(d, variants="canonical", workers=1, quiet=True, passes="albedo,shading")
@@ -56,7 +58,7 @@ def test_files_headers_and_ground_truth(dataset):
         spec = read_variant_specs(open_stage_for_reading(d / "stages" / f"{r['scene']}.usda"), (r["variant"],), "")[0]
         assert (r["r"], r["g"], r["b"]) == expected_white(cam, spec.rgb)
         img, header = read_exr(d / r["file"])
-        assert img.dtype == np.float32 and img.shape == (34, 48, 3)
+        assert img.dtype == np.float32 and img.shape == (68, 96, 3)
         assert header["ccnord:camera"] == "nikon-5100" and header["ccnord:strategy"] == "spectral"
         assert "chromaticities" not in header  # camera raw is not a colorimetric space
         assert header["ccnord:illuminant"] == " ".join((r["r"], r["g"], r["b"]))

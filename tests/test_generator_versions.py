@@ -5,7 +5,8 @@ first generator (commit cfb1b21, before generator versions were selectable), and
 ``tests/data/generator_0.2.0_dataset.json`` those of the same dataset made by generator 0.2.0 (commit
 54cfa98, when 0.2.0 was the default), ``tests/data/generator_0.3.0_dataset.json`` by generator 0.3.0
 (commit acfca7c, when 0.3.0 was the default), ``tests/data/generator_0.4.0_dataset.json`` by generator 0.4.0
-(commit 5a97832, when 0.4.0 was the default).  Today's code, asked for any of these versions, must
+(commit 5a97832, when 0.4.0 was the default), ``tests/data/generator_0.5.0_dataset.json`` by generator 0.5.0
+(commit 5922873, when 0.5.0 was the default; six scenes, so the facing rule's re-composition is covered).  Today's code, asked for any of these versions, must
 reproduce each of those files exactly; new datasets record the newest version.
 """
 
@@ -28,6 +29,7 @@ GOLDEN = Path(__file__).parent / "data" / "generator_0.1.0_dataset.json"
 GOLDEN_0_2_0 = Path(__file__).parent / "data" / "generator_0.2.0_dataset.json"
 GOLDEN_0_3_0 = Path(__file__).parent / "data" / "generator_0.3.0_dataset.json"
 GOLDEN_0_4_0 = Path(__file__).parent / "data" / "generator_0.4.0_dataset.json"
+GOLDEN_0_5_0 = Path(__file__).parent / "data" / "generator_0.5.0_dataset.json"
 
 
 def _hashes(root: Path) -> dict[str, str]:
@@ -73,6 +75,14 @@ def test_generator_0_4_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -
                "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", "0.4.0"])
     assert (rc, _hashes(tmp_path / "d")) == (0, golden["sha256"])
     assert GENERATOR_VERSIONS.index("0.4.0") < GENERATOR_VERSIONS.index("0.5.0")  # 0.5.0 is newer, 0.4.0 still reproduced
+
+
+def test_generator_0_5_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -> None:
+    golden = json.loads(GOLDEN_0_5_0.read_text())
+    args = [str(golden["command"][k]) for k in ("scenes", "seed")]
+    rc = main(["generate", str(tmp_path / "d"), "--scenes", args[0], "--seed", args[1], "-q",
+               "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", "0.5.0"])
+    assert (rc, _hashes(tmp_path / "d")) == (0, golden["sha256"])
 
 
 def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:

@@ -68,21 +68,14 @@ def test_generator_0_3_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -
     assert "0.3.0" in GENERATOR_VERSIONS and GENERATOR_VERSION != "0.3.0"  # no longer the default, still reproduced
 
 
-def test_generator_0_4_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -> None:
-    golden = json.loads(GOLDEN_0_4_0.read_text())
+@pytest.mark.parametrize(("version", "golden_path"), [("0.4.0", GOLDEN_0_4_0), ("0.5.0", GOLDEN_0_5_0)])
+def test_generator_0_4_0_and_later_reproduce_their_datasets_byte_for_byte(tmp_path: Path, version: str, golden_path: Path) -> None:
+    golden = json.loads(golden_path.read_text())
     args = [str(golden["command"][k]) for k in ("scenes", "seed")]
     rc = main(["generate", str(tmp_path / "d"), "--scenes", args[0], "--seed", args[1], "-q",
-               "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", "0.4.0"])
+               "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", version])
     assert (rc, _hashes(tmp_path / "d")) == (0, golden["sha256"])
     assert GENERATOR_VERSIONS.index("0.4.0") < GENERATOR_VERSIONS.index("0.5.0")  # 0.5.0 is newer, 0.4.0 still reproduced
-
-
-def test_generator_0_5_0_reproduces_its_datasets_byte_for_byte(tmp_path: Path) -> None:
-    golden = json.loads(GOLDEN_0_5_0.read_text())
-    args = [str(golden["command"][k]) for k in ("scenes", "seed")]
-    rc = main(["generate", str(tmp_path / "d"), "--scenes", args[0], "--seed", args[1], "-q",
-               "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", "0.5.0"])
-    assert (rc, _hashes(tmp_path / "d")) == (0, golden["sha256"])
 
 
 def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:

@@ -16,7 +16,8 @@ old ones stay available, so datasets made by an older version stay reproducible:
 ``0.4.0``  0.3.0 with a ``mosaic`` texture kind (fine chips of many hues) and a clip headroom of 0.85
            (docs/scene_statistics.md);
 ``0.5.0``  0.4.0 with chromatic colours drawn evenly over CIELAB hue, less wood on floors and
-           close-up backdrops and the clip constraint checked again on a finer grid (the default;
+           close-up backdrops, the clip constraint checked again on a finer grid and room cameras that
+           face their content (the default;
            docs/scenes.md, docs/scene_statistics.md).
 """
 

@@ -101,10 +101,10 @@ def generate_scene(spec: DatasetSpec, pool: AssetPool, catalogue: Catalogue, ind
         if generator_at_least(spec.generator_version, "0.3.0"):
             layout, (support, camera, light, composition) = _retextured_if_dark(
                 spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
-        if generator_at_least(spec.generator_version, "0.5.0") and layout.room is not None:
-            support, camera, light, composition = _facing_content(
-                spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
         if generator_at_least(spec.generator_version, "0.5.0"):
+            if layout.room is not None:
+                support, camera, light, composition = _facing_content(
+                    spec, pool, index, layout, vertical_aperture, (support, camera, light, composition))
             light, composition = _clip_checked(spec, pool, support, layout.placed, camera, light, composition)
 
     scene = SceneDescription(
@@ -462,12 +462,12 @@ def objects_in_frame(camera: CameraDescription, placed) -> int:
     """How many placed objects' centres (their xy, :data:`FACING_POINT_HEIGHT_M` high) lie inside the
     camera's view frustum (in front, between its clipping planes, inside both apertures)."""
     m = np.asarray(camera_matrix(camera), dtype=np.float64)
+    near, far = camera.clipping_range
     count = 0
     for obj in placed:
         t = np.asarray(obj.transform, dtype=np.float64)[3, :3]
         d = np.array([t[0], t[1], FACING_POINT_HEIGHT_M]) - m[3, :3]
         x, y, z = float(d @ m[0, :3]), float(d @ m[1, :3]), float(-(d @ m[2, :3]))  # z: depth along the view
-        near, far = camera.clipping_range
         if not near <= z <= far:
             continue
         if abs(x) * camera.focal_length_mm <= 0.5 * camera.horizontal_aperture_mm * z and \

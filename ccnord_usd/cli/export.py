@@ -16,7 +16,10 @@ Formats
     [0, 1]; the scale is written into the PNG's ``ccnord:scale`` text chunk ("1/65535").
 
 Every file is written atomically (temporary name, then rename); a rerun skips files that exist
-(resume after an interruption), and ``--force`` rewrites them.  ``OUT/export.json`` records what
+(resume after an interruption), and ``--force`` rewrites them.  An export that fails or is
+interrupted (bad input met mid-way, Ctrl-C, SIGTERM) keeps its finished files and records them
+(the rerun skips them), and leaves no temporary, no empty scene folder, and, when it finished no
+file, no record and no folder it created.  ``OUT/export.json`` records what
 was exported (format, variants, scenes, and the SHA-256 of every file); an export into a folder
 whose ``export.json`` says another format or selection is refused without ``--force``.  The record
 is written before the first image, so the rerun of a failed export resumes it; a folder holding
@@ -155,10 +158,8 @@ def export_dataset(
     import time
 
     from ccnord_usd.atomic import atomic_write_text, remove_stale_temporaries
-    from ccnord_usd.hashing import sha256_file
-    from ccnord_usd.progress import progress
     from ccnord_usd.reader import open_dataset
-    from ccnord_usd.render.jobs import VariantSpec, parse_variant_selection
+    from ccnord_usd.render.jobs import parse_variant_selection
 
     t0 = time.perf_counter()
     if fmt not in FORMATS:
@@ -168,12 +169,12 @@ def export_dataset(
     if len(ds) == 0:
         raise InputError(f"{dataset}: --variants {variants!r}{' --scenes ' + scenes if scenes else ''} selects no image")
     out_dir = Path(out)
+    out_created = not out_dir.exists()
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: exists and is not a folder")
     resolved = out_dir.resolve()
     if resolved == ds.root or resolved == ds.root / "renders" or (ds.root / "renders") in resolved.parents:
         raise InputError(f"{out_dir}: export into the dataset folder or its renders/ is refused (choose another OUT)")
-    ext = FORMATS[fmt]
     wanted = {"format": fmt, "variants": variants, "scenes": scenes or ":", "backend": backend, "dataset": str(ds.root)}
     if illuminant_map:  # issue 14 (the key only when asked: other exports keep their record's bytes)
         wanted["illuminant_map"] = True
@@ -190,18 +191,46 @@ def export_dataset(
     elif out_dir.is_dir() and _holds_user_files(out_dir) and not force:
         raise InputError(f"{out_dir}: not empty and not an export folder (use --force to write into it)")
     files: dict[str, str] = dict(prior.get("files", {})) if not force else {}
-    written = skipped = 0
-    from ccnord_usd.exr import write_exr
-    from ccnord_usd.render.pipeline import image_attributes
-
     if passes:  # every requested pass file exists before anything is written
         from ccnord_usd.render.passes import check_passes_rendered, parse_passes_option
 
         check_passes_rendered(ds.root / "renders" / backend, ds.scenes(), parse_passes_option(passes))
     removed = remove_stale_temporaries(out_dir) if out_dir.is_dir() else 0
+    had_record = record_path.is_file()
+    new_dirs = [out_dir / s for s in ds.scenes() if not (out_dir / s).exists()]
+
+    def save_record() -> None:
+        atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
+
     # The record goes first: an export that fails after its first file leaves a folder that its
     # rerun recognises (same selection: resumed) instead of "not an export folder".
-    atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
+    save_record()
+    try:
+        written, skipped = _write_files(ds, out_dir, fmt, backend, force, quiet, passes, illuminant_map, files, save_record)
+    except BaseException:  # an error, Ctrl-C or SIGTERM: keep what is finished, remove what is not
+        _tidy_failed_export(out_dir, new_dirs, save_record if (files or had_record) else None, out_created)
+        raise
+    save_record()
+    return {"out": str(out_dir), "format": fmt, "images": len(ds), "written": written, "skipped": skipped,
+            "temporaries_removed": removed, "seconds": round(time.perf_counter() - t0, 3)}
+
+
+def _write_files(ds, out_dir: Path, fmt: str, backend: str, force: bool, quiet: bool, passes: str | None,
+                 illuminant_map: bool, files: dict[str, str], save_record) -> tuple[int, int]:
+    """Write every selected image (then the illuminant maps and passes asked for) of ``ds`` into
+    ``out_dir``, adding each finished file's SHA-256 to ``files``; returns ``(written, skipped)``.
+
+    A file already there whose hash ``files`` holds is kept (resume) unless ``force``; the record is
+    saved (``save_record``) every 64 written images.
+    """
+    from ccnord_usd.exr import write_exr
+    from ccnord_usd.hashing import sha256_file
+    from ccnord_usd.progress import progress
+    from ccnord_usd.render.jobs import VariantSpec
+    from ccnord_usd.render.pipeline import image_attributes
+
+    ext = FORMATS[fmt]
+    written = skipped = 0
     for entry in progress(ds.entries, total=len(ds), desc=f"export {fmt}", quiet=quiet):
         rel = f"{entry.scene}/{entry.variant}{ext}"
         path = out_dir / rel
@@ -218,8 +247,8 @@ def export_dataset(
             write_png16(path, image, {**attrs, "ccnord:scale": f"1/{PNG16_MAX}", "ccnord:encoding": "linear"})
         files[rel] = sha256_file(path)
         written += 1
-        if written % 64 == 0:  # resume record every 64 files (files not in it are rewritten)
-            atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
+        if written % 64 == 0:  # resume record every 64 files (after a kill -9, files not in it are rewritten)
+            save_record()
     if illuminant_map:  # issue 14: the per-pixel ground truth of every image, float32 EXR
         import numpy as np
 
@@ -241,9 +270,30 @@ def export_dataset(
         for scene in ds.scenes():
             w, s = export_passes(ds.root / "renders" / backend / scene, out_dir, scene, parse_passes_option(passes), files, force)
             written, skipped = written + w, skipped + s
-    atomic_write_text(record_path, json.dumps({**wanted, "files": dict(sorted(files.items()))}, indent=1, sort_keys=True) + "\n")
-    return {"out": str(out_dir), "format": fmt, "images": len(ds), "written": written, "skipped": skipped,
-            "temporaries_removed": removed, "seconds": round(time.perf_counter() - t0, 3)}
+    return written, skipped
+
+
+def _tidy_failed_export(out_dir: Path, new_dirs: list[Path], save_record, out_created: bool) -> None:
+    """After a failed or interrupted export: finished files stay, nothing half-made does.
+
+    ``save_record`` (None when this export finished no file and found no record) records the
+    finished files, so the rerun skips them; otherwise the record is removed.  The scene folders in
+    ``new_dirs`` (made by this run) are removed when empty, and ``out_dir`` too when this call
+    created it and it is empty (under the CLI the lock removes a folder it created).  Temporaries are
+    already gone (:func:`ccnord_usd.atomic.atomic_path` removes its own on any exception).  Clean-up
+    errors (a full or read-only disk) are ignored: the original error is the one to report.
+    """
+    import contextlib
+
+    with contextlib.suppress(OSError):
+        if save_record is not None:
+            save_record()
+        else:
+            (out_dir / EXPORT_RECORD).unlink(missing_ok=True)
+    for d in [*new_dirs, *([out_dir] if out_created else [])]:
+        with contextlib.suppress(OSError):
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
 
 
 def run(args: argparse.Namespace) -> int:

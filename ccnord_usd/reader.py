@@ -435,6 +435,56 @@ class CCNordDataset:
         assert can is not None
         return derive_variant(can, base.rgb, entry.rgb, entry.noise_variance or None, entry.noise_seed, str(base.file))
 
+    def finite_image(self, entry: Entry) -> np.ndarray:
+        """:meth:`image`, refused when a value is NaN or infinite (what ``benchmark`` and ``export`` read).
+
+        Raises
+        ------
+        InputError
+            One line naming the file the non-finite values came from and how many there are
+            (:meth:`check_finite`), plus every error of :meth:`image`.
+        """
+        img = self.image(entry)
+        self.check_finite(entry, img)
+        return img
+
+    def check_finite(self, entry: Entry, image: np.ndarray) -> None:
+        """Raise :class:`InputError` when ``image`` (the row's image) holds NaN or Inf, naming its source.
+
+        A stored image names its EXR file.  A derived image names the stored file it is computed
+        from: the scene's ``canonical.exr`` (single light) or the first per-light render
+        ``canonical_light<k>.exr`` (multi-light) holding non-finite values; when those inputs are all
+        finite, the derivation overflowed float32 (huge pixels times the row's light colour) and
+        the message names the ground truth (``ground_truth.csv``, the row's colours) and the
+        largest input value.  Black, negative and huge finite values pass.
+        """
+        if np.isfinite(image).all():
+            return
+        bad = int(np.count_nonzero(~np.isfinite(image)))
+        what = f"{entry.scene} {entry.variant}"
+        fix = f"rendered images are finite; 'ccnord verify {self.root}' lists changed files, 'ccnord render' rewrites them"
+        if entry.file is not None:
+            raise InputError(f"{entry.file}: {bad} NaN/Inf value(s) in the stored image of {what} ({fix})")
+        if entry.lights:
+            folder = self.root / "renders" / self.backend / entry.scene
+            inputs = [(folder / f"{_light_render_name(k)}.exr", img)
+                      for k, img in enumerate(self.light_renders(entry.scene, len(entry.lights))[0])]
+            colours = f"lights {list(entry.lights)}"
+        else:
+            base_file = self._base[entry.scene].file
+            can = self.canonical(entry.scene)
+            assert base_file is not None and can is not None
+            inputs = [(base_file, can)]
+            colours = f"light {entry.rgb}"
+        for path, arr in inputs:
+            n = int(np.count_nonzero(~np.isfinite(arr)))
+            if n:
+                raise InputError(f"{path}: {n} NaN/Inf value(s) in the stored image from which {what} is derived ({fix})")
+        largest = max(float(np.max(np.abs(arr))) if arr.size else 0.0 for _, arr in inputs)
+        gt = self.root / "renders" / self.backend / "ground_truth.csv"
+        raise InputError(f"{gt}: {what} derived from {', '.join(str(p) for p, _ in inputs)} with {colours} has {bad} "
+                         f"NaN/Inf value(s): float32 overflow (largest input value {largest:.6g})")
+
     def record(self, entry: Entry) -> dict[str, Any]:
         """The record (dict) of one row."""
         image = self.image(entry)

@@ -737,9 +737,9 @@ def test_a_dataset_rendered_again_is_read_again_and_other_backends_are_read(tmp_
     assert strip(run_benchmark(other, backend="blender", methods="gray_world", write=False).rows()) == again
 
 
-def test_a_derived_image_with_nan_is_named_by_scene_and_variant(tmp_path):
+def test_a_derived_image_with_nan_is_named_by_its_stored_source(tmp_path):
     """A NaN in a canonical image reaches every variant derived from it: the error names the stored file of
-    a stored image and the scene and variant of a derived one."""
+    a stored image and, for a derived one, the stored canonical image it is computed from."""
     ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=12, w=12)
     rd = ds / "renders" / "vtk"
     from ccnord_usd.exr import read_exr
@@ -757,14 +757,16 @@ def test_a_derived_image_with_nan_is_named_by_scene_and_variant(tmp_path):
         w.writerows(rows)
     with pytest.raises(InputError) as info:
         run_benchmark(ds, methods="gray_world", write=False)
-    assert str(info.value) == "scene_00000 cluster_00: image contains NaN or Inf"
+    assert str(info.value).startswith(f"{(rd / 'scene_00000' / 'canonical.exr').resolve()}: 1 NaN/Inf value(s) in the stored image "
+                                      "from which scene_00000 cluster_00 is derived (")
     stored = write_synthetic_dataset(tmp_path / "st", scenes=1, h=12, w=12)
     img = np.full((12, 12, 3), 0.5, np.float32)
     img[0, 0, 0] = np.inf
     write_exr(stored / "renders" / "vtk" / "scene_00000" / "cluster_00.exr", img)
     with pytest.raises(InputError) as info:
         run_benchmark(stored, methods="gray_world", write=False)
-    assert str(info.value) == f"{(stored / 'renders' / 'vtk' / 'scene_00000' / 'cluster_00.exr').resolve()}: image contains NaN or Inf"
+    assert str(info.value).startswith(f"{(stored / 'renders' / 'vtk' / 'scene_00000' / 'cluster_00.exr').resolve()}: "
+                                      "1 NaN/Inf value(s) in the stored image of scene_00000 cluster_00 (")
 
 
 def test_run_times_are_durations_and_the_sample_seed_defaults_to_0(tmp_path):

@@ -19,7 +19,9 @@ Every file is written atomically (temporary name, then rename); a rerun skips fi
 (resume after an interruption), and ``--force`` rewrites them.  An export that fails or is
 interrupted (bad input met mid-way, Ctrl-C, SIGTERM) keeps its finished files and records them
 (the rerun skips them), and leaves no temporary, no empty scene folder, and, when it finished no
-file, no record and no folder it created.  ``OUT/export.json`` records what
+file, no record and no folder it created.  An image with NaN or Inf values is refused before its
+file is written (:meth:`ccnord_usd.reader.CCNordDataset.finite_image`: one line naming the stored
+file the values came from).  ``OUT/export.json`` records what
 was exported (format, variants, scenes, and the SHA-256 of every file); an export into a folder
 whose ``export.json`` says another format or selection is refused without ``--force``.  The record
 is written before the first image, so the rerun of a failed export resumes it; a folder holding
@@ -237,7 +239,7 @@ def _write_files(ds, out_dir: Path, fmt: str, backend: str, force: bool, quiet: 
         if not force and path.is_file() and files.get(rel) == sha256_file(path):
             skipped += 1
             continue
-        image = ds.image(entry)
+        image = ds.finite_image(entry)  # NaN/Inf refused before the file is written, naming the file it came from
         spec = VariantSpec(entry.variant, entry.rgb, entry.noise_variance or None, entry.noise_seed)
         attrs = image_attributes(entry.scene, spec, backend, "stored" if entry.file else "derived", {})
         attrs.pop("ccnord:options")

@@ -322,9 +322,7 @@ def _load(root: str, backend: str, rec: ImageRecord, version: str = "") -> tuple
     """The test image (NaN/Inf rejected) and its scene's canonical image (cached per scene)."""
     ds = _reader(root, backend, version)
     entry = ds.entries[ds._index[(rec.scene, rec.variant)]]  # type: ignore[attr-defined]
-    img = ds.image(entry)  # type: ignore[attr-defined]
-    if not np.isfinite(img).all():
-        raise InputError(f"{entry.file or (rec.scene + ' ' + rec.variant)}: image contains NaN or Inf")
+    img = ds.finite_image(entry)  # type: ignore[attr-defined]  # NaN/Inf: one line naming the stored file it came from
     return img, ds.canonical(rec.scene)  # type: ignore[attr-defined]
 
 

@@ -72,3 +72,16 @@ def ren_copy(tmp_path, rendered) -> Path:
     d = tmp_path / "ds"
     shutil.copytree(rendered, d)
     return d
+
+
+@pytest.fixture(scope="session")
+def hand_rendered(tmp_path_factory) -> Path:
+    """Two hand-written one-light stages (tests/test_render_pipeline.py) rendered with VTK at 40x28:
+    canonical stored, the other variants derived.  Faster than ``rendered``; copy it before changing it."""
+    from ccnord_usd.render.pipeline import render_dataset
+    from render_backends.base import RenderOptions
+    from tests.test_render_pipeline import make_dataset
+
+    root = make_dataset(tmp_path_factory.mktemp("faults") / "hand", 2)
+    render_dataset(root, options=RenderOptions(supersampling=1, resolution=(40, 28)), workers=1, quiet=True)
+    return root

@@ -16,24 +16,13 @@ import pytest
 
 from ccnord_usd.errors import InputError
 from ccnord_usd.hashing import sha256_file
-from render_backends.base import RenderOptions
 from tests.faults.conftest import cli, error_lines
-from tests.test_render_pipeline import make_dataset
-
-
-@pytest.fixture(scope="module")
-def rendered(tmp_path_factory) -> Path:
-    from ccnord_usd.render.pipeline import render_dataset
-
-    root = make_dataset(tmp_path_factory.mktemp("export_failures") / "d", 2)
-    render_dataset(root, options=RenderOptions(supersampling=1, resolution=(40, 28)), workers=1, quiet=True)
-    return root
 
 
 @pytest.fixture()
-def ds_copy(rendered, tmp_path) -> Path:
+def ds_copy(hand_rendered, tmp_path) -> Path:
     d = tmp_path / "ds"
-    shutil.copytree(rendered, d)
+    shutil.copytree(hand_rendered, d)
     return d
 
 

@@ -49,7 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.set_defaults(func=run_verify)
 
     i = sub.add_parser("inspect", help="summarise a scene stage", description=(
-        "Print a stage's setup, prims, camera, light, its illuminant variants with their colours, and noise."))
+        "Print a stage's setup, prims, the camera it is rendered through (the RenderSettings camera, else the first; "
+        "every camera listed), lights, its illuminant variants with their colours, and noise."))
     i.add_argument("stage", type=Path, help="a .usda/.usdc stage")
     i.add_argument("--json", action="store_true", help="print JSON")
     i.set_defaults(func=run_inspect)
@@ -127,7 +128,10 @@ def run_inspect(args: argparse.Namespace) -> int:
     print(f"up axis    {info['upAxis']}, metersPerUnit {info['metersPerUnit']}, resolution {info.get('resolution')} ({info.get('resolutionSource')})")
     if "camera" in info:
         c = info["camera"]
-        print(f"camera     {c['path']} at {_fmt(c['position'])}, focal {c['focalLength']} mm, aperture {c['horizontalAperture']}x{c['verticalAperture']:.3f} mm")
+        print(f"camera     {c['path']} ({c['source']}) at {_fmt(c['position'])}, focal {c['focalLength']} mm, "
+              f"aperture {c['horizontalAperture']}x{c['verticalAperture']:.3f} mm")
+    if len(info.get("cameras", [])) > 1:
+        print(f"cameras    {len(info['cameras'])}: {', '.join(c['path'] for c in info['cameras'])}")
     for lt in info.get("lights", []):
         print(f"light      {lt['path']} ({lt['type']}) at {_fmt(lt['position'])}, intensity {lt['intensity']:.4g}, radius {lt['radius']}, treatAsPoint {lt['treatAsPoint']}")
     print(f"prims      {len(info['prims'])}")

@@ -168,6 +168,29 @@ def render_settings_prim(stage):
     return None
 
 
+def render_camera_path(stage) -> tuple[str | None, str]:
+    """The path of the camera a stage is rendered through, and where the choice comes from.
+
+    * ``"render settings"``: the first (forwarded) target of the ``camera`` relationship of the
+      stage's RenderSettings prim (:func:`render_settings_prim`), as the VTK and Blender backends
+      read it; the path is returned whatever prim it names (the caller refuses a non-Camera);
+    * ``"first camera"``: no such target: the first Camera prim in traversal order (the VTK
+      backend's choice; the Blender backend accepts this only when the stage has one camera);
+    * ``"none"``: neither: ``(None, "none")``.
+    """
+    from pxr import UsdGeom
+
+    settings = render_settings_prim(stage)
+    rel = settings.GetRelationship("camera") if settings is not None else None
+    targets = rel.GetForwardedTargets() if rel else []
+    if targets:
+        return str(targets[0]), "render settings"
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Camera):
+            return str(prim.GetPath()), "first camera"
+    return None, "none"
+
+
 def render_resolution(stage, horizontal_aperture: float, vertical_aperture: float) -> tuple[tuple[int, int], str]:
     """The image size (width, height) in pixels every backend renders the stage at, and where it comes from.
 

@@ -9,7 +9,12 @@ from ccnord_usd.errors import InputError
 
 
 def inspect_stage(stage_path: Path) -> dict[str, Any]:
-    """Summary of a stage: setup, prims, camera, lights, the illuminant variants with colours and noise.
+    """Summary of a stage: setup, prims, cameras, lights, the illuminant variants with colours and noise.
+
+    ``camera`` is the camera the backends render through (the RenderSettings ``camera`` target, else the
+    first Camera prim: :func:`ccnord_usd.usd.conventions.render_camera_path`), with ``source`` saying
+    which rule chose it (``"render settings"`` or ``"first camera"``); absent when the stage has none.
+    ``cameras`` lists every Camera prim in traversal order (the same keys, without ``source``).
 
     Each variant is composed in turn (selection in the session layer, the file is
     never modified) and its light colours, illuminant metadata and noise read back.
@@ -22,7 +27,7 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
     from pxr import Usd, UsdGeom, UsdLux
 
     import ccnord_usd  # noqa: F401
-    from ccnord_usd.usd.conventions import colour_space_of, render_resolution, stage_lens_mm_per_unit
+    from ccnord_usd.usd.conventions import colour_space_of, render_camera_path, render_resolution, stage_lens_mm_per_unit
 
     p = Path(stage_path)
     if not p.is_file():
@@ -51,17 +56,17 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
         "colorSpace": colour_space_of(root),
         "prims": [{"path": str(x.GetPath()), "type": str(x.GetTypeName())} for x in stage.Traverse()],
     }
-    cams = [x for x in stage.Traverse() if x.IsA(UsdGeom.Camera)]
-    if cams:
-        cam = UsdGeom.Camera(cams[0])
-        m = UsdGeom.Xformable(cams[0]).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
-        # Millimetres, read as the backends read them (ccnord_usd.usd.conventions): USD's tenths of a
-        # scene unit, or millimetres in generator 0.1.0 stages; the authored values are kept beside them.
-        mm = stage_lens_mm_per_unit(stage)
+    # Millimetres, read as the backends read them (ccnord_usd.usd.conventions): USD's tenths of a
+    # scene unit, or millimetres in generator 0.1.0 stages; the authored values are kept beside them.
+    mm = stage_lens_mm_per_unit(stage)
+
+    def _camera_summary(prim) -> dict[str, Any]:
+        cam = UsdGeom.Camera(prim)
+        m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
         authored = {k: float(getattr(cam, f"Get{k[0].upper()}{k[1:]}Attr")().Get())
                     for k in ("focalLength", "horizontalAperture", "verticalAperture")}
-        info["camera"] = {
-            "path": str(cams[0].GetPath()),
+        return {
+            "path": str(prim.GetPath()),
             "position": list(m.ExtractTranslation()),
             "focalLength": round(authored["focalLength"] * mm, 4),
             "horizontalAperture": round(authored["horizontalAperture"] * mm, 4),
@@ -70,6 +75,15 @@ def inspect_stage(stage_path: Path) -> dict[str, Any]:
             "authoredLens": authored,
             "mmPerLensUnit": mm,
         }
+
+    # Every camera, and the one the backends render through (ccnord_usd.usd.conventions.render_camera_path).
+    info["cameras"] = [_camera_summary(x) for x in stage.Traverse() if x.IsA(UsdGeom.Camera)]
+    cam_path, cam_source = render_camera_path(stage)
+    if cam_path is not None:
+        cam_prim = stage.GetPrimAtPath(cam_path)
+        if not cam_prim or not cam_prim.IsA(UsdGeom.Camera):
+            raise InputError(f"{p}: the RenderSettings camera {cam_path} is not a Camera prim")
+        info["camera"] = {**_camera_summary(cam_prim), "source": cam_source}
     # The size the backends render (ccnord_usd.usd.conventions.render_resolution) and where it comes from:
     # "authored", "schema fallback" (RenderSettings without a resolution: UsdRender's) or "default" (none).
     aperture = (info["camera"]["horizontalAperture"], info["camera"]["verticalAperture"]) if "camera" in info else (0.0, 0.0)

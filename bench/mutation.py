@@ -98,7 +98,7 @@ MODULE_TESTS: dict[str, list[str]] = {
                                            "cached_arrays_are_read_only_and_only_for_that_image",
                                            "a_writeable_image_shares_nothing"))],
     # the in-process tests (the CLI ones run in subprocesses, which mutmut's per-test selection cannot see)
-    "ccnord_usd/constancy/benchmark.py": [f"tests/test_constancy_benchmark.py::test_{t}" for t in (
+    "ccnord_usd/constancy/benchmark.py": [*(f"tests/test_constancy_benchmark.py::test_{t}" for t in (
         "exact_methods_on_scaled_canonical_images", "learning_baselines_are_cross_fitted_on_cluster_images",
         "plugin_by_module_function_string", "image_with_nan_is_an_input_error",
         "shared_per_image_work_gives_the_numbers_of_the_metric_functions",
@@ -108,9 +108,11 @@ MODULE_TESTS: dict[str, list[str]] = {
         "reports_of_a_sample_without_noisy_images_or_learned_methods", "a_plugin_input_error_passes_through_unchanged",
         "sample_draws_by_the_documented_stream", "report_files_have_a_fixed_format",
         "a_dataset_rendered_again_is_read_again_and_other_backends_are_read",
-        "a_derived_image_with_nan_is_named_by_scene_and_variant",
+        "a_derived_image_with_nan_is_named_by_its_stored_source",
         "run_times_are_durations_and_the_sample_seed_defaults_to_0",
-        "learned_baselines_records_training_and_ciede2000_against_the_canonical")],
+        "learned_baselines_records_training_and_ciede2000_against_the_canonical")),
+        # multi-light scoring, reader versions, executor, run-time bookkeeping (synthetic datasets, seconds)
+        "tests/test_constancy_benchmark_paths.py"],
     # in-process tests on one-scene datasets (seconds per mutant; the CLI and 6-scene tests cost minutes)
     "ccnord_usd/verify.py": [
         *(f"tests/test_dataset.py::test_{t}" for t in (

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ccnord_usd.scene.description import CameraDescription
+from ccnord_usd import fixed_order
 from ccnord_usd.scene.meshes import MeshData
 
 __all__ = [
@@ -268,7 +269,7 @@ class SceneRayCaster:
             a, t = m[:3, :3], m[3, :3]
             inv = np.linalg.inv(a)
             tr = _traceable(mesh)
-            centre = tr.centre @ a + t
+            centre = fixed_order.matmul(tr.centre, a) + t
             radius = tr.radius * float(np.sqrt(np.max(np.sum(a * a, axis=1))))  # a bound for any linear map
             self._objects.append((mesh, a, t, inv, centre, radius, texture))
         self._centres = np.array([o[4] for o in self._objects], dtype=np.float64).reshape(-1, 3)
@@ -300,8 +301,8 @@ class SceneRayCaster:
             idx = np.nonzero(masks[:, k])[0]
             if idx.size == 0 or mesh.triangle_count == 0:
                 continue
-            lo = np.ascontiguousarray(np.broadcast_to((origin - t) @ inv, (idx.size, 3)), dtype=np.float32)
-            ld = np.ascontiguousarray(dirs[idx] @ inv, dtype=np.float32)
+            lo = np.ascontiguousarray(np.broadcast_to(fixed_order.matmul(origin - t, inv), (idx.size, 3)), dtype=np.float32)
+            ld = np.ascontiguousarray(fixed_order.matmul(dirs[idx], inv), dtype=np.float32)
             res = _traceable(mesh).scene.run(lo, ld, output=1)
             prim = res["primID"].astype(np.int64)
             tf = res["tfar"].astype(np.float64)
@@ -356,8 +357,8 @@ class SceneRayCaster:
             idx = np.nonzero(masks[:, k] & ~blocked)[0]
             if idx.size == 0 or mesh.triangle_count == 0:
                 continue
-            lo = np.ascontiguousarray(np.broadcast_to((origin - t) @ inv, (idx.size, 3)), dtype=np.float32)
-            ld = np.ascontiguousarray(dirs[idx] @ inv, dtype=np.float32)
+            lo = np.ascontiguousarray(np.broadcast_to(fixed_order.matmul(origin - t, inv), (idx.size, 3)), dtype=np.float32)
+            ld = np.ascontiguousarray(fixed_order.matmul(dirs[idx], inv), dtype=np.float32)
             res = _traceable(mesh).scene.run(lo, ld, dists=np.ascontiguousarray(lengths[idx], dtype=np.float32), query="OCCLUDED")
             blocked[idx[np.asarray(res) != -1]] = True
         return blocked

@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from ccnord_usd import fixed_order
 from ccnord_usd.illuminants import Catalogue
 from ccnord_usd.rng import rng_for, seed_int
 from ccnord_usd.scene.description import (
@@ -244,7 +245,7 @@ def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.
         boxes=tuple(boxes),
         room=room,
         centre=(lo + hi) / 2.0,
-        content_radius=float(np.linalg.norm(hi - lo) / 2.0),
+        content_radius=float(fixed_order.norm(hi - lo) / 2.0),
     )
 
 
@@ -467,7 +468,7 @@ def objects_in_frame(camera: CameraDescription, placed) -> int:
     for obj in placed:
         t = np.asarray(obj.transform, dtype=np.float64)[3, :3]
         d = np.array([t[0], t[1], FACING_POINT_HEIGHT_M]) - m[3, :3]
-        x, y, z = float(d @ m[0, :3]), float(d @ m[1, :3]), float(-(d @ m[2, :3]))  # z: depth along the view
+        x, y, z = fixed_order.dot(d, m[0, :3]), fixed_order.dot(d, m[1, :3]), -fixed_order.dot(d, m[2, :3])  # z: depth along the view
         if not near <= z <= far:
             continue
         if abs(x) * camera.focal_length_mm <= 0.5 * camera.horizontal_aperture_mm * z and \
@@ -546,7 +547,7 @@ def _closeup_shot(rng, pool: AssetPool, layout: _Layout, vertical_aperture: floa
         return target + float(r.uniform(0.6, 1.6)) * _direction(light_az, light_el)
 
     def distance_to_geometry(p: np.ndarray) -> float:
-        q = (p - origin) @ inverse  # cyclorama coordinates
+        q = fixed_order.matmul(p - origin, inverse)  # cyclorama coordinates
         rc = cyc["cove_radius"]
         if q[1] > -rc and q[2] < rc:
             backdrop = rc - math.hypot(q[1] + rc, q[2] - rc)
@@ -566,7 +567,7 @@ def _indoor_shot(rng, layout: _Layout, vertical_aperture: float, retuned: bool =
     camera = _rig_camera(position, target, vertical_aperture, near=0.05)
     top = max(float(hi[2]) for _, hi in boxes)
     view = target[:2] - position[:2]
-    view = view / max(float(np.linalg.norm(view)), 1e-9)
+    view = view / max(fixed_order.norm(view), 1e-9)
     side = np.array([-view[1], view[0]])
     margin = 0.4
 
@@ -607,7 +608,7 @@ def _indoor_eye(rng, room, centre, discs, clearance: float) -> tuple[np.ndarray,
     for _attempt in range(100):
         pos = np.array([rng.uniform(-width / 2 + 0.3, width / 2 - 0.3), rng.uniform(-depth / 2 + 0.3, depth / 2 - 0.3), rng.uniform(1.2, 1.8)])
         clear = all(math.hypot(pos[0] - cx, pos[1] - cy) >= cr + clearance for cx, cy, cr in discs)
-        dist = float(np.linalg.norm(pos[:2] - centre[:2]))
+        dist = fixed_order.norm(pos[:2] - centre[:2])
         if clear and (best is None or dist > best[0]):
             best = (dist, pos)
         if clear and dist >= 1.8:
@@ -641,7 +642,7 @@ def _light(position: np.ndarray, radius: float, d_min: float) -> LightDescriptio
 
 def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """Euclidean distance from point ``p`` to the axis-aligned box [lo, hi] (0 inside)."""
-    return float(np.linalg.norm(np.maximum(np.maximum(lo - p, 0.0), p - hi)))
+    return fixed_order.norm(np.maximum(np.maximum(lo - p, 0.0), p - hi))
 
 
 def _direction(azimuth: float, elevation: float) -> np.ndarray:
@@ -670,11 +671,11 @@ def camera_matrix(camera: CameraDescription) -> Matrix4:
     """
     pos = np.asarray(camera.position, dtype=np.float64)
     forward = np.asarray(camera.target, dtype=np.float64) - pos
-    norm = np.linalg.norm(forward)
+    norm = fixed_order.norm(forward)
     forward = forward / norm if norm > 0 else np.array([0.0, 1.0, 0.0])
     up_hint = np.array([0.0, 0.0, 1.0]) if abs(forward[2]) < 0.999 else np.array([0.0, 1.0, 0.0])
     right = np.cross(forward, up_hint)
-    right /= np.linalg.norm(right)
+    right /= fixed_order.norm(right)
     up = np.cross(right, forward)
     return (
         (float(right[0]), float(right[1]), float(right[2]), 0.0),

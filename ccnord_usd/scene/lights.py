@@ -46,6 +46,7 @@ from dataclasses import replace
 import numpy as np
 
 from ccnord_usd.illuminants.types import Illuminant
+from ccnord_usd import fixed_order
 from ccnord_usd.rng import rng_for
 from ccnord_usd.scene.description import LightDescription, SceneDescription
 from ccnord_usd.scene.exposure import INTENSITY_STEPS_PER_STOP, REC709_LUMINANCE, SceneRayCaster, intensity_for_target, scene_meshes
@@ -201,7 +202,7 @@ def add_extra_lights(spec, pool, scene: SceneDescription) -> SceneDescription:
         for _try in range(EXTRA_LIGHT_CANDIDATES):
             p = draw(rng)
             d_min = point_mesh_distance(p, triangles)
-            separation = min(float(np.linalg.norm(p - q)) for q in positions)
+            separation = min(fixed_order.norm(p - q) for q in positions)
             est = caster.estimate(scene.camera, scene.resolution, p, hits=hits)
             lit = float(np.mean(est.shading > 0.0)) if est.shading.size else 0.0
             key_ = (separation >= MIN_LIGHT_SEPARATION_M and lit >= MIN_LIT_FRACTION, d_min)

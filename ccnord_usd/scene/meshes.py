@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
+from ccnord_usd import fixed_order
 __all__ = [
     "MeshData",
     "CLOSEUP_KINDS",
@@ -475,16 +476,16 @@ def _tube(curve: np.ndarray, radius: float, ring: int = 12) -> _Part:
     tangent /= np.linalg.norm(tangent, axis=1)[:, None]
     ref = np.array([0.0, 0.0, 1.0]) if abs(tangent[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     normal = np.empty_like(curve)
-    nv = ref - tangent[0] * np.dot(ref, tangent[0])
-    normal[0] = nv / np.linalg.norm(nv)
+    nv = ref - tangent[0] * fixed_order.dot(ref, tangent[0])
+    normal[0] = nv / fixed_order.norm(nv)
     for i in range(1, n):  # parallel transport by projection (n is small)
-        nv = normal[i - 1] - tangent[i] * np.dot(normal[i - 1], tangent[i])
-        normal[i] = nv / np.linalg.norm(nv)
+        nv = normal[i - 1] - tangent[i] * fixed_order.dot(normal[i - 1], tangent[i])
+        normal[i] = nv / fixed_order.norm(nv)
     # close the frame: distribute the twist mismatch along the curve
-    end = normal[-1] - tangent[0] * np.dot(normal[-1], tangent[0])
-    end /= np.linalg.norm(end)
+    end = normal[-1] - tangent[0] * fixed_order.dot(normal[-1], tangent[0])
+    end /= fixed_order.norm(end)
     binorm0 = np.cross(tangent[0], normal[0])
-    mismatch = np.arctan2(np.dot(end, binorm0), np.dot(end, normal[0]))
+    mismatch = np.arctan2(fixed_order.dot(end, binorm0), fixed_order.dot(end, normal[0]))
     angle = -mismatch * np.arange(n) / n
     binormal = np.cross(tangent, normal)
     ca, sa = np.cos(angle)[:, None], np.sin(angle)[:, None]
@@ -880,7 +881,7 @@ def _grid_plane(kind: str, origin, axis_u, axis_v, len_u: float, len_v: float, s
     faces = np.concatenate([np.stack([p00, p10, p11], -1).reshape(-1, 3), np.stack([p00, p11, p01], -1).reshape(-1, 3)])
     corners = faces.reshape(-1)
     normal = np.cross(eu, ev)
-    normal /= np.linalg.norm(normal)
+    normal /= fixed_order.norm(normal)
     uv = np.stack([aa.reshape(-1), bb.reshape(-1)], 1)[corners] / UV_TILE_MAX_M
     return MeshData(
         kind=kind,

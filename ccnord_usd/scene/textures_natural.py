@@ -39,6 +39,7 @@ import functools
 import numpy as np
 
 from ccnord_usd.scene import reflectances as refl
+from ccnord_usd import fixed_order
 from ccnord_usd.scene import textures as tex0
 
 __all__ = [
@@ -193,7 +194,7 @@ def _grey_of(colour: np.ndarray, palette: refl.Palette) -> np.ndarray:
     (or the darkest neutral darkened), so it stays in the measured hull."""
     greys = palette.neutral
     y = palette.rgb[greys] @ refl.RGB_TO_XYZ[1]
-    target = float(colour @ refl.RGB_TO_XYZ[1])
+    target = fixed_order.matmul(colour, refl.RGB_TO_XYZ[1])
     if target <= y[0]:
         return palette.rgb[greys[0]] * (target / y[0] if y[0] > 0 else 0.0)
     order = np.argsort(y, kind="stable")

@@ -157,7 +157,7 @@ def test_a_dataset_rendered_again_in_one_process_is_read_again(tmp_path):
     assert third != again and third == strip(run_benchmark(tmp_path / "fresh2", methods="gray_world", write=False))
 
 
-def test_a_given_executor_is_not_closed_and_a_scheduler_address_is_checked(tmp_path):
+def test_a_given_executor_is_not_closed_a_scheduler_address_is_checked_and_one_light_has_no_mask(tmp_path):
     from ccnord_usd.render.executor import SerialExecutor
 
     class CountingExecutor(SerialExecutor):
@@ -169,8 +169,15 @@ def test_a_given_executor_is_not_closed_and_a_scheduler_address_is_checked(tmp_p
 
     ds = write_synthetic_dataset(tmp_path / "ds", scenes=1, h=H, w=W)
     ex = CountingExecutor()
-    res = run_benchmark(ds, methods="gray_world", write=False, executor=ex)
+    res = run_benchmark(ds, methods="local_gray_world", write=False, executor=ex)
     assert len(res.images) > 0 and CountingExecutor.closed == 0
+    # one light: no lit mask, a per-pixel method's global estimate is the mean unit vector over every pixel
+    reader = ccnord_usd.open_dataset(ds, include_canonical=False)
+    for rec, est in zip(res.images, res.methods[0].estimates):
+        local = ccnord_usd.constancy.pixelwise.local_gray_world(reader[rec.scene, rec.variant]["image"]).astype(np.float64)
+        mean = (local / np.linalg.norm(local, axis=-1, keepdims=True)).reshape(-1, 3).mean(axis=0)
+        assert est == pytest.approx(mean / np.linalg.norm(mean), abs=1e-6)
+    assert not res.methods[0].pixel_errors  # no per-pixel truth for one light
     with pytest.raises(InputError, match="not 'local' or a Dask scheduler address"):
         run_benchmark(ds, methods="gray_world", write=False, scheduler="no-such-scheduler")
 

@@ -10,7 +10,11 @@ one scene, so its GL context exists), then the configurations are timed in turn,
 times, interleaved so that load from other processes spreads over all of them.  Reported:
 median, min, max of the wall time per run (executor start-up reported separately), the
 speed-up median(1 worker) / median(2 workers), and Dask over pool at 2 workers.  The outputs
-of every run are checked byte-identical to the first one.
+of every run are checked byte-identical to the first one.  On a loaded machine wall times
+mislead, so the CPU seconds of each run are reported too (per scene, median/min/max): this
+process (planning, the manifest; for Dask also the scheduler and nannies, which run in it) and
+the worker processes (``bench/_cpu.py``: every live descendant, all its threads).  2 workers on
+2 free cores cannot beat ``max(parent, (parent + workers) / 2)`` CPU seconds per scene.
 
     .venv/bin/python bench/bench_workers.py --scenes 8 --resolution 350x241 --repeat 3 [--generate]
     .venv/bin/python bench/bench_workers.py --overhead-only --repeat 3   # ms per no-op task, each executor
@@ -30,6 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _cpu import CpuSnapshot  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
 ENGINES = {"pool": None, "dask": "local"}
@@ -112,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         executors[(engine, n)] = ex
 
     render_s: dict[str, list[float]] = {f"{e}-{n}": [] for e, n in configs}
+    render_cpu: dict[str, list[dict[str, float]]] = {f"{e}-{n}": [] for e, n in configs}
     gen_s: dict[str, list[float]] = {f"{e}-{n}": [] for e, n in configs}
     reference = None
     identical = True
@@ -122,9 +128,12 @@ def main(argv: list[str] | None = None) -> int:
                 key = f"{engine}-{n}"
                 ex = executors[(engine, n)]
                 shutil.rmtree(data / "renders", ignore_errors=True)
-                t0 = time.perf_counter()
+                pids = list(ex.worker_pids().values())  # this executor's workers only (the others idle)
+                before = CpuSnapshot.now(pids)
                 render_dataset(data, quiet=True, executor=ex)
-                render_s[key].append(time.perf_counter() - t0)
+                cpu = CpuSnapshot.now(pids).since(before)
+                render_s[key].append(cpu["wall_s"])
+                render_cpu[key].append(cpu)
                 out = _tree(data / "renders")
                 reference = reference or out
                 identical &= out == reference
@@ -157,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
         "render_wall_s": {k: _stats(v) for k, v in render_s.items()},
         "render_s_per_scene_median": {k: round(statistics.median(v) / args.scenes, 4) for k, v in render_s.items()},
         "render_speedup": speedups(render_s),
+        "render_cpu_s_per_scene": {k: {part: _stats([c[part] / args.scenes for c in v]) for part in ("parent_cpu_s", "workers_cpu_s")}
+                                   for k, v in render_cpu.items()},
         "outputs_identical": identical,
     }
     if args.generate:

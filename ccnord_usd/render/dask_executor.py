@@ -46,9 +46,62 @@ R = TypeVar("R")
 LOCAL = "local"
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss|inproc)://[^\s/]+$")
 
-#: Environment a local cluster's nannies set before starting a worker process: Dask's default
-#: less its ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``/``OPENBLAS_NUM_THREADS=1`` caps.
-WORKER_PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 65536}
+#: Environment a local cluster's nannies set before starting a worker process: none of Dask's
+#: defaults.  Not its ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``/``OPENBLAS_NUM_THREADS=1`` caps (some
+#: numpy/BLAS results differ in the last bits with the thread count), and not its
+#: ``MALLOC_TRIM_THRESHOLD_=65536``: setting any glibc malloc threshold switches off glibc's
+#: dynamic mmap threshold, so every large array (a 1400x965 image is 16 MB) is a fresh ``mmap``
+#: whose pages fault in again; measured on 8 generated scenes at 1400x965 in one process: system
+#: CPU 0.27 -> 2.1 s, page faults 37,000 -> 890,000, about 0.23 s more CPU per scene.  The
+#: workers then allocate as the process pool's workers do.
+WORKER_PRE_SPAWN_ENVIRON: dict[str, object] = {}
+
+#: Dask configuration of a local cluster (its scheduler and nannies run in this process, the
+#: workers get it from their nannies): less background work on the cores the jobs need.  Dask's
+#: statistical profiler (a thread waking every 10 ms to walk the task's stack) is off, and the
+#: event-loop tick (20 ms), the system monitor (500 ms) and the memory monitor (100 ms) run less
+#: often; all of them feed the dashboard and the logs only, except the memory monitor, which
+#: now pauses or restarts a worker near its memory limit within 1 s instead of 0.1 s.  An idle
+#: cluster of 2 workers used 0.94 CPU seconds per 10 s with Dask's defaults (5 % of 2 cores,
+#: taken from every run) and 0.13 s with these.
+LOCAL_CLUSTER_CONFIG: dict[str, object] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+#: glibc ``mallopt`` parameters and the values :func:`restore_large_block_reuse` sets.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's ceiling of its dynamic mmap threshold (64-bit)
+_TRIM_THRESHOLD_BYTES = 64 << 20  # twice that, as glibc's dynamic rule sets it
+
+
+def restore_large_block_reuse() -> bool:
+    """Undo ``MALLOC_TRIM_THRESHOLD_`` in this process, when it was started with it (glibc only).
+
+    A worker started by ``dask worker`` (a remote machine's worker) gets Dask's default
+    ``MALLOC_TRIM_THRESHOLD_=65536``, which fixes glibc's thresholds low for the life of the
+    process (see :data:`WORKER_PRE_SPAWN_ENVIRON`).  The dynamic rule cannot be switched on again,
+    so the thresholds are set to the values it reaches for blocks up to 32 MB: arrays up to 32 MB
+    are reused from the heap, larger ones are mapped, as in a process without the variable.
+    Only where and when memory is taken from the system changes; no computed value does.
+
+    Returns
+    -------
+    bool
+        True when the thresholds were set; False without the variable or without glibc.
+    """
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        ok = libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES) == 1
+        return bool(libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES) == 1 and ok)
+    except (OSError, AttributeError):  # not glibc: nothing to undo
+        return False
 
 
 class WorkersLost(BrokenProcessPool):
@@ -71,6 +124,7 @@ def _prepare_worker_environment() -> int:
     """Run in every worker process before jobs: the headless VTK setting; returns the PID."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    restore_large_block_reuse()
     # A local cluster's workers should not outlive this process (as with the process pool).
     with contextlib.suppress(Exception):
         import ctypes
@@ -135,7 +189,8 @@ class DaskExecutor:
             # Dask caps OMP/MKL/OpenBLAS threads at 1 in worker processes by default; results of
             # some numpy/BLAS calls depend on the thread count in the last bits, so the workers
             # keep this process's environment instead (as the process pool's workers do).
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_PRE_SPAWN_ENVIRON)}):
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_PRE_SPAWN_ENVIRON),
+                                  **LOCAL_CLUSTER_CONFIG}):
                 self._cluster = distributed.LocalCluster(
                     n_workers=n,
                     threads_per_worker=1,

@@ -84,6 +84,10 @@ class SerialExecutor:
         for index, job in enumerate(jobs):
             yield index, fn(job)
 
+    def worker_pids(self) -> dict[str, int]:
+        """No worker processes: jobs run in the calling process."""
+        return {}
+
     def close(self) -> None:
         close_worker_backends()
 
@@ -150,6 +154,11 @@ class ProcessExecutor:
         finally:
             for fut in pending:
                 fut.cancel()
+
+    def worker_pids(self) -> dict[str, int]:
+        """Worker number -> PID of the pool's live worker processes (spawned with the first jobs)."""
+        processes = getattr(self._pool, "_processes", None) or {}  # CPython's pool keeps them by PID
+        return {str(i): int(pid) for i, pid in enumerate(sorted(processes))}
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

@@ -290,6 +290,83 @@ def plan_scene(
     )
 
 
+@dataclass(frozen=True)
+class PlanChunk:
+    """Scenes whose jobs one worker plans (:func:`plan_scenes`): what :func:`plan_scene` needs."""
+
+    scenes: tuple[tuple[str, str], ...]  # (scene name, stage path)
+    folder: str
+    selection: VariantSelection
+    strategy: str
+    backend: str
+    options: dict
+    materialize: bool = False
+    passes: tuple[str, ...] = ()
+
+
+def plan_chunk(chunk: PlanChunk) -> list[SceneJob]:
+    """The jobs of a chunk's scenes, in its order (the function executors map in :func:`plan_scenes`)."""
+    folder = Path(chunk.folder)
+    return [plan_scene(scene, Path(path), folder / scene, chunk.selection, chunk.strategy, chunk.backend,
+                       chunk.options, chunk.materialize, chunk.passes) for scene, path in chunk.scenes]
+
+
+def _plan_chunk_or_error(chunk: PlanChunk) -> list[SceneJob] | InputError:
+    """:func:`plan_chunk`, with a refused stage returned instead of raised (the caller picks the first)."""
+    try:
+        return plan_chunk(chunk)
+    except InputError as exc:
+        return exc
+
+
+#: Planning chunks per worker in :func:`plan_scenes`: few tasks (a Dask task costs about 10 ms,
+#: a scene's plan 20-30 ms), enough that the workers finish at about the same time.
+PLAN_CHUNKS_PER_WORKER = 2
+
+
+def plan_scenes(stages: list[tuple[str, Path]], folder: Path, selection: VariantSelection, strategy: str,
+                backend: str, options: dict, materialize: bool = False, passes: tuple[str, ...] = (),
+                executor: Any | None = None) -> list[SceneJob]:
+    """The job of every scene (:func:`plan_scene`), in ``stages`` order; planned by ``executor``'s workers.
+
+    Planning opens every stage, composes each selected variant and hashes the stage with its
+    layers and assets (20-30 ms per generated scene).  With an executor of more than one worker
+    the scenes are planned in chunks in the workers, a phase of its own before any render, so
+    that this process's serial share of a run shrinks and a bad stage is still refused before
+    anything is rendered.  The jobs are those planned here, value for value (pure functions of
+    the stage files), so the outputs do not change.
+
+    Raises
+    ------
+    InputError
+        For the first stage in ``stages`` order that cannot be planned (the same message for any
+        worker count).
+    RenderFailed
+        When a worker process dies while planning.
+    """
+    common = dict(folder=str(folder), selection=selection, strategy=strategy, backend=backend, options=options,
+                  materialize=bool(materialize), passes=tuple(passes))
+    workers = int(getattr(executor, "workers", 1) or 1)
+    if executor is None or workers < 2 or len(stages) < 2:
+        return plan_chunk(PlanChunk(scenes=tuple((s, str(p)) for s, p in stages), **common))
+    size = max(1, -(-len(stages) // (workers * PLAN_CHUNKS_PER_WORKER)))
+    chunks = [PlanChunk(scenes=tuple((s, str(p)) for s, p in stages[a:a + size]), **common)
+              for a in range(0, len(stages), size)]
+    planned: dict[int, list[SceneJob] | InputError] = {}
+    try:
+        for index, jobs in executor.map_unordered(_plan_chunk_or_error, chunks):
+            planned[index] = jobs
+    except BrokenProcessPool as exc:
+        raise RenderFailed(f"{folder}: a worker process died (crashed or was killed) while planning the scenes; rerun") from exc
+    out: list[SceneJob] = []
+    for index in range(len(chunks)):
+        result = planned[index]
+        if isinstance(result, InputError):
+            raise result  # the first refused stage in scene order, whatever the workers
+        out.extend(result)
+    return out
+
+
 # --------------------------------------------------------------------------- one scene (worker side)
 
 
@@ -658,17 +735,18 @@ class RenderSummary:
 
 def run_scene_jobs(fn: Callable[[Any], Any], jobs: list, folder: Path, *, workers: int | None, scheduler: str | None,
                    executor: Any | None, desc: str, quiet: bool,
-                   on_result: Callable[[Any], None] | None = None) -> dict[str, Any]:
+                   on_result: Callable[[Any], None] | None = None, close_executor: bool = False) -> dict[str, Any]:
     """Run ``fn`` over the scene ``jobs`` (results with a ``scene`` attribute) with a progress bar; ``{scene: result}``.
 
-    ``executor`` None makes one for ``workers``/``scheduler`` and closes it.  A dead worker process is
+    ``executor`` None makes one for ``workers``/``scheduler`` and closes it; ``close_executor``
+    treats a given executor the same way (the caller made it for this run).  A dead worker process is
     :class:`RenderFailed` naming ``folder``; after an interrupt (Ctrl-C, SIGTERM) the temporaries left in
     ``folder`` by this run's own local workers are removed once they have stopped.
     """
     from ccnord_usd.progress import progress
 
-    own_executor = executor is None
-    ex = make_executor(workers, scheduler) if own_executor else executor
+    own_executor = executor is None or close_executor
+    ex = make_executor(workers, scheduler) if executor is None else executor
     results: dict[str, Any] = {}
     interrupted = False
     try:
@@ -787,12 +865,18 @@ def render_dataset(
     from ccnord_usd.render.passes import parse_passes_option, pass_files
 
     pass_names = parse_passes_option(passes) if isinstance(passes, str) or passes is None else parse_passes_option(",".join(passes))
-    jobs = [plan_scene(scene, path, folder / scene, selection, strategy, backend, opts, materialize, pass_names) for scene, path in stages]
-
+    own_executor = executor is None
+    ex = make_executor(workers, scheduler) if own_executor else executor
+    try:  # the workers plan (a phase before any render; see plan_scenes), then render
+        jobs = plan_scenes(stages, folder, selection, strategy, backend, opts, materialize, pass_names, ex)
+    except BaseException:
+        if own_executor:
+            ex.close()
+        raise
     removed = remove_stale_temporaries(folder) if folder.is_dir() else 0
     results: dict[str, SceneResult] = run_scene_jobs(run_scene_job, jobs, folder, workers=workers, scheduler=scheduler,
-                                                     executor=executor, desc=f"render {backend_name}", quiet=quiet,
-                                                     on_result=on_scene)
+                                                     executor=ex, desc=f"render {backend_name}", quiet=quiet,
+                                                     on_result=on_scene, close_executor=own_executor)
 
     records = [results[job.scene].record for job in jobs]
     versions = next(iter(results.values())).versions if results else {}

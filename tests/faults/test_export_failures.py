@@ -106,3 +106,36 @@ def test_sigint_mid_way_leaves_no_half_made_scene_folder_and_the_rerun_resumes(d
     assert rc == 0, err
     assert (json.loads(stdout)["written"], json.loads(stdout)["skipped"]) == (4, 4)
     assert len(_check_tidy(out)) == 8
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.01, 0.02])
+def test_sigterm_at_any_point_leaves_a_folder_the_rerun_completes(ds_copy, tmp_path, delay_s):
+    """A real ``python -m ccnord_usd export`` process terminated ``delay_s`` after its record exists (wherever
+    that lands: before, between or after the 8 images, which take about 30 ms here): exit 143 or 0, a tidy
+    folder, and the rerun's files are byte for byte those of an uninterrupted export."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "ccnord_usd", "export", str(ds_copy), str(out), "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not (out / "export.json").exists() and p.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.005)
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode in (0, 143), err
+    assert "Traceback" not in err
+    if (out / "export.json").exists():
+        _check_tidy(out)
+    else:  # terminated before its first file: nothing left, not even the folder
+        assert not out.exists()
+    rc = subprocess.run([sys.executable, "-m", "ccnord_usd", "export", str(ds_copy), str(out), "--quiet"],
+                        capture_output=True, text=True).returncode
+    fresh = tmp_path / "fresh"
+    assert rc == 0 and subprocess.run([sys.executable, "-m", "ccnord_usd", "export", str(ds_copy), str(fresh), "--quiet"]).returncode == 0
+    files = _check_tidy(out)
+    assert len(files) == 8
+    assert {rel: (out / rel).read_bytes() for rel in files} == {rel: (fresh / rel).read_bytes() for rel in files}

@@ -38,9 +38,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ccnord_usd.errors import InputError
+
+if TYPE_CHECKING:
+    from ccnord_usd.reader import CCNordDataset
 
 FORMATS = {"exr": ".exr", "png16": ".png"}
 PNG16_MAX = 65535
@@ -217,8 +222,8 @@ def export_dataset(
             "temporaries_removed": removed, "seconds": round(time.perf_counter() - t0, 3)}
 
 
-def _write_files(ds, out_dir: Path, fmt: str, backend: str, force: bool, quiet: bool, passes: str | None,
-                 illuminant_map: bool, files: dict[str, str], save_record) -> tuple[int, int]:
+def _write_files(ds: CCNordDataset, out_dir: Path, fmt: str, backend: str, force: bool, quiet: bool, passes: str | None,
+                 illuminant_map: bool, files: dict[str, str], save_record: Callable[[], None]) -> tuple[int, int]:
     """Write every selected image (then the illuminant maps and passes asked for) of ``ds`` into
     ``out_dir``, adding each finished file's SHA-256 to ``files``; returns ``(written, skipped)``.
 
@@ -275,7 +280,7 @@ def _write_files(ds, out_dir: Path, fmt: str, backend: str, force: bool, quiet: 
     return written, skipped
 
 
-def _tidy_failed_export(out_dir: Path, new_dirs: list[Path], save_record, out_created: bool) -> None:
+def _tidy_failed_export(out_dir: Path, new_dirs: list[Path], save_record: Callable[[], None] | None, out_created: bool) -> None:
     """After a failed or interrupted export: finished files stay, nothing half-made does.
 
     ``save_record`` (None when this export finished no file and found no record) records the

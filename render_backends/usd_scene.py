@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccnord_usd.usd.conventions import (DEFAULT_WIDTH, check_colour_space, render_resolution, render_settings_prim,
+from ccnord_usd.usd.conventions import (DEFAULT_WIDTH, check_colour_space, render_camera_path, render_resolution, render_settings_prim,
                                         stage_lens_mm_per_unit)
 
 #: Diffuse colour used when a mesh has no bound material and no displayColor (UsdPreviewSurface's default).
@@ -541,18 +541,12 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader) -> MeshData | 
 def _read_camera(stage, settings_prim, stage_path) -> CameraData:
     from pxr import Usd, UsdGeom
 
-    cam_prim = None
-    if settings_prim is not None:
-        targets = settings_prim.GetRelationship("camera").GetForwardedTargets() if settings_prim.GetRelationship("camera") else []
-        if targets:
-            cam_prim = stage.GetPrimAtPath(targets[0])
-            if not cam_prim or not cam_prim.IsA(UsdGeom.Camera):
-                raise _fail(stage_path, f"RenderSettings camera {targets[0]} is not a Camera prim")
-    if cam_prim is None:
-        cams = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
-        if not cams:
-            raise _fail(stage_path, "no Camera prim")
-        cam_prim = cams[0]
+    path, _source = render_camera_path(stage)  # RenderSettings camera, else the first Camera (every backend, inspect)
+    if path is None:
+        raise _fail(stage_path, "no Camera prim")
+    cam_prim = stage.GetPrimAtPath(path)
+    if not cam_prim or not cam_prim.IsA(UsdGeom.Camera):
+        raise _fail(stage_path, f"RenderSettings camera {path} is not a Camera prim")
     cam = UsdGeom.Camera(cam_prim)
     t = Usd.TimeCode.Default()
     if cam.GetProjectionAttr().Get(t) not in (None, "perspective"):

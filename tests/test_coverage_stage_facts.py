@@ -31,6 +31,10 @@ def _refused(tmp_path: Path, edit, *words: str, variant: str | None = None) -> s
     return msg
 
 
+def _facts_of(tmp_path: Path, edit):
+    return read_stage_facts(_stage(tmp_path, edit), None)
+
+
 def test_the_example_stage_facts_are_what_was_authored():
     f = read_stage_facts(EXAMPLE, "orange")
     assert (f.default_prim, f.up_axis, f.meters_per_unit, f.resolution) == ("Scene", "Z", 1.0, (96, 64))
@@ -66,7 +70,10 @@ def test_camera_and_settings_refusals(tmp_path):
         stage.GetPrimAtPath("/Render/Settings").GetRelationship("camera").ClearTargets(True)
         UsdGeom.Camera.Define(stage, "/Scene/Other")
 
-    _refused(tmp_path / "c", two_cameras, "no render-settings camera and 2 cameras")
+    facts = _facts_of(tmp_path / "c", two_cameras)  # no settings camera: the first Camera, as VTK and inspect choose
+    assert facts.camera.name == "Camera"
+    _refused(tmp_path / "c2", lambda s: [s.GetPrimAtPath("/Render/Settings").GetRelationship("camera").ClearTargets(True),
+                                         s.RemovePrim("/Scene/Camera")], "no Camera prim")
     _refused(tmp_path / "d", lambda s: UsdGeom.Camera(s.GetPrimAtPath("/Scene/Camera")).GetProjectionAttr().Set("orthographic"),
              "camera /Scene/Camera is not perspective")
     _refused(tmp_path / "e", lambda s: UsdGeom.Camera(s.GetPrimAtPath("/Scene/Camera")).GetHorizontalApertureOffsetAttr().Set(0.01),

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ccnord_usd.usd.conventions import (UnsupportedColourSpace, check_colour_space, render_resolution, render_settings_prim,
+from ccnord_usd.usd.conventions import (UnsupportedColourSpace, check_colour_space, render_camera_path, render_resolution,
                                         stage_lens_mm_per_unit)
 from render_backends.base import BackendError, StageInputError  # StageInputError: importable from here as before
 
@@ -77,7 +77,7 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
         no usable camera, names a texture that does not resolve, or uses something
         the backend does not translate (aperture offsets, orthographic cameras).
     """
-    from pxr import Usd, UsdGeom, UsdLux, UsdRender, UsdShade
+    from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
     from render_backends.base import open_stage_with_variant
 
@@ -95,22 +95,13 @@ def read_stage_facts(stage_path: Path, variant: str | None) -> StageFacts:
         raise StageInputError(f"{stage_path}: stage has no defaultPrim")
 
     # Render settings (found as every reader finds them: ccnord_usd.usd.conventions): camera, then resolution.
-    camera_path = None
-    settings_prim = render_settings_prim(stage)
-    if settings_prim is not None:
-        settings = UsdRender.Settings(settings_prim)
-        targets = settings.GetCameraRel().GetForwardedTargets()
-        if targets:
-            camera_path = targets[0]
+    camera_path, _source = render_camera_path(stage)  # the rule every backend and `ccnord inspect` use
     cameras = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
     if camera_path is None:
-        if len(cameras) != 1:
-            raise StageInputError(f"{stage_path}: no render-settings camera and {len(cameras)} cameras in the stage")
-        camera_prim = cameras[0]
-    else:
-        camera_prim = stage.GetPrimAtPath(camera_path)
-        if not camera_prim or not camera_prim.IsA(UsdGeom.Camera):
-            raise StageInputError(f"{stage_path}: render-settings camera {camera_path} is not a Camera")
+        raise StageInputError(f"{stage_path}: no Camera prim")
+    camera_prim = stage.GetPrimAtPath(camera_path)
+    if not camera_prim or not camera_prim.IsA(UsdGeom.Camera):
+        raise StageInputError(f"{stage_path}: render-settings camera {camera_path} is not a Camera")
     cam = UsdGeom.Camera(camera_prim)
     if cam.GetProjectionAttr().Get() != UsdGeom.Tokens.perspective:
         raise StageInputError(f"{stage_path}: camera {camera_prim.GetPath()} is not perspective")

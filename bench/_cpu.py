@@ -57,18 +57,24 @@ class CpuSnapshot:
     wall: float
     parent: float
     workers: dict[int, float]
+    main_thread: float = 0.0
 
     @classmethod
     def now(cls, workers: Iterable[int] | None = None) -> CpuSnapshot:
         """This moment; ``workers``: count only these processes (and their descendants)."""
-        return cls(time.perf_counter(), time.process_time(), descendants_cpu_seconds(only=workers))
+        return cls(time.perf_counter(), time.process_time(), descendants_cpu_seconds(only=workers), time.thread_time())
 
     def since(self, earlier: CpuSnapshot) -> dict[str, float]:
         """Wall, parent CPU and worker CPU seconds between ``earlier`` and this snapshot.
+
+        ``parent_cpu_s`` is every thread of this process (the pool's feeder threads; a Dask
+        ``local`` cluster's scheduler and nannies, also while idle); ``parent_main_thread_cpu_s``
+        the calling thread alone (planning, hashes, the manifest), when both snapshots were
+        taken in the same thread.
 
         A worker that started after ``earlier`` counts from 0; one that exited in between is
         missing from both (its CPU is lost: use long-lived workers, or getrusage after close).
         """
         workers = sum(v - earlier.workers.get(pid, 0.0) for pid, v in self.workers.items())
         return {"wall_s": self.wall - earlier.wall, "parent_cpu_s": self.parent - earlier.parent,
-                "workers_cpu_s": workers}
+                "workers_cpu_s": workers, "parent_main_thread_cpu_s": self.main_thread - earlier.main_thread}

@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         "render_wall_s": {k: _stats(v) for k, v in render_s.items()},
         "render_s_per_scene_median": {k: round(statistics.median(v) / args.scenes, 4) for k, v in render_s.items()},
         "render_speedup": speedups(render_s),
-        "render_cpu_s_per_scene": {k: {part: _stats([c[part] / args.scenes for c in v]) for part in ("parent_cpu_s", "workers_cpu_s")}
+        "render_cpu_s_per_scene": {k: {part: _stats([c[part] / args.scenes for c in v]) for part in ("parent_cpu_s", "parent_main_thread_cpu_s", "workers_cpu_s")}
                                    for k, v in render_cpu.items()},
         "outputs_identical": identical,
     }

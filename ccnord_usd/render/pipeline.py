@@ -413,8 +413,13 @@ def resume_key(job: SceneJob, spec: VariantSpec, versions: dict[str, str]) -> st
 
 
 def _spec_dict(spec: VariantSpec) -> dict:
-    """``asdict(spec)`` without an empty ``lights_rgb`` (single-light keys keep their bytes, issue 14)."""
-    d = dataclasses.asdict(spec)
+    """``asdict(spec)`` without an empty ``lights_rgb`` (single-light keys keep their bytes, issue 14).
+
+    Built from the fields directly: ``dataclasses.asdict`` deep-copies every tuple, which was
+    most of a key's cost (26 keys per scene); the JSON of the key is the same (tuples and their
+    copies both write as lists).
+    """
+    d = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}
     if not d.get("lights_rgb"):
         d.pop("lights_rgb", None)
     return d

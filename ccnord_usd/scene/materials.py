@@ -22,7 +22,7 @@ from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.version import generator_at_least
 
 __all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "ROLE_KIND_WEIGHTS_0_3_0",
-           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "ROLE_KIND_WEIGHTS_0_5_0", "role_tables", "pick_texture"]
+           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "ROLE_KIND_WEIGHTS_0_5_0", "ROLE_NEUTRAL_SHARE_0_6_0", "role_tables", "role_neutral_share", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -90,6 +90,23 @@ ROLE_KIND_WEIGHTS_0_5_0: dict[str, dict[str, float]] = {
     "closeup_surface": {**ROLE_KIND_WEIGHTS_0_4_0["closeup_surface"], "wood": 0.5},
     "floor": {**ROLE_KIND_WEIGHTS_0_4_0["floor"], "wood": 1.0},
 }
+
+
+#: Generator 0.6.0: fewer near-neutral objects (0.3 -> 0.2) and more near-neutral close-up backdrops
+#: (0.2 -> 0.3; paper, grey card, a white or grey desk), floors and walls as before.  A light near-neutral
+#: object beside the lamp made the brightest pixels of many images grey, which the bright-pixel methods
+#: (Shades of Gray, PCA-CC, the Gray-Edges) use more than the paper's images let them (Table I: PCA-CC
+#: 4.86, ours 3.22 on 0.5.0); a neutral backdrop is what BB-CC's blocks and LSRS gain most from
+#: (docs/scene_statistics.md, "Generator 0.6.0", the paired effects).
+ROLE_NEUTRAL_SHARE_0_6_0: dict[str, float] = {**ROLE_NEUTRAL_SHARE, "object": 0.2, "closeup_surface": 0.3}
+
+
+def role_neutral_share(generator_version: str) -> dict[str, float]:
+    """Probability per role that a surface takes a near-neutral texture: generator 0.6.0
+    :data:`ROLE_NEUTRAL_SHARE_0_6_0`, older versions :data:`ROLE_NEUTRAL_SHARE`."""
+    if generator_at_least(generator_version, "0.6.0"):
+        return ROLE_NEUTRAL_SHARE_0_6_0
+    return ROLE_NEUTRAL_SHARE
 
 
 def role_tables(generator_version: str) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
@@ -174,7 +191,7 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     user, groups = _groups(pool)
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
-    tone = "neutral" if rng.random() < ROLE_NEUTRAL_SHARE[role] else "chromatic"
+    tone = "neutral" if rng.random() < role_neutral_share(pool.spec.generator_version)[role] else "chromatic"
     kind_weights, min_luminance = role_tables(pool.spec.generator_version)
     min_y, weights = min_luminance[role], kind_weights[role]
     for _draw in range(MIN_LUMINANCE_REDRAWS + 1):

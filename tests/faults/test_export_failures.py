@@ -97,7 +97,13 @@ def test_sigint_mid_way_leaves_no_half_made_scene_folder_and_the_rerun_resumes(d
 
     out = tmp_path / "out"
     monkeypatch.setattr(exr, "write_exr", write_then_interrupt)
-    rc, _, err = cli(capsys, "export", ds_copy, out, "--quiet")
+    # Python's own Ctrl-C handler, whatever an earlier test in this process left installed (in the
+    # whole suite one left SIGINT ignored, and this test then saw exit 0)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        rc, _, err = cli(capsys, "export", ds_copy, out, "--quiet")
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.undo()
     assert rc == 130 and "interrupted" in err
     assert not (out / "scene_00001").exists()

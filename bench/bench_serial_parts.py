@@ -72,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     generate_dataset(data, spec_from_recipe(args.seed, args.scenes, resolution=(w, h), **extra), quiet=True)
     new_plan = pipeline.plan_scenes
 
-    def parent_plan(*a, executor=None, **k):  # the planning before d421775: all in this process
-        return new_plan(*a, **k)
+    def parent_plan(*a, **k):  # the planning before d421775: all in this process (no executor)
+        k.pop("executor", None)
+        return new_plan(*a[:8], **k)
 
     executors = {}
     for engine in engines:

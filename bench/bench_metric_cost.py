@@ -26,8 +26,17 @@ reference and its metrics, against today's benchmark path (:func:`shared_image_w
 methods, ``_SharedImage`` for the metrics).  Reported: per image and total, CPU seconds of both,
 their ratio, and the largest angle between the two codes' estimates per method.  Ratios measured
 in one process are what to compare on a loaded machine (absolute CPU seconds rise with the load).
+Both codes run under this process's allocator; each path's system CPU and minor page faults are
+reported too.
 
-Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR] [--baseline REV]``
+``--allocator keep`` (default) calls :func:`ccnord_usd.constancy._memory.keep_freed_memory` first,
+as every ``ccnord benchmark`` scene job does; ``--allocator default`` leaves glibc's own rule.
+``--allocator-ab ROUNDS`` measures only that: today's per-image total (read + reference + methods +
+metrics, ``--repeat`` times per image) in child processes, ``default`` and ``keep`` alternating
+ROUNDS times, and the ratio of their medians (keep / default).
+
+Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR] [--baseline REV]
+[--allocator keep|default] [--allocator-ab ROUNDS]``
 """
 
 from __future__ import annotations
@@ -55,6 +64,16 @@ clock = time.process_time
 
 def stats(xs: list[float]) -> dict[str, float]:
     return {"median": round(statistics.median(xs), 4), "min": round(min(xs), 4), "max": round(max(xs), 4)}
+
+
+def usage(fn) -> tuple[float, float, int]:
+    """``fn()``'s CPU seconds (user + system, :data:`clock`), system seconds and minor page faults."""
+    import resource
+
+    r0, t0 = resource.getrusage(resource.RUSAGE_SELF), clock()
+    fn()
+    t1, r1 = clock(), resource.getrusage(resource.RUSAGE_SELF)
+    return t1 - t0, r1.ru_stime - r0.ru_stime, r1.ru_minflt - r0.ru_minflt
 
 
 def former_reference(img, truth, canonical):
@@ -118,6 +137,60 @@ def angle_deg(a, b) -> float:
     return math.degrees(2.0 * math.atan2(float(np.linalg.norm(a - b)), float(np.linalg.norm(a + b))))
 
 
+def today_only(root_s: str, picks, trad, repeat: int) -> dict[str, list]:
+    """Per image and repeat: today's read + reference + methods + metrics, as ``usage`` gives it."""
+    from ccnord_usd.constancy import benchmark as bm
+    from ccnord_usd.constancy._image import shared_image_work
+    from ccnord_usd.constancy.metrics import counted_pixels
+    from ccnord_usd.constancy.registry import checked_estimate
+
+    out: dict[str, list] = {"total_s": [], "system_s": [], "page_faults": []}
+    counted: dict[str, tuple] = {}
+    for e in picks:
+        rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
+
+        def run() -> None:
+            bm._READERS.clear()
+            img, can = bm._load(root_s, "vtk", rec)
+            img.setflags(write=False)
+            if e.scene not in counted:  # once per scene, as ccnord benchmark does
+                counted[e.scene] = counted_pixels(can)
+            shared = bm._SharedImage(rec, img, can, counted[e.scene])
+            work = shared_image_work(img)
+            for m in trad:
+                with work:
+                    est = checked_estimate(m.name, m.estimate(img))
+                shared.errors(est / np.linalg.norm(est))
+
+        for _ in range(repeat):
+            t, sys_s, faults = usage(run)
+            out["total_s"].append(t)
+            out["system_s"].append(sys_s)
+            out["page_faults"].append(faults)
+    return out
+
+
+def allocator_ab(root_s: str, args) -> dict[str, object]:
+    """``--allocator-ab``: today's per-image totals in child processes, glibc's rule and keep_freed_memory
+    alternating (``args.allocator_ab`` rounds), and the ratio of their medians (keep / default)."""
+    import subprocess
+
+    runs: dict[str, dict[str, list]] = {m: {"total_s": [], "system_s": [], "page_faults": []} for m in ("default", "keep")}
+    for _ in range(args.allocator_ab):
+        for mode in ("default", "keep"):
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--dataset", root_s, "--images", str(args.images),
+                   "--repeat", str(args.repeat), "--allocator", mode, "--today-only"]
+            child = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+            for k, v in child.items():
+                runs[mode][k].extend(v)
+    out: dict[str, object] = {"rounds": args.allocator_ab}
+    for mode, r in runs.items():
+        out[mode] = {k: stats(v) for k, v in r.items()}
+    out["ratio_keep_over_default"] = round(
+        statistics.median(runs["keep"]["total_s"]) / statistics.median(runs["default"]["total_s"]), 4)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -126,11 +199,17 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=20)
     ap.add_argument("--dataset", type=Path, default=None, help="a rendered dataset (default: make one in a temp folder)")
     ap.add_argument("--baseline", default=None, help="a git revision whose code runs beside today's (see above)")
+    ap.add_argument("--allocator", choices=("keep", "default"), default="keep",
+                    help="keep: keep_freed_memory() as ccnord benchmark does (default); default: glibc's own rule")
+    ap.add_argument("--allocator-ab", type=int, default=0, metavar="ROUNDS",
+                    help="only today's per-image total, in ROUNDS pairs of child processes (default, keep)")
+    ap.add_argument("--today-only", action="store_true", help=argparse.SUPPRESS)  # a child of --allocator-ab
     args = ap.parse_args()
 
     import ccnord_usd
     from ccnord_usd.constancy import benchmark as bm
     from ccnord_usd.constancy._image import shared_image_work
+    from ccnord_usd.constancy._memory import keep_freed_memory
     from ccnord_usd.constancy.ciede2000 import _ciede2000_planes, lab_planes
     from ccnord_usd.constancy.metrics import (
         _correction_matrix,
@@ -142,6 +221,9 @@ def main() -> int:
     from ccnord_usd.constancy.registry import BUILTIN_METHODS, checked_estimate
 
     report: dict[str, object] = {"machine": machine_info(), "repeat": args.repeat, "clock": "process_time"}
+    report["allocator"] = args.allocator
+    if args.allocator == "keep":
+        keep_freed_memory()  # as each ccnord benchmark scene job does
     with tempfile.TemporaryDirectory(prefix="bench-metric-") as tmp:
         base = load_baseline(args.baseline, Path(tmp)) if args.baseline else None
         root = args.dataset
@@ -161,6 +243,14 @@ def main() -> int:
         picks = (picks + [e for e in entries if e not in picks])[: args.images]
         trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
         report["methods"] = [m.name for m in trad]
+        if args.allocator_ab:
+            report["allocator_ab"] = allocator_ab(root_s, args)
+            report["machine_after"] = machine_info()["load_average_1_5_15"]
+            print(json.dumps(report, indent=1))
+            return 0
+        if args.today_only:
+            print(json.dumps(today_only(root_s, picks, trad, args.repeat)))
+            return 0
         rows, tot_cur, tot_former = [], [], []
         counted_cache: dict[str, tuple] = {}
         counted_s: list[float] = []
@@ -173,7 +263,8 @@ def main() -> int:
                 counted_s.append(clock() - t)
             return counted_cache[scene]
 
-        cmp_rows, cmp_new, cmp_base, cmp_angle = [], [], [], {m.name: 0.0 for m in trad}
+        cmp_rows, cmp_angle = [], {m.name: 0.0 for m in trad}
+        cmp: dict[str, list[tuple[float, float, int]]] = {"baseline": [], "today": []}
         worst64 = worst_former = worst_pixel = 0.0
         for e in picks:
             rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
@@ -187,8 +278,9 @@ def main() -> int:
                 b_reg, b_met = base
                 b_trad = {m.name: m for m in b_reg.BUILTIN_METHODS.values() if m.kind == "traditional"}
                 b_ests: dict[str, np.ndarray] = {}
-                for _ in range(args.repeat):
-                    t0 = clock()
+                new_est: dict[str, np.ndarray] = {}
+
+                def run_baseline() -> None:
                     b_ref = b_met.reference_for(img, truth, can)
                     for m in trad:
                         est = b_reg.checked_estimate(m.name, b_trad[m.name].estimate(img))
@@ -196,23 +288,25 @@ def main() -> int:
                         b_met.recovery_angular_error(est, truth), b_met.reproduction_angular_error(est, truth)
                         b_met.delta_e_from_reference(b_ref, est)
                         b_ests[m.name] = est
-                    t_base = clock() - t0
-                    t0 = clock()
+
+                def run_today() -> None:
                     shared = bm._SharedImage(rec, img, can, scene_counted(e.scene, can))
                     work = shared_image_work(img)
-                    new_est = {}
                     for m in trad:
                         with work:
                             est = checked_estimate(m.name, m.estimate(img))
                         new_est[m.name] = est = est / np.linalg.norm(est)
                         shared.errors(est)
-                    del work
-                    t_new = clock() - t0
-                    cmp_base.append(t_read + t_base)
-                    cmp_new.append(t_read + t_new)
+
+                for _ in range(args.repeat):  # both codes under this process's allocator (--allocator)
+                    u_base = usage(run_baseline)
+                    u_new = usage(run_today)
+                    for key, u in (("baseline", u_base), ("today", u_new)):
+                        cmp[key].append((t_read + u[0], u[1], u[2]))
                 for m in trad:  # the two codes' estimates (the last repeat's; they do not change)
                     cmp_angle[m.name] = max(cmp_angle[m.name], angle_deg(b_ests[m.name], new_est[m.name]))
-                cmp_rows.append({"variant": e.variant, "baseline_s": round(t_read + t_base, 4), "today_s": round(t_read + t_new, 4)})
+                cmp_rows.append({"variant": e.variant, "baseline_s": round(t_read + u_base[0], 4),
+                                 "today_s": round(t_read + u_new[0], 4)})
             ests, t_methods = {}, 0.0
             work = shared_image_work(img)  # as ccnord benchmark does
             for m in trad:
@@ -257,12 +351,14 @@ def main() -> int:
         report["per_image"] = rows
         report["counted_pixels_per_scene_s"] = stats(counted_s) if counted_s else None  # shared by its 25 test images
         if base is not None:
+            med = {k: statistics.median(x[0] for x in v) for k, v in cmp.items()}
             report["baseline"] = {
                 "revision": args.baseline,
                 "per_image_last_repeat": cmp_rows,
-                "total_per_image_baseline_s": stats(cmp_base),
-                "total_per_image_today_s": stats(cmp_new),
-                "ratio_today_over_baseline": round(statistics.median(cmp_new) / statistics.median(cmp_base), 4),
+                **{f"total_per_image_{k}_s": stats([x[0] for x in v]) for k, v in cmp.items()},
+                **{f"system_cpu_per_image_{k}_s": stats([x[1] for x in v]) for k, v in cmp.items()},
+                **{f"page_faults_per_image_{k}": stats([x[2] for x in v]) for k, v in cmp.items()},
+                "ratio_today_over_baseline": round(med["today"] / med["baseline"], 4),
                 "max_angle_deg_today_vs_baseline": {k: float(f"{v:.3g}") for k, v in cmp_angle.items()},
             }
         report["total_per_image_current_s"] = stats(tot_cur)

@@ -19,6 +19,8 @@ ground-truth-corrected reference and its CIELAB (:func:`ccnord_usd.constancy.met
 methods that give the same unit estimate share one CIEDE2000 evaluation (float32, fused with the
 correction: :func:`ccnord_usd.constancy.metrics.delta_e_from_reference`).  The numbers are the
 same as :func:`ccnord_usd.constancy.metrics.delta_e_corrected` computes (same function; tested).
+Each scene job first makes its process keep freed memory for reuse
+(:func:`ccnord_usd.constancy._memory.keep_freed_memory`: no page faults for the next image's arrays).
 
 Subsets: ``all``, ``cluster`` (cluster_00..17), ``offctc`` (offctc_00..06),
 ``clean`` (noise_variance 0), ``noisy`` (noise_variance > 0); empty subsets are
@@ -58,6 +60,7 @@ import numpy as np
 
 from ccnord_usd.atomic import atomic_path, atomic_write_text
 from ccnord_usd.constancy._image import shared_image_work
+from ccnord_usd.constancy._memory import keep_freed_memory
 from ccnord_usd.constancy.learning import HistogramRegressor
 from ccnord_usd.constancy.metrics import (
     counted_pixels,
@@ -328,6 +331,7 @@ def _load(root: str, backend: str, rec: ImageRecord, version: str = "") -> tuple
 
 def _measure_scene(job: _SceneJob) -> list[_ImageMeasurement]:
     """Run every direct method and the learned feature extraction on one scene's images."""
+    keep_freed_memory()  # the next image's large arrays reuse this one's memory (no page faults)
     specs = resolve_methods(job.methods)
     direct = [sp for sp in specs if sp.kind != "learning"]
     regressors = {sp.name: HistogramRegressor(sp.model or "ridge") for sp in specs if sp.kind == "learning"}

@@ -71,11 +71,6 @@ LOCAL_CLUSTER_CONFIG: dict[str, object] = {
     "distributed.worker.memory.monitor-interval": "1s",
 }
 
-#: glibc ``mallopt`` parameters and the values :func:`restore_large_block_reuse` sets.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's ceiling of its dynamic mmap threshold (64-bit)
-_TRIM_THRESHOLD_BYTES = 64 << 20  # twice that, as glibc's dynamic rule sets it
-
 
 def restore_large_block_reuse() -> bool:
     """Undo ``MALLOC_TRIM_THRESHOLD_`` in this process, when it was started with it (glibc only).
@@ -83,9 +78,10 @@ def restore_large_block_reuse() -> bool:
     A worker started by ``dask worker`` (a remote machine's worker) gets Dask's default
     ``MALLOC_TRIM_THRESHOLD_=65536``, which fixes glibc's thresholds low for the life of the
     process (see :data:`WORKER_PRE_SPAWN_ENVIRON`).  The dynamic rule cannot be switched on again,
-    so the thresholds are set to the values it reaches for blocks up to 32 MB: arrays up to 32 MB
-    are reused from the heap, larger ones are mapped, as in a process without the variable.
-    Only where and when memory is taken from the system changes; no computed value does.
+    so the thresholds are set as the benchmark's jobs set them
+    (:func:`ccnord_usd.constancy._memory.keep_freed_memory`: blocks below 32 MB from the heap,
+    up to 1 GB of freed memory kept for reuse).  Only where memory comes from changes; no
+    computed value does.
 
     Returns
     -------
@@ -94,14 +90,9 @@ def restore_large_block_reuse() -> bool:
     """
     if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
         return False
-    try:
-        import ctypes
+    from ccnord_usd.constancy._memory import keep_freed_memory
 
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        ok = libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES) == 1
-        return bool(libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES) == 1 and ok)
-    except (OSError, AttributeError):  # not glibc: nothing to undo
-        return False
+    return keep_freed_memory()
 
 
 class WorkersLost(BrokenProcessPool):

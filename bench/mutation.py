@@ -85,6 +85,9 @@ MODULE_TESTS: dict[str, list[str]] = {
     "ccnord_usd/constancy/methods/_derivatives.py": [
         "tests/test_constancy_methods.py", *_NO_RENDER,
         "tests/test_constancy_shared_work.py::test_derivative_planes_equal_gaussian_derivative_per_channel"],
+    # the banded correlation against scipy's own (bit for bit), and the allocator setting (real glibc)
+    "ccnord_usd/constancy/methods/_correlate.py": ["tests/test_constancy_correlate.py"],
+    "ccnord_usd/constancy/_memory.py": ["tests/test_constancy_memory.py"],
     # the gray-pixel ports also against their authors' code (the stored Octave estimates; the clean images,
     # a few seconds per mutant)
     **{f"ccnord_usd/constancy/methods/{m}.py": ["tests/test_constancy_gray_pixels.py", "tests/test_constancy_methods.py",

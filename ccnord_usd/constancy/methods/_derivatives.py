@@ -27,6 +27,8 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from ccnord_usd.constancy.methods._correlate import correlate1d_nearest
+
 TRUNCATE = 3.0
 
 
@@ -107,8 +109,8 @@ def derivative_planes(image: np.ndarray, sigma: float, dx: int, dy: int, *, shar
         planes = signed_planes64(image)[0]
         return np.stack([gaussian_derivative(planes[c], sigma, dx, dy) for c in range(planes.shape[0])])
 
-    def compute() -> np.ndarray:
-        return ndimage.correlate1d(_x_pass(image, sigma, dx), gder_kernel(sigma, dy), axis=1, mode="nearest")
+    def compute() -> np.ndarray:  # the y-pass in row bands: scipy's bits, faster (._correlate)
+        return correlate1d_nearest(_x_pass(image, sigma, dx), gder_kernel(sigma, dy), axis=1)
 
     if not share:
         return compute()

@@ -28,6 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from ccnord_usd.constancy._image import abs_planes64
+from ccnord_usd.constancy.methods._correlate import convolve1d_nearest
 
 #: Replaces exact zeros before logarithms and in angle computations (MATLAB ``eps``).
 EPS = float(np.finfo(np.float64).eps)
@@ -92,10 +93,10 @@ def derivative_magnitude(
     a = np.asarray(channel, dtype=np.float64)
     ax = np.empty(a.shape) if out is None else out
     tmp, ay = np.empty((2, *a.shape)) if work is None else work
-    ndimage.convolve1d(a, kg, axis=0, output=tmp, mode="nearest")
+    convolve1d_nearest(a, kg, axis=0, output=tmp)  # down the columns in row bands: scipy's bits, faster
     ndimage.convolve1d(tmp, kd, axis=1, output=ax, mode="nearest")
     ndimage.convolve1d(a, kg, axis=1, output=tmp, mode="nearest")
-    ndimage.convolve1d(tmp, kd, axis=0, output=ay, mode="nearest")
+    convolve1d_nearest(tmp, kd, axis=0, output=ay)
     np.multiply(ax, ax, out=ax)
     np.multiply(ay, ay, out=ay)
     ax += ay

@@ -32,17 +32,47 @@ Double-Opponency", IEEE TPAMI 37(10), 2015.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 from scipy import ndimage
 
 from ccnord_usd.constancy._image import as_scaled_planes, finish, minkowski_mean
+from ccnord_usd.constancy.methods._correlate import correlate1d_nearest, kernel_symmetry
 from ccnord_usd.constancy.methods.general import kept_pixels
 
 
+@functools.lru_cache(maxsize=8)
+def _gaussian_weights(s: float) -> np.ndarray | None:
+    """The kernel ``scipy.ndimage.gaussian_filter1d(..., s, truncate=3.0)`` correlates with (None if not symmetric).
+
+    Read from its response to a unit impulse: each response value is one weight times 1 plus
+    zeros, so it is that weight exactly (a symmetric kernel's response is the kernel itself).
+    """
+    r = int(3.0 * float(s) + 0.5) + 2  # wider than its support: the outer values are exact zeros
+    impulse = np.zeros(2 * r + 1)
+    impulse[r] = 1.0
+    resp = ndimage.gaussian_filter1d(impulse, s, mode="constant", cval=0.0, truncate=3.0)
+    nz = np.flatnonzero(resp)
+    w = resp[nz[0] : nz[-1] + 1] if nz.size else resp[r : r + 1]
+    if w.size % 2 == 0 or kernel_symmetry(w) != 1:
+        return None
+    w.setflags(write=False)
+    return w
+
+
 def _smooth(a: np.ndarray, s: float) -> np.ndarray:
-    return ndimage.gaussian_filter(a, s, mode="nearest", truncate=3.0)
+    """``scipy.ndimage.gaussian_filter(a, s, mode="nearest", truncate=3.0)`` of a 2-D array, bit for bit.
+
+    As scipy does it: along axis 0 into a new array of ``a``'s dtype, then along axis 1 in place;
+    the first pass in row bands (:func:`~ccnord_usd.constancy.methods._correlate.correlate1d_nearest`).
+    """
+    w = _gaussian_weights(float(s))
+    if w is None or a.ndim != 2:
+        return ndimage.gaussian_filter(a, s, mode="nearest", truncate=3.0)
+    out = correlate1d_nearest(a, w, axis=0)
+    return ndimage.correlate1d(out, w, axis=1, output=out, mode="nearest")
 
 
 def docc(

@@ -245,8 +245,10 @@ def weighted_gray_edge(
         return finish(np.zeros(3))  # no edges at all: nothing to weigh
     top = float(peak2.max())
     del peak2
-    if not moving.all():
-        dx, dy, mag2 = dx[:, moving], dy[:, moving], mag2[:, moving]
+    kept = None if moving.all() else np.flatnonzero(moving)
+    if kept is not None:  # the moving pixels in order, laid out as ``dx[:, moving]`` lays them out (pixel-major:
+        # the BLAS products below round by layout), from one index for the three arrays (2x faster than the mask)
+        dx, dy, mag2 = (a.T.take(kept, axis=0).T for a in (dx, dy, mag2))
         n = dx.shape[1]
         chunks = [slice(a, min(a + WEIGHT_CHUNK, n)) for a in range(0, n, WEIGHT_CHUNK)]
     inv_top_sqrt, inv_top = 1.0 / math.sqrt(top), 1.0 / top
@@ -263,8 +265,8 @@ def weighted_gray_edge(
         wexp = kappa * p / 2.0  # (w |grad I_c|)^p = min(S^2 / |grad|^2, 1)^(kappa p / 2) |grad I_c|^p
     # Where base pixels sit in the image, for the reference's saturation test (max == level, dilated).
     where = np.flatnonzero(base.ravel())
-    if not moving.all():
-        where = where[moving]
+    if kept is not None:
+        where = where[kept]
     saturation = None if saturation_level is None else _ReferenceSaturation(arr, saturation_level, where, xmax)
     ill = np.full(3, _INV_SQRT3)  # the previous iteration's estimate (white to start)
     total = np.ones(3)  # cumulative illuminant (product of the iterations' estimates)

@@ -7,7 +7,7 @@ first generator (commit cfb1b21, before generator versions were selectable), and
 (commit acfca7c, when 0.3.0 was the default), ``tests/data/generator_0.4.0_dataset.json`` by generator 0.4.0
 (commit 5a97832, when 0.4.0 was the default), ``tests/data/generator_0.5.0_dataset.json`` by generator 0.5.0
 (commit 5922873, when 0.5.0 was the default; six scenes, so the facing rule's re-composition is covered),
-``tests/data/generator_0.6.0_dataset.json`` by generator 0.6.0 (the same command; two of its six scenes draw other
+``tests/data/generator_0.6.0_dataset.json`` by generator 0.6.0 (the same command; scene 0, a close-up, draws other
 textures than 0.5.0's).  Today's code, asked for any of these versions, must
 reproduce each of those files exactly; new datasets record the newest version.
 """

@@ -166,6 +166,14 @@ def _texture_picker(spec: DatasetSpec, pool: AssetPool, rng: np.random.Generator
     return lambda role: pick_by_role(rng, pool, role)
 
 
+def _object_role(spec: DatasetSpec, setup: str) -> str:
+    """The texture role of a placed object (generator 0.6.0: close-up objects have their own, see
+    :func:`ccnord_usd.scene.materials.object_role`; 0.1.0 draws no role-based textures)."""
+    from ccnord_usd.scene.materials import object_role
+
+    return object_role(spec.generator_version, setup)
+
+
 def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.random.Generator,
             pick_texture: Callable[[str], str]) -> _Layout:
     lead = _lead_asset(spec, pool, index)
@@ -209,6 +217,7 @@ def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.
         )
         room = (width, depth, height)
 
+    object_texture_role = _object_role(spec, setup)
     placed: list[PlacedObject] = []
     discs: list[tuple[float, float, float]] = []
     boxes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -231,7 +240,7 @@ def _layout(spec: DatasetSpec, pool: AssetPool, index: int, setup: str, rng: np.
             PlacedObject(
                 name=f"obj_{k:02d}",
                 mesh=mesh_id,
-                textures=(("", pick_texture("object")),),
+                textures=(("", pick_texture(object_texture_role)),),
                 transform=transform,
             )
         )
@@ -443,7 +452,8 @@ def _retextured_if_dark(spec: DatasetSpec, pool: AssetPool, index: int, layout: 
         else:
             wall_tex, floor_tex = pick("wall"), pick("floor")
             support = replace(layout.support, textures=tuple((part, floor_tex if part == "floor" else wall_tex) for part, _ in layout.support.textures))
-        placed = tuple(replace(o, textures=(("", pick("object")),)) for o in layout.placed)
+        role = _object_role(spec, "closeup" if layout.room is None else "indoor")
+        placed = tuple(replace(o, textures=(("", pick(role)),)) for o in layout.placed)
         candidate_layout = replace(layout, support=support, placed=placed)
         candidate = _compose(spec, pool, r, candidate_layout, vertical_aperture)
         if _search_key(candidate[3], floor) < _search_key(best[3], floor):
@@ -671,7 +681,7 @@ def camera_matrix(camera: CameraDescription) -> Matrix4:
     """
     pos = np.asarray(camera.position, dtype=np.float64)
     forward = np.asarray(camera.target, dtype=np.float64) - pos
-    norm = fixed_order.norm(forward)
+    norm = fixed_order.norm(forward)  # not np.linalg.norm: its BLAS dot rounds by CPU (ccnord_usd/fixed_order.py)
     forward = forward / norm if norm > 0 else np.array([0.0, 1.0, 0.0])
     up_hint = np.array([0.0, 0.0, 1.0]) if abs(forward[2]) < 0.999 else np.array([0.0, 1.0, 0.0])
     right = np.cross(forward, up_hint)

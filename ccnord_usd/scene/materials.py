@@ -22,7 +22,8 @@ from ccnord_usd.scene.pool import AssetPool
 from ccnord_usd.version import generator_at_least
 
 __all__ = ["ROLES", "USER_TEXTURE_SHARE", "ROLE_NEUTRAL_SHARE", "ROLE_KIND_WEIGHTS", "ROLE_MIN_LUMINANCE", "ROLE_KIND_WEIGHTS_0_3_0",
-           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "ROLE_KIND_WEIGHTS_0_5_0", "ROLE_NEUTRAL_SHARE_0_6_0", "role_tables", "role_neutral_share", "pick_texture"]
+           "ROLE_MIN_LUMINANCE_0_3_0", "ROLE_KIND_WEIGHTS_0_4_0", "ROLE_KIND_WEIGHTS_0_5_0", "CLOSEUP_OBJECT_ROLE", "ROLE_NEUTRAL_SHARE_0_6_0", "role_tables", "role_neutral_share",
+           "object_role", "pick_texture"]
 
 ROLES: tuple[str, ...] = ("object", "closeup_surface", "floor", "wall")
 
@@ -92,21 +93,33 @@ ROLE_KIND_WEIGHTS_0_5_0: dict[str, dict[str, float]] = {
 }
 
 
-#: Generator 0.6.0: fewer near-neutral objects (0.3 -> 0.2) and more near-neutral close-up backdrops
-#: (0.2 -> 0.3; paper, grey card, a white or grey desk), floors and walls as before.  A light near-neutral
-#: object beside the lamp made the brightest pixels of many images grey, which the bright-pixel methods
-#: (Shades of Gray, PCA-CC, the Gray-Edges) use more than the paper's images let them (Table I: PCA-CC
-#: 4.86, ours 3.22 on 0.5.0); a neutral backdrop is what BB-CC's blocks and LSRS gain most from
-#: (docs/scene_statistics.md, "Generator 0.6.0", the paired effects).
-ROLE_NEUTRAL_SHARE_0_6_0: dict[str, float] = {**ROLE_NEUTRAL_SHARE, "object": 0.2, "closeup_surface": 0.3}
+#: Generator 0.6.0: the objects of a close-up have a role of their own, with the kind weights and least
+#: luminance of ``"object"`` but their own near-neutral share (room furniture keeps ``"object"``'s).
+CLOSEUP_OBJECT_ROLE = "closeup_object"
+
+#: Generator 0.6.0: close-up objects near-neutral less often (0.3 -> 0.2: small tabletop things, fruit,
+#: toys, books, packaging, are mostly coloured; room furniture keeps 0.3) and close-up backdrops more often
+#: (0.2 -> 0.3: paper, grey card, a white or grey desk); floors, walls and furniture as before.  A light
+#: near-neutral object beside the lamp made a close-up's brightest pixels grey, which the bright-pixel
+#: methods (Shades of Gray, PCA-CC, the Gray-Edges) use more than the paper's images let them (Table I:
+#: PCA-CC 4.86, ours 3.22 on 0.5.0); a neutral backdrop is what BB-CC's blocks and LSRS gain most from
+#: (docs/scene_statistics.md, "Generator 0.6.0", the paired effects on 200 scenes).
+ROLE_NEUTRAL_SHARE_0_6_0: dict[str, float] = {**ROLE_NEUTRAL_SHARE, CLOSEUP_OBJECT_ROLE: 0.2, "closeup_surface": 0.3}
 
 
 def role_neutral_share(generator_version: str) -> dict[str, float]:
     """Probability per role that a surface takes a near-neutral texture: generator 0.6.0
-    :data:`ROLE_NEUTRAL_SHARE_0_6_0`, older versions :data:`ROLE_NEUTRAL_SHARE`."""
+    :data:`ROLE_NEUTRAL_SHARE_0_6_0` (with :data:`CLOSEUP_OBJECT_ROLE`), older versions
+    :data:`ROLE_NEUTRAL_SHARE`."""
     if generator_at_least(generator_version, "0.6.0"):
         return ROLE_NEUTRAL_SHARE_0_6_0
     return ROLE_NEUTRAL_SHARE
+
+
+def object_role(generator_version: str, setup: str) -> str:
+    """The texture role of a placed object: :data:`CLOSEUP_OBJECT_ROLE` for a close-up's objects from
+    generator 0.6.0, else ``"object"``."""
+    return CLOSEUP_OBJECT_ROLE if setup == "closeup" and generator_at_least(generator_version, "0.6.0") else "object"
 
 
 def role_tables(generator_version: str) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
@@ -186,14 +199,16 @@ def pick_texture(rng: np.random.Generator, pool: AssetPool, role: str) -> str:
     ValueError
         For an unknown role.
     """
-    if role not in ROLE_NEUTRAL_SHARE:
-        raise ValueError(f"unknown surface role {role!r}; expected one of {', '.join(ROLES)}")
+    shares = role_neutral_share(pool.spec.generator_version)
+    if role not in shares:
+        raise ValueError(f"unknown surface role {role!r}; expected one of {', '.join(shares)}")
     user, groups = _groups(pool)
     if user and rng.random() < USER_TEXTURE_SHARE:
         return user[int(rng.integers(len(user)))]
-    tone = "neutral" if rng.random() < role_neutral_share(pool.spec.generator_version)[role] else "chromatic"
+    tone = "neutral" if rng.random() < shares[role] else "chromatic"
     kind_weights, min_luminance = role_tables(pool.spec.generator_version)
-    min_y, weights = min_luminance[role], kind_weights[role]
+    table_role = "object" if role == CLOSEUP_OBJECT_ROLE else role
+    min_y, weights = min_luminance[table_role], kind_weights[table_role]
     for _draw in range(MIN_LUMINANCE_REDRAWS + 1):
         picked = _pick_of_tone(rng, groups, weights, tone)
         if min_y <= 0.0 or texture_mean_luminance(pool, picked) >= min_y:

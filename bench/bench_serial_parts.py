@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import shutil
 import statistics
 import sys
@@ -80,11 +81,16 @@ def main(argv: list[str] | None = None) -> int:
     for engine in engines:
         if engine == "dask-old":
             saved = dask_executor.WORKER_PRE_SPAWN_ENVIRON, dask_executor.LOCAL_CLUSTER_CONFIG
+            environ = dict(os.environ)
             dask_executor.WORKER_PRE_SPAWN_ENVIRON, dask_executor.LOCAL_CLUSTER_CONFIG = dict(OLD_PRE_SPAWN_ENVIRON), {}
             try:
                 executors[engine] = make_executor(2, "local")
             finally:
                 dask_executor.WORKER_PRE_SPAWN_ENVIRON, dask_executor.LOCAL_CLUSTER_CONFIG = saved
+                # Dask's nanny leaves its pre-spawn variables in this process's environment: a pool
+                # spawned later would inherit MALLOC_TRIM_THRESHOLD_ (docs/rendering.md, scale)
+                os.environ.clear()
+                os.environ.update(environ)
         else:
             executors[engine] = make_executor(2, "local" if engine.startswith("dask") else None)
     results: dict[str, list[dict[str, float]]] = {e: [] for e in engines}

@@ -133,9 +133,12 @@ def test_local_dask_workers_allocate_like_pool_workers_and_do_not_profile():
     pytest.importorskip("distributed")
     from ccnord_usd.render.executor import make_executor
 
+    had = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     ex = make_executor(2, "local")
     try:
         facts = set(ex.client.run(_worker_facts).values())
+        leaked = os.environ.get("MALLOC_TRIM_THRESHOLD_")  # Dask's nanny writes its pre-spawn variables here
     finally:
         ex.close()
     assert facts == {(None, False, "1s")}
+    assert leaked == had  # a process pool started after the cluster allocates as before

@@ -50,10 +50,16 @@ _ADDRESS = re.compile(r"^(tcp|tls|ws|wss|inproc)://[^\s/]+$")
 #: defaults.  Not its ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``/``OPENBLAS_NUM_THREADS=1`` caps (some
 #: numpy/BLAS results differ in the last bits with the thread count), and not its
 #: ``MALLOC_TRIM_THRESHOLD_=65536``: setting any glibc malloc threshold switches off glibc's
-#: dynamic mmap threshold, so every large array (a 1400x965 image is 16 MB) is a fresh ``mmap``
-#: whose pages fault in again; measured on 8 generated scenes at 1400x965 in one process: system
-#: CPU 0.27 -> 2.1 s, page faults 37,000 -> 890,000, about 0.23 s more CPU per scene.  The
-#: workers then allocate as the process pool's workers do.
+#: dynamic mmap threshold, so large arrays become fresh ``mmap`` s whose pages fault in again.
+#: In a Dask worker (tasks on a worker thread) that cost little: 8 scenes at 1400x965 on 2
+#: workers, 2,700-9,300 page faults and 0.36-0.42 s of system CPU, against 260-640 and
+#: 0.26-0.31 s without.  But the nanny writes its pre-spawn variables into *this* process's
+#: environment when it spawns a worker and leaves them there, so a process pool started later
+#: in the same process inherited the variable, and its jobs (on the workers' main threads) took
+#: 920,000-960,000 page faults and 2.8-2.9 s of system CPU for the same 8 scenes, against
+#: 1,900-5,600 and 0.22-0.32 s (one process without workers: 890,000 vs 37,000, 2.1 vs 0.27 s).
+#: Now pool and Dask workers do the same work (user CPU 6.6-7.2 vs 6.6-6.9 s for those scenes).
+#: Only the nanny's own ``PYTHONHASHSEED`` still reaches this process (nothing here uses hash()).
 WORKER_PRE_SPAWN_ENVIRON: dict[str, object] = {}
 
 #: Dask configuration of a local cluster (its scheduler and nannies run in this process, the

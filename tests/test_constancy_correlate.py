@@ -49,7 +49,8 @@ def test_kernel_symmetry_follows_scipys_rule():
 
 
 @pytest.mark.parametrize("name", sorted(KERNELS))
-@pytest.mark.parametrize("shape,axis", [((3, 40, 23), 1), ((3, 40, 23), 0), ((37, 29), 0), ((5, 7, 4, 3), 2)])
+@pytest.mark.parametrize("shape,axis", [((3, 40, 23), 1), ((3, 40, 23), 0), ((37, 29), 0), ((5, 7, 4, 3), 2),
+                                        ((3, 40, 23), 2), ((37, 29), -1), ((5, 7, 4, 3), 3), ((301,), 0)])
 def test_banded_equals_scipy_bit_for_bit(name, shape, axis):
     a = _image(shape, np.float64)
     k = KERNELS[name]
@@ -64,16 +65,19 @@ def test_short_axes_replicate_the_edges(length):
     a = _image((length, 19), np.float64, seed=length)
     for k in (KERNELS["gder0"], KERNELS["gder1"], KERNELS["general"]):
         assert np.array_equal(correlate1d_nearest(a, k, 0, banded=True), ndimage.correlate1d(a, k, axis=0, mode="nearest"))
+        lines = np.ascontiguousarray(a.T)  # the same lengths along the contiguous axis
+        assert np.array_equal(correlate1d_nearest(lines, k, 1, banded=True), ndimage.correlate1d(lines, k, axis=1, mode="nearest"))
 
 
 @pytest.mark.parametrize("in_dtype,out_dtype", [(np.float32, None), (np.float32, np.float64), (np.float64, np.float32),
                                                 (np.float32, np.float32)])
-def test_dtypes_round_once_like_scipy(in_dtype, out_dtype):
+@pytest.mark.parametrize("axis", [0, 1])
+def test_dtypes_round_once_like_scipy(in_dtype, out_dtype, axis):
     a = _image((50, 31), in_dtype)
     k = KERNELS["gder2"]
     out = None if out_dtype is None else np.empty(a.shape, dtype=out_dtype)
-    want = ndimage.correlate1d(a, k, axis=0, mode="nearest", output=None if out is None else np.empty_like(out))
-    got = correlate1d_nearest(a, k, 0, output=out, banded=True)
+    want = ndimage.correlate1d(a, k, axis=axis, mode="nearest", output=None if out is None else np.empty_like(out))
+    got = correlate1d_nearest(a, k, axis, output=out, banded=True)
     assert out is None or got is out
     assert got.dtype == want.dtype
     assert np.array_equal(got, want)
@@ -85,9 +89,11 @@ def test_band_boundaries_do_not_matter(monkeypatch):
 
     a = _image((3, 61, 17), np.float64)
     want = ndimage.correlate1d(a, KERNELS["gder1"], axis=1, mode="nearest")
-    for band_elements in (1, 3 * 17, 10**6):
+    want_lines = ndimage.correlate1d(a, KERNELS["gder2"], axis=2, mode="nearest")
+    for band_elements in (1, 3 * 17, 29 * 3, 10**6):
         monkeypatch.setattr(corr, "BAND_ELEMENTS", band_elements)
         assert np.array_equal(correlate1d_nearest(a, KERNELS["gder1"], 1, banded=True), want)
+        assert np.array_equal(correlate1d_nearest(a, KERNELS["gder2"], 2, banded=True), want_lines)
 
 
 def test_nan_and_inf_propagate_as_in_scipy():
@@ -104,7 +110,6 @@ def test_fallbacks_to_scipy_give_the_same_values():
     k = KERNELS["gder1"]
     want = ndimage.correlate1d(a, k, axis=0, mode="nearest")
     assert np.array_equal(correlate1d_nearest(a, k, 0), want)  # small: scipy
-    assert np.array_equal(correlate1d_nearest(a, k, 1, banded=True), ndimage.correlate1d(a, k, axis=1, mode="nearest"))
     assert np.array_equal(correlate1d_nearest(np.asfortranarray(a), k, 0, banded=True), want)  # not C-contiguous
     inplace = a.copy()
     correlate1d_nearest(inplace, k, 0, output=inplace, banded=True)  # output overlaps the input: scipy's buffers
@@ -118,7 +123,8 @@ def test_fallbacks_to_scipy_give_the_same_values():
 def test_full_size_planes_take_the_banded_path_and_match():
     a = _image((3, 300, 400), np.float64)  # above MIN_BANDED_SIZE: the default path is banded
     for k in (KERNELS["gder0"], KERNELS["gder1"], KERNELS["gder2"]):
-        assert np.array_equal(correlate1d_nearest(a, k, 1), ndimage.correlate1d(a, k, axis=1, mode="nearest"))
+        for axis in (1, 2):
+            assert np.array_equal(correlate1d_nearest(a, k, axis), ndimage.correlate1d(a, k, axis=axis, mode="nearest"))
 
 
 def test_convolve_equals_scipy():

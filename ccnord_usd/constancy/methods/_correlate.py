@@ -1,12 +1,14 @@
-"""1-D correlation with replicated edges, bit for bit ``scipy.ndimage.correlate1d(mode="nearest")``, in row bands.
+"""1-D correlation with replicated edges, bit for bit ``scipy.ndimage.correlate1d(mode="nearest")``, in bands.
 
 The methods' Gaussian and derivative filters (Gray-Edge, Weighted Gray-Edge, Grayness Index,
 MSGP, DOCC) are ``scipy.ndimage.correlate1d`` / ``convolve1d`` calls: a scalar loop over each
-line of the image, about 40 % of the 11 methods' time on a 1400x965 image.  Along any axis but
-the last (down the columns of an image), scipy copies every strided line to a buffer first; here
-the same sums are whole-row numpy operations over bands of rows small enough to stay in the L2
-cache (measured at 1400x965: 0.4-0.6x scipy's CPU time), in the order scipy's C code
-(``NI_Correlate1D``) adds them, so every output value is the same double:
+line of the image (strided lines copied to a buffer first), about 40 % of the 11 methods' time
+on a 1400x965 image.  Here the same sums are long numpy operations over bands of the image small
+enough to stay in the L2 cache: along an outer axis (down the columns) on whole rows, along the
+contiguous axis on a band of lines laid end to end, each padded by its edge samples (measured at
+1400x965: 0.4-0.6x scipy's CPU time down the columns, 0.6-0.8x along the rows).  The terms are
+added in the order scipy's C code (``NI_Correlate1D``) adds them, so every output value is the
+same double:
 
 * the kernel's symmetry is tested as scipy tests it (``|w[c + i] -+ w[c - i]| <= DBL_EPSILON``
   for every i, ``c`` the centre);
@@ -22,8 +24,7 @@ baseline instruction set, without fused multiply-adds, so the two agree bit for 
 (``tests/test_constancy_correlate.py`` checks it against scipy on the machine it runs on: a
 scipy built with fused multiply-adds, e.g. on ARM, would differ in the last bit).
 
-Along the last axis (contiguous lines) scipy's loop is faster than bands (measured), and
-anything else (even kernels, other dtypes, an output that overlaps the input, arrays below
+Anything else (even kernels, other dtypes, an output that overlaps the input, arrays below
 :data:`MIN_BANDED_SIZE`) goes to scipy itself: the same results.
 """
 
@@ -77,6 +78,31 @@ def _band_sum(src: np.ndarray, base: int, n: int, w: np.ndarray, sym: int, out: 
         out += tmp
 
 
+def _along_lines(lines: np.ndarray, w: np.ndarray, sym: int, dst: np.ndarray) -> None:
+    """The correlation along the contiguous axis of (n, L) ``lines`` into ``dst``, in bands of lines.
+
+    Each band is copied into one flat float64 buffer, every line padded by its edge sample ``c``
+    times on both sides, and the sums run over the flat buffer at once (the values between two
+    lines are computed too and dropped): one long numpy operation per term instead of one per line.
+    """
+    c = w.size // 2
+    n_lines, length = lines.shape
+    width = length + 2 * c
+    n_band = max(1, min(n_lines, 2 * BAND_ELEMENTS // width))
+    pad = np.empty((n_band, width))
+    acc = np.empty(n_band * width)
+    tmp = np.empty(n_band * width)
+    for r0 in range(0, n_lines, n_band):
+        n = min(n_band, n_lines - r0)
+        p = pad[:n]
+        p[:, c : c + length] = lines[r0 : r0 + n]
+        p[:, :c] = p[:, c : c + 1]
+        p[:, c + length :] = p[:, c + length - 1 : c + length]
+        m = n * width - 2 * c  # outputs at flat positions c .. n * width - c - 1
+        _band_sum(pad.reshape(-1)[: n * width], c, m, w, sym, acc[:m], tmp[:m])
+        dst[r0 : r0 + n] = acc[: n * width].reshape(n, width)[:, :length]
+
+
 def correlate1d_nearest(
     a: np.ndarray, weights: np.ndarray, axis: int = -1, output: np.ndarray | None = None, *, banded: bool | None = None
 ) -> np.ndarray:
@@ -93,9 +119,9 @@ def correlate1d_nearest(
     output
         Optional array of ``a``'s shape to write to (its dtype is the result's); None: ``a``'s dtype.
     banded
-        None: the banded numpy path along any axis but the last, for C-contiguous float32 /
-        float64 arrays of at least :data:`MIN_BANDED_SIZE` elements with an odd kernel and an
-        output (float32 / float64, C-contiguous) that does not overlap ``a``; scipy otherwise.
+        None: the banded numpy path for C-contiguous float32 / float64 arrays of at least
+        :data:`MIN_BANDED_SIZE` elements with an odd kernel and an output (float32 / float64,
+        C-contiguous) that does not overlap ``a``; scipy otherwise.
         True: the banded path wherever it applies, whatever the size; False: scipy.
 
     Returns
@@ -113,15 +139,18 @@ def correlate1d_nearest(
                                 and output.dtype in (np.float32, np.float64) and output.flags.c_contiguous
                                 and not np.may_share_memory(output, arr)))
     )
-    inner = int(np.prod(arr.shape[ax + 1 :], dtype=np.int64)) if fits else 0
-    if inner <= 1 or banded is False or (banded is None and arr.size < MIN_BANDED_SIZE):
+    if not fits or banded is False or (banded is None and arr.size < MIN_BANDED_SIZE):
         return ndimage.correlate1d(arr, w, axis=axis, output=output, mode="nearest")
     out = np.empty(arr.shape, dtype=arr.dtype) if output is None else output
     length = arr.shape[ax]
-    src3 = arr.reshape(-1, length, inner)
-    dst3 = out.reshape(-1, length, inner)
+    inner = int(np.prod(arr.shape[ax + 1 :], dtype=np.int64))
     sym = kernel_symmetry(w)
     c = w.size // 2
+    if inner == 1:
+        _along_lines(arr.reshape(-1, length), w, sym, out.reshape(-1, length))
+        return out
+    src3 = arr.reshape(-1, length, inner)
+    dst3 = out.reshape(-1, length, inner)
     direct = arr.dtype == np.float64 and out.dtype == np.float64
     n_band = max(1, min(length, BAND_ELEMENTS // inner))  # whole rows of `inner` contiguous samples
     tmp = np.empty((n_band, inner))

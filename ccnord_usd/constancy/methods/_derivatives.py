@@ -85,7 +85,7 @@ def _x_pass(image: np.ndarray, sigma: float, order: int) -> np.ndarray:
 
     def compute() -> np.ndarray:
         planes = signed_planes64(image)[0]
-        return ndimage.correlate1d(planes, gder_kernel(sigma, order), axis=2, mode="nearest")
+        return correlate1d_nearest(planes, gder_kernel(sigma, order), axis=2)  # scipy's bits, in bands
 
     return shared(image, ("gder_x", float(sigma), int(order)), compute)
 
@@ -96,7 +96,7 @@ def derivative_planes(image: np.ndarray, sigma: float, dx: int, dy: int, *, shar
     The channels are those of :func:`ccnord_usd.constancy._image.signed_planes64` (signed,
     divided by the power of two that puts the peak in [1, 2): exact), so a channel's
     derivative is :func:`gaussian_derivative` of that plane, bit for bit (the same
-    correlations, one line at a time).  Inside
+    sums as scipy's correlations, :mod:`._correlate`).  Inside
     :func:`ccnord_usd.constancy._image.shared_image_work` the x-passes, and with ``share``
     the result, are computed once per image: the 1st-order Gray-Edge, the 2nd-order
     Gray-Edge and Weighted Gray-Edge use the same ones at sigma 2.  The result may be

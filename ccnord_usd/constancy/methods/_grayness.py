@@ -93,9 +93,9 @@ def derivative_magnitude(
     a = np.asarray(channel, dtype=np.float64)
     ax = np.empty(a.shape) if out is None else out
     tmp, ay = np.empty((2, *a.shape)) if work is None else work
-    convolve1d_nearest(a, kg, axis=0, output=tmp)  # down the columns in row bands: scipy's bits, faster
-    ndimage.convolve1d(tmp, kd, axis=1, output=ax, mode="nearest")
-    ndimage.convolve1d(a, kg, axis=1, output=tmp, mode="nearest")
+    convolve1d_nearest(a, kg, axis=0, output=tmp)  # scipy's convolve1d bits, in bands (._correlate)
+    convolve1d_nearest(tmp, kd, axis=1, output=ax)
+    convolve1d_nearest(a, kg, axis=1, output=tmp)
     convolve1d_nearest(tmp, kd, axis=0, output=ay)
     np.multiply(ax, ax, out=ax)
     np.multiply(ay, ay, out=ay)

@@ -65,14 +65,14 @@ def _gaussian_weights(s: float) -> np.ndarray | None:
 def _smooth(a: np.ndarray, s: float) -> np.ndarray:
     """``scipy.ndimage.gaussian_filter(a, s, mode="nearest", truncate=3.0)`` of a 2-D array, bit for bit.
 
-    As scipy does it: along axis 0 into a new array of ``a``'s dtype, then along axis 1 in place;
-    the first pass in row bands (:func:`~ccnord_usd.constancy.methods._correlate.correlate1d_nearest`).
+    As scipy does it: along axis 0 into an array of ``a``'s dtype, then along axis 1 (scipy does
+    that in place, line by line through a buffer: the same as into a new array), in bands
+    (:func:`~ccnord_usd.constancy.methods._correlate.correlate1d_nearest`).
     """
     w = _gaussian_weights(float(s))
     if w is None or a.ndim != 2:
         return ndimage.gaussian_filter(a, s, mode="nearest", truncate=3.0)
-    out = correlate1d_nearest(a, w, axis=0)
-    return ndimage.correlate1d(out, w, axis=1, output=out, mode="nearest")
+    return correlate1d_nearest(correlate1d_nearest(a, w, axis=0), w, axis=1)
 
 
 def docc(

@@ -113,6 +113,15 @@ class _ReferenceSaturation:
         return None if out.all() else out
 
 
+def _pixel_major_take(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``a[:, mask]`` for a (3, N) array and ``index = flatnonzero(mask)``: the same values and layout
+    ((3, n) with strides (8, 24): numpy's result of a mask on the second axis), one row at a time."""
+    out = np.empty((index.size, a.shape[0]), dtype=a.dtype)
+    for c in range(a.shape[0]):
+        out[:, c] = a[c].take(index)
+    return out.T
+
+
 #: Pixels per chunk of :func:`_edge_weights` (its temporaries, 128 kB each, stay in the L2 cache).
 WEIGHT_CHUNK = 16384
 
@@ -247,8 +256,8 @@ def weighted_gray_edge(
     del peak2
     kept = None if moving.all() else np.flatnonzero(moving)
     if kept is not None:  # the moving pixels in order, laid out as ``dx[:, moving]`` lays them out (pixel-major:
-        # the BLAS products below round by layout), from one index for the three arrays (2x faster than the mask)
-        dx, dy, mag2 = (a.T.take(kept, axis=0).T for a in (dx, dy, mag2))
+        # the BLAS products below round by layout), from one index for the three arrays (about 4x faster)
+        dx, dy, mag2 = (_pixel_major_take(a, kept) for a in (dx, dy, mag2))
         n = dx.shape[1]
         chunks = [slice(a, min(a + WEIGHT_CHUNK, n)) for a in range(0, n, WEIGHT_CHUNK)]
     inv_top_sqrt, inv_top = 1.0 / math.sqrt(top), 1.0 / top

@@ -393,7 +393,9 @@ def integer_power(x: np.ndarray, p: float, *, overwrite: bool = False) -> np.nda
     """``x ** p`` for non-negative ``x``, by repeated multiplication when ``p`` is a small integer.
 
     ``overwrite=True`` lets the function use ``x`` as scratch space (the caller no longer needs
-    it): the same multiplications in the same order (the same bits), without temporaries.
+    it): the same multiplications in the same order (the same bits), with fewer temporaries.
+    The first factor of the result keeps the memory it is in (``x``'s, or a square's), and the
+    next square goes to a new array: no copy.
     """
     if float(p).is_integer() and 1 <= p <= 32:
         n = int(p)
@@ -401,8 +403,11 @@ def integer_power(x: np.ndarray, p: float, *, overwrite: bool = False) -> np.nda
         base, owned = x, overwrite
         while n:
             if n & 1:
-                if result is None:  # the last factor may alias base: base is not squared again
-                    result = base if (owned and n == 1) else base.copy()
+                if result is None:
+                    if owned:  # base's memory becomes the result: the next square is a new array
+                        result, owned = base, False
+                    else:  # the caller's array: never returned, never written
+                        result = base.copy()
                 else:
                     np.multiply(result, base, out=result)
             n >>= 1

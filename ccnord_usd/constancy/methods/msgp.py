@@ -411,7 +411,23 @@ def msgp_candidates(
     h, w = planes.shape[1:]
     k = number_of_gray_pixels(npre_percent, h, w)
     angle = reference_gray_pixel_map(planes, mask, k=k, saturation_level=saturation_level, dark_level=dark_level)
-    angle_cm = angle.ravel(order="F")  # MATLAB's column-major pixel order
-    chosen = candidate_indices(angle_cm, k)
-    rgb = np.stack([planes[c].ravel(order="F")[chosen] for c in range(3)], axis=1)
-    return rgb[(rgb != 0.0).any(axis=1)], angle_cm[chosen]
+    chosen = column_major_candidates(angle, k)  # row-major indices, in MATLAB's column-major pixel order
+    rgb = np.stack([planes[c].ravel()[chosen] for c in range(3)], axis=1)
+    return rgb[(rgb != 0.0).any(axis=1)], angle.ravel()[chosen]
+
+
+def column_major_candidates(values: np.ndarray, k: int) -> np.ndarray:
+    """:func:`candidate_indices` of ``values.ravel(order="F")`` (an (H, W) map), as row-major flat indices.
+
+    The same pixels in the same (column-major) order, without transposing the map: the ``k``-th
+    smallest value does not depend on the order, and only the pixels at or below it (about ``k``,
+    more on ties) are sorted into column-major order before the thinning.
+    """
+    h, w = values.shape
+    flat = np.ascontiguousarray(values).ravel()
+    below = np.flatnonzero(flat <= grayest_threshold(flat, k))
+    rows, cols = np.divmod(below, w)
+    chosen = below[np.argsort(cols * h + rows, kind="stable")]
+    if chosen.size > k:
+        chosen = chosen[:: chosen.size // k]
+    return chosen

@@ -30,13 +30,16 @@ Both codes run under this process's allocator; each path's system CPU and minor 
 reported too.
 
 ``--allocator keep`` (default) calls :func:`ccnord_usd.constancy._memory.keep_freed_memory` first,
-as every ``ccnord benchmark`` scene job does; ``--allocator default`` leaves glibc's own rule.
-``--allocator-ab ROUNDS`` measures only that: today's per-image total (read + reference + methods +
-metrics, ``--repeat`` times per image) in child processes, ``default`` and ``keep`` alternating
-ROUNDS times, and the ratio of their medians (keep / default).
+as every ``ccnord benchmark`` scene job does; ``--allocator default`` leaves glibc's own rule.  In
+one process the two codes' page faults depend on each other's allocations (which one finds the
+heap trimmed), so the allocator's effect and the before/after comparison are measured in fresh
+processes: ``--processes ROUNDS`` runs child processes one after another, ROUNDS times -- with
+``--baseline REV``, that revision's code under glibc's rule (as it ran), then today's code under
+glibc's rule and with ``keep_freed_memory`` (as ``ccnord benchmark`` runs now) -- each timing read +
+reference + methods + metrics per image ``--repeat`` times, and reports their medians and ratios.
 
 Usage: ``.venv/bin/python bench/bench_metric_cost.py [--repeat 3] [--images 3] [--dataset DIR] [--baseline REV]
-[--allocator keep|default] [--allocator-ab ROUNDS]``
+[--allocator keep|default] [--processes ROUNDS]``
 """
 
 from __future__ import annotations
@@ -137,8 +140,10 @@ def angle_deg(a, b) -> float:
     return math.degrees(2.0 * math.atan2(float(np.linalg.norm(a - b)), float(np.linalg.norm(a + b))))
 
 
-def today_only(root_s: str, picks, trad, repeat: int) -> dict[str, list]:
-    """Per image and repeat: today's read + reference + methods + metrics, as ``usage`` gives it."""
+def one_path(root_s: str, picks, trad, repeat: int, base=None) -> dict[str, list]:
+    """Per image and repeat: read + reference + methods + metrics of today's code (``base`` None, as
+    ``ccnord benchmark`` runs it) or of the baseline revision's (``base``: its registry and metrics modules,
+    methods one after another, no shared work), as :func:`usage` measures it."""
     from ccnord_usd.constancy import benchmark as bm
     from ccnord_usd.constancy._image import shared_image_work
     from ccnord_usd.constancy.metrics import counted_pixels
@@ -148,11 +153,21 @@ def today_only(root_s: str, picks, trad, repeat: int) -> dict[str, list]:
     counted: dict[str, tuple] = {}
     for e in picks:
         rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
+        truth = np.asarray(e.rgb)
 
         def run() -> None:
             bm._READERS.clear()
             img, can = bm._load(root_s, "vtk", rec)
             img.setflags(write=False)
+            if base is not None:
+                b_reg, b_met = base
+                b_ref = b_met.reference_for(img, truth, can)
+                for m in trad:
+                    est = b_reg.checked_estimate(m.name, b_reg.BUILTIN_METHODS[m.name].estimate(img))
+                    est = est / np.linalg.norm(est)
+                    b_met.recovery_angular_error(est, truth), b_met.reproduction_angular_error(est, truth)
+                    b_met.delta_e_from_reference(b_ref, est)
+                return
             if e.scene not in counted:  # once per scene, as ccnord benchmark does
                 counted[e.scene] = counted_pixels(can)
             shared = bm._SharedImage(rec, img, can, counted[e.scene])
@@ -170,24 +185,34 @@ def today_only(root_s: str, picks, trad, repeat: int) -> dict[str, list]:
     return out
 
 
-def allocator_ab(root_s: str, args) -> dict[str, object]:
-    """``--allocator-ab``: today's per-image totals in child processes, glibc's rule and keep_freed_memory
-    alternating (``args.allocator_ab`` rounds), and the ratio of their medians (keep / default)."""
+def processes(root_s: str, args) -> dict[str, object]:
+    """``--processes ROUNDS``: per-image totals of fresh child processes, one configuration after another,
+    ROUNDS times: today's code with glibc's own allocator rule and with keep_freed_memory (as ccnord
+    benchmark runs), and, with ``--baseline``, that revision's code with glibc's rule (as it ran)."""
     import subprocess
 
-    runs: dict[str, dict[str, list]] = {m: {"total_s": [], "system_s": [], "page_faults": []} for m in ("default", "keep")}
-    for _ in range(args.allocator_ab):
-        for mode in ("default", "keep"):
+    configs = [("today", "default"), ("today", "keep")]
+    if args.baseline:
+        configs.insert(0, ("baseline", "default"))
+    runs: dict[str, dict[str, list]] = {f"{c}_{a}": {"total_s": [], "system_s": [], "page_faults": []} for c, a in configs}
+    for _ in range(args.processes):
+        for code, alloc in configs:
             cmd = [sys.executable, str(Path(__file__).resolve()), "--dataset", root_s, "--images", str(args.images),
-                   "--repeat", str(args.repeat), "--allocator", mode, "--today-only"]
+                   "--repeat", str(args.repeat), "--allocator", alloc, "--child", code]
+            if code == "baseline":
+                cmd += ["--baseline", args.baseline]
             child = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
             for k, v in child.items():
-                runs[mode][k].extend(v)
-    out: dict[str, object] = {"rounds": args.allocator_ab}
-    for mode, r in runs.items():
-        out[mode] = {k: stats(v) for k, v in r.items()}
-    out["ratio_keep_over_default"] = round(
-        statistics.median(runs["keep"]["total_s"]) / statistics.median(runs["default"]["total_s"]), 4)
+                runs[f"{code}_{alloc}"][k].extend(v)
+    out: dict[str, object] = {"rounds": args.processes, "baseline": args.baseline}
+    med = {}
+    for key, r in runs.items():
+        out[key] = {k: stats(v) for k, v in r.items()}
+        med[key] = statistics.median(r["total_s"])
+    out["ratio_today_keep_over_today_default"] = round(med["today_keep"] / med["today_default"], 4)
+    if args.baseline:
+        out["ratio_today_default_over_baseline_default"] = round(med["today_default"] / med["baseline_default"], 4)
+        out["ratio_today_keep_over_baseline_default"] = round(med["today_keep"] / med["baseline_default"], 4)
     return out
 
 
@@ -201,9 +226,9 @@ def main() -> int:
     ap.add_argument("--baseline", default=None, help="a git revision whose code runs beside today's (see above)")
     ap.add_argument("--allocator", choices=("keep", "default"), default="keep",
                     help="keep: keep_freed_memory() as ccnord benchmark does (default); default: glibc's own rule")
-    ap.add_argument("--allocator-ab", type=int, default=0, metavar="ROUNDS",
-                    help="only today's per-image total, in ROUNDS pairs of child processes (default, keep)")
-    ap.add_argument("--today-only", action="store_true", help=argparse.SUPPRESS)  # a child of --allocator-ab
+    ap.add_argument("--processes", type=int, default=0, metavar="ROUNDS",
+                    help="only the per-image totals, in fresh child processes (see above), ROUNDS times")
+    ap.add_argument("--child", choices=("today", "baseline"), default=None, help=argparse.SUPPRESS)  # of --processes
     args = ap.parse_args()
 
     import ccnord_usd
@@ -225,7 +250,7 @@ def main() -> int:
     if args.allocator == "keep":
         keep_freed_memory()  # as each ccnord benchmark scene job does
     with tempfile.TemporaryDirectory(prefix="bench-metric-") as tmp:
-        base = load_baseline(args.baseline, Path(tmp)) if args.baseline else None
+        base = load_baseline(args.baseline, Path(tmp)) if args.baseline and not args.processes else None
         root = args.dataset
         if root is None:
             from ccnord_usd.dataset import generate_dataset
@@ -243,13 +268,13 @@ def main() -> int:
         picks = (picks + [e for e in entries if e not in picks])[: args.images]
         trad = [m for m in BUILTIN_METHODS.values() if m.kind == "traditional"]
         report["methods"] = [m.name for m in trad]
-        if args.allocator_ab:
-            report["allocator_ab"] = allocator_ab(root_s, args)
+        if args.child:
+            print(json.dumps(one_path(root_s, picks, trad, args.repeat, base if args.child == "baseline" else None)))
+            return 0
+        if args.processes:
+            report["processes"] = processes(root_s, args)
             report["machine_after"] = machine_info()["load_average_1_5_15"]
             print(json.dumps(report, indent=1))
-            return 0
-        if args.today_only:
-            print(json.dumps(today_only(root_s, picks, trad, args.repeat)))
             return 0
         rows, tot_cur, tot_former = [], [], []
         counted_cache: dict[str, tuple] = {}

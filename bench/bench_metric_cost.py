@@ -149,7 +149,7 @@ def one_path(root_s: str, picks, trad, repeat: int, base=None) -> dict[str, list
     from ccnord_usd.constancy.metrics import counted_pixels
     from ccnord_usd.constancy.registry import checked_estimate
 
-    out: dict[str, list] = {"total_s": [], "system_s": [], "page_faults": []}
+    out: dict[str, list] = {"total_s": [], "user_s": [], "system_s": [], "page_faults": []}
     counted: dict[str, tuple] = {}
     for e in picks:
         rec = bm.ImageRecord(e.scene, e.variant, e.file, e.rgb, e.noise_variance, e.noise_seed, e.setup)
@@ -180,6 +180,7 @@ def one_path(root_s: str, picks, trad, repeat: int, base=None) -> dict[str, list
         for _ in range(repeat):
             t, sys_s, faults = usage(run)
             out["total_s"].append(t)
+            out["user_s"].append(t - sys_s)
             out["system_s"].append(sys_s)
             out["page_faults"].append(faults)
     return out
@@ -194,7 +195,8 @@ def processes(root_s: str, args) -> dict[str, object]:
     configs = [("today", "default"), ("today", "keep")]
     if args.baseline:
         configs.insert(0, ("baseline", "default"))
-    runs: dict[str, dict[str, list]] = {f"{c}_{a}": {"total_s": [], "system_s": [], "page_faults": []} for c, a in configs}
+    runs: dict[str, dict[str, list]] = {f"{c}_{a}": {"total_s": [], "user_s": [], "system_s": [], "page_faults": []}
+                                        for c, a in configs}
     for _ in range(args.processes):
         for code, alloc in configs:
             cmd = [sys.executable, str(Path(__file__).resolve()), "--dataset", root_s, "--images", str(args.images),
@@ -205,14 +207,17 @@ def processes(root_s: str, args) -> dict[str, object]:
             for k, v in child.items():
                 runs[f"{code}_{alloc}"][k].extend(v)
     out: dict[str, object] = {"rounds": args.processes, "baseline": args.baseline}
-    med = {}
+    med, umed = {}, {}
     for key, r in runs.items():
         out[key] = {k: stats(v) for k, v in r.items()}
         med[key] = statistics.median(r["total_s"])
-    out["ratio_today_keep_over_today_default"] = round(med["today_keep"] / med["today_default"], 4)
+        umed[key] = statistics.median(r["user_s"])
+    pairs = [("today_keep", "today_default")]
     if args.baseline:
-        out["ratio_today_default_over_baseline_default"] = round(med["today_default"] / med["baseline_default"], 4)
-        out["ratio_today_keep_over_baseline_default"] = round(med["today_keep"] / med["baseline_default"], 4)
+        pairs += [("today_default", "baseline_default"), ("today_keep", "baseline_default")]
+    for a, b in pairs:  # CPU (user + system) and user CPU alone (system CPU: mostly page faults, whose cost varies)
+        out[f"ratio_{a}_over_{b}"] = round(med[a] / med[b], 4)
+        out[f"user_ratio_{a}_over_{b}"] = round(umed[a] / umed[b], 4)
     return out
 
 

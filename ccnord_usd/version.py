@@ -17,19 +17,19 @@ old ones stay available, so datasets made by an older version stay reproducible:
            (docs/scene_statistics.md);
 ``0.5.0``  0.4.0 with chromatic colours drawn evenly over CIELAB hue, less wood on floors and
            close-up backdrops, the clip constraint checked again on a finer grid and room cameras that
-           face their content (the default;
-           docs/scenes.md, docs/scene_statistics.md);
-``0.6.0``  0.5.0 with fewer near-neutral objects (share 0.3 -> 0.2) and more near-neutral close-up
-           backdrops (0.2 -> 0.3) (docs/scenes.md, docs/scene_statistics.md).
+           face their content (docs/scenes.md, docs/scene_statistics.md);
+``0.6.0``  0.5.0 with close-up objects near-neutral less often (share 0.3 -> 0.2; room furniture keeps
+           0.3) and close-up backdrops more often (0.2 -> 0.3) (the default; docs/scenes.md,
+           docs/scene_statistics.md).
 """
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 #: Every generator version this package can reproduce, oldest first.
 GENERATOR_VERSIONS: tuple[str, ...] = ("0.1.0", "0.2.0", "0.3.0", "0.4.0", "0.5.0", "0.6.0")
 
 #: The generator version of new datasets.
-GENERATOR_VERSION = "0.5.0"
+GENERATOR_VERSION = "0.6.0"
 
 #: The version that specs written before the field existed (manifests without it) were made by.
 LEGACY_GENERATOR_VERSION = "0.1.0"

@@ -78,7 +78,7 @@ def test_generator_0_4_0_and_later_reproduce_their_datasets_byte_for_byte(tmp_pa
     rc = main(["generate", str(tmp_path / "d"), "--scenes", args[0], "--seed", args[1], "-q",
                "--resolution", "x".join(str(v) for v in golden["command"]["resolution"]), "--generator-version", version])
     assert (rc, _hashes(tmp_path / "d")) == (0, golden["sha256"])
-    assert GENERATOR_VERSIONS.index("0.4.0") < GENERATOR_VERSIONS.index("0.5.0")  # 0.5.0 is newer, 0.4.0 still reproduced
+    assert GENERATOR_VERSIONS.index("0.4.0") < GENERATOR_VERSIONS.index("0.5.0") < GENERATOR_VERSIONS.index("0.6.0")  # older ones still reproduced
 
 
 def test_a_manifest_without_generator_version_is_read_as_the_first_version() -> None:
@@ -107,7 +107,7 @@ def test_an_unknown_generator_version_is_bad_input(tmp_path: Path, capsys: pytes
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "generator_version" in err[0] and "9.9.9" in err[0]
     assert not (tmp_path / "d").exists()
-    assert GENERATOR_VERSION in GENERATOR_VERSIONS[-2:]  # the newest, or the one before it while 0.6.0 is measured
+    assert GENERATOR_VERSIONS[-1] == GENERATOR_VERSION
 
 
 def test_generation_does_not_depend_on_the_blas_thread_count(tmp_path: Path) -> None:

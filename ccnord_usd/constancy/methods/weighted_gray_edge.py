@@ -157,6 +157,7 @@ def _edge_weights(
         return out
     inv2 = inv * inv
     n = out.shape[0]
+    ones = np.ones(min(n, WEIGHT_CHUNK))  # the cap as an array: numpy's SIMD minimum skips a scalar (4x slower)
     for a in range(0, n, WEIGHT_CHUNK):
         b = min(a + WEIGHT_CHUNK, n)
         s2 = inv @ dx[:, a:b]  # sum_c of the corrected derivatives (sqrt(3) S)
@@ -167,7 +168,7 @@ def _edge_weights(
         s2 *= 1.0 / 3.0  # S^2 of the corrected image
         grad2 = inv2 @ mag2[:, a:b]  # |grad|^2 of the corrected image
         np.divide(s2, grad2, out=s2)  # grad2 > 0: zero gradients were dropped
-        np.minimum(s2, 1.0, out=s2)  # the weight is capped at 1
+        np.minimum(s2, ones[: b - a], out=s2)  # the weight is capped at 1
         out[a:b] = integer_power(s2, wexp, overwrite=True)
     return out
 

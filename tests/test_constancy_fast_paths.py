@@ -71,3 +71,53 @@ def test_integer_power_makes_the_same_multiplications_without_a_copy(p, overwrit
     assert np.array_equal(got, want)
     if not overwrite:
         assert np.array_equal(y, x) and not np.shares_memory(got, y)
+
+
+def _former_minkowski(v: np.ndarray, p: float) -> float:
+    """minkowski_mean as it was written before the chunks: scale by 1/max, power, mean."""
+    m = float(v.max())
+    if not m > 0.0:
+        return 0.0
+    if np.isinf(p):
+        return m
+    factor = 1.0 / m if v.dtype == np.float64 else np.float32(1.0 / m)
+    scaled = v * factor
+    powered = _power_by_squaring(scaled, int(p)) if float(p).is_integer() and 1 <= p <= 32 else np.power(scaled, p)
+    return m * float(np.mean(powered, dtype=np.float64)) ** (1.0 / p)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("p", [1.0, 2.0, 5.0, 6.0, 2.5, np.inf])
+@pytest.mark.parametrize("chunk", [7, 16384])
+def test_minkowski_mean_in_chunks_is_the_former_expression(monkeypatch, dtype, p, chunk):
+    import ccnord_usd.constancy._image as I
+
+    monkeypatch.setattr(I, "MINKOWSKI_CHUNK", chunk)
+    v = (np.random.default_rng(11).uniform(0.0, 3.0, 10007) ** 4).astype(dtype)
+    want = _former_minkowski(v, p)
+    for overwrite in (False, True):
+        w = v.copy()
+        assert I.minkowski_mean(w, p, overwrite=overwrite) == want
+        assert overwrite or np.array_equal(w, v)
+    assert I.minkowski_mean(np.zeros(5, dtype), p) == 0.0
+    assert I.minkowski_mean_given_max(v, float("nan"), p) == 0.0
+
+
+@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("band_rows", [1, 7, 16, 1000])
+@pytest.mark.parametrize("p", [5.0, 2.5, np.inf])
+def test_edge_minkowski_in_bands_is_minkowski_of_the_whole_strength(monkeypatch, order, band_rows, p):
+    general = importlib.import_module("ccnord_usd.constancy.methods.general")
+    from ccnord_usd.constancy._image import minkowski_mean
+
+    monkeypatch.setattr(general, "EDGE_BAND_ROWS", band_rows)
+    rng = np.random.default_rng(order * 100 + band_rows)
+    terms = tuple(rng.standard_normal((45, 31)) * 10.0 ** rng.uniform(-3, 3) for _ in range(order + 1))
+    border = np.zeros((45, 31), dtype=bool)
+    border[3:-3, 3:-3] = True
+    single = np.zeros((45, 31), dtype=bool)
+    single[44, 30] = True
+    for keep in (np.ones((45, 31), dtype=bool), border, rng.random((45, 31)) > 0.4, single):
+        strength = general.edge_strength(terms)
+        want = minkowski_mean(strength.ravel() if keep.all() else strength[keep], p)
+        assert general._edge_minkowski(terms, keep, bool(keep.all()), p) == want

@@ -450,15 +450,34 @@ def minkowski_mean(
         v = values
     if v.size == 0:
         return 0.0
-    m = float(v.max())
+    return minkowski_mean_given_max(v, float(v.max()), p, overwrite=overwrite)
+
+
+#: Elements per chunk of the scaling and power of :func:`minkowski_mean_given_max` (L2-resident).
+MINKOWSKI_CHUNK = 16384
+
+
+def minkowski_mean_given_max(v: np.ndarray, m: float, p: float, *, overwrite: bool = False) -> float:
+    """:func:`minkowski_mean` of the non-empty array ``v`` whose maximum ``m`` the caller has (``float(v.max())``).
+
+    0 when ``m`` is not positive (NaN included), ``m`` for ``p = inf``.  For a 1-D float32 / float64
+    ``v`` the scaling by ``1 / m`` and the power run per chunk of :data:`MINKOWSKI_CHUNK` values (the
+    same element-wise operations: the same values), then the mean over the whole array.
+    ``overwrite``: ``v`` may be used as scratch space.
+    """
     if not m > 0.0:
         return 0.0
     if math.isinf(p):
         return m
     factor = 1.0 / m if v.dtype == np.float64 else np.float32(1.0 / m)
-    if overwrite:
-        scaled = np.multiply(v, factor, out=v)
-    else:
-        scaled = v * factor
-    mean = float(np.mean(integer_power(scaled, p, overwrite=True), dtype=np.float64))
-    return m * mean ** (1.0 / p)
+    if v.ndim != 1 or v.dtype not in (np.float32, np.float64):
+        scaled = np.multiply(v, factor, out=v) if overwrite else v * factor
+        return m * float(np.mean(integer_power(scaled, p, overwrite=True), dtype=np.float64)) ** (1.0 / p)
+    scaled = v if overwrite else np.empty_like(v)
+    for a in range(0, v.size, MINKOWSKI_CHUNK):
+        seg = scaled[a : a + MINKOWSKI_CHUNK]
+        np.multiply(v[a : a + MINKOWSKI_CHUNK], factor, out=seg)
+        powered = integer_power(seg, p, overwrite=True)
+        if powered is not seg:  # a non-integer p: np.power's new array
+            seg[...] = powered
+    return m * float(np.mean(scaled, dtype=np.float64)) ** (1.0 / p)

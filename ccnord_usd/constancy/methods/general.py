@@ -38,6 +38,7 @@ from ccnord_usd.constancy._image import (
     as_mask,
     finish,
     minkowski_mean,
+    minkowski_mean_given_max,
     or_all,
     remove_border,
     saturated_input_pixels,
@@ -137,17 +138,52 @@ def general_cc(
     for c in range(3):
         if njet == 0:
             data = planes[c] if sigma == 0 else np.abs(planes[c])
-        elif njet == 1:  # sqrt(Lx^2 + Ly^2)
-            data = gx[c] * gx[c]
-            data += gy[c] * gy[c]
-            np.sqrt(data, out=data)
-        else:  # sqrt(Lxx^2 + 4 Lxy^2 + Lyy^2) (norm_derivative.m)
-            data = gxx[c] * gxx[c]
-            data += gyy[c] * gyy[c]
-            xy = gxy[c] * gxy[c]
-            xy *= 4.0
-            data += xy
-            np.sqrt(data, out=data)
-        own = not (njet == 0 and sigma == 0)  # data is a temporary (not the shared planes)
-        est[c] = minkowski_mean(data.ravel() if everything else data[keep], p, overwrite=own or not everything)
+            own = sigma != 0  # data is a temporary (not the shared planes)
+            est[c] = minkowski_mean(data.ravel() if everything else data[keep], p, overwrite=own or not everything)
+        else:
+            terms = (gx[c], gy[c]) if njet == 1 else (gxx[c], gyy[c], gxy[c])
+            est[c] = _edge_minkowski(terms, keep, everything, p)
     return finish(est)
+
+
+#: Image rows per band of :func:`_edge_minkowski` (its temporaries stay in the L2 cache).
+EDGE_BAND_ROWS = 16
+
+
+def edge_strength(terms: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The edge strength of one channel from its derivatives (any equal shapes; a new float64 array).
+
+    ``(Lx, Ly)``: ``sqrt(Lx^2 + Ly^2)``; ``(Lxx, Lyy, Lxy)``: ``sqrt(Lxx^2 + Lyy^2 + 4 Lxy^2)``
+    (``norm_derivative.m``), summed in that order.
+    """
+    data = terms[0] * terms[0]
+    data += terms[1] * terms[1]
+    if len(terms) == 3:
+        xy = terms[2] * terms[2]
+        xy *= 4.0
+        data += xy
+    return np.sqrt(data, out=data)
+
+
+def _edge_minkowski(terms: tuple[np.ndarray, ...], keep: np.ndarray, everything: bool, p: float) -> float:
+    """``minkowski_mean`` of :func:`edge_strength` of (H, W) derivative planes at the ``keep`` pixels.
+
+    A band of :data:`EDGE_BAND_ROWS` rows at a time (the same element-wise operations as on the
+    whole image): the kept values are gathered in image order into one array, their maximum taken
+    on the way (exact in any order; NaN propagates), then
+    :func:`~ccnord_usd.constancy._image.minkowski_mean_given_max`: the same value bit for bit as
+    ``minkowski_mean(edge_strength(terms)[keep], p)``, without the full-size temporaries.
+    """
+    h = keep.shape[0]
+    values = np.empty(keep.size if everything else int(np.count_nonzero(keep)))
+    pos, top = 0, np.float64(-np.inf)
+    for r0 in range(0, h, EDGE_BAND_ROWS):
+        band = edge_strength(tuple(t[r0 : r0 + EDGE_BAND_ROWS] for t in terms))
+        kept = band.ravel() if everything else band[keep[r0 : r0 + EDGE_BAND_ROWS]]
+        if kept.size:
+            values[pos : pos + kept.size] = kept
+            top = np.maximum(top, kept.max())
+            pos += kept.size
+    if values.size == 0:
+        return 0.0
+    return minkowski_mean_given_max(values, float(top), p, overwrite=True)

@@ -4,9 +4,10 @@ The benchmark's per-image work allocates and frees arrays of 10-32 MB (float64 p
 1400x965 image, Gaussian derivatives, masks) for every image.  glibc's default rule returns
 freed memory at the top of its heap to the system once more than its trim threshold (at most
 64 MB with the dynamic rule) is free there, so the next image's arrays fault their pages in
-again: on this project's 2-core machine 13,000-38,000 page faults and 0.12-0.68 CPU s of system
-time per image for the 11 traditional methods (user time 0.9-1.2 s), and 0 after
-:func:`keep_freed_memory` (``bench/bench_metric_cost.py`` measures both; ``docs/benchmark.md``).
+again: on this project's 2-core machine (a VM) 16,000-25,000 page faults and 0.09-0.35 s of system
+CPU per 1400x965 image (medians; up to 1.2 s) for the 11 traditional methods and their metrics,
+against 8-28 faults and 0.004 s after :func:`keep_freed_memory`; user CPU unchanged
+(``bench/bench_metric_cost.py --processes``; ``docs/benchmark.md``).
 
 Only where memory comes from changes: no computed value does.  The process keeps its peak heap
 (about 0.55 GB for a 1400x965 image: the peak it reaches anyway) until it exits.

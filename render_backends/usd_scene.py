@@ -40,6 +40,7 @@ import numpy as np
 
 from ccnord_usd.usd.conventions import (DEFAULT_WIDTH, check_colour_space, render_camera_path, render_resolution, render_settings_prim,
                                         stage_lens_mm_per_unit)
+from render_backends.asset_cache import AssetCache, file_identity, process_cache
 
 #: Diffuse colour used when a mesh has no bound material and no displayColor (UsdPreviewSurface's default).
 DEFAULT_DIFFUSE: tuple[float, float, float] = (0.18, 0.18, 0.18)
@@ -319,6 +320,28 @@ def load_texture_pixels(path: str, source_color_space: str) -> tuple[np.ndarray,
 TextureLoader = Callable[[str, str], tuple[np.ndarray, bool]]
 
 
+def cached_texture_loader(cache: AssetCache) -> TextureLoader:
+    """:func:`load_texture_pixels` through ``cache``: a file decoded once is served again while its
+    :func:`render_backends.asset_cache.file_identity` is unchanged (a rewritten file is decoded
+    again; a file modified in the last two seconds is decoded and not cached).  The returned
+    pixels are read-only (shared by every stage that uses the file); the values are those of
+    :func:`load_texture_pixels` bit for bit."""
+
+    def load(path: str, source_color_space: str) -> tuple[np.ndarray, bool]:
+        identity = file_identity(path)
+        key = None if identity is None else ("texture", identity, source_color_space)
+        hit = None if key is None else cache.get(key)
+        if hit is not None:
+            return hit  # type: ignore[return-value]
+        pixels, decoded = load_texture_pixels(path, source_color_space)
+        pixels.flags.writeable = False
+        if key is not None:
+            cache.put(key, (pixels, decoded), pixels.nbytes)
+        return pixels, decoded
+
+    return load
+
+
 # --------------------------------------------------------------------------- helpers
 
 
@@ -479,11 +502,71 @@ def _st_name_for(material: MaterialData, prim) -> str:
     return str(name) or "st"
 
 
-def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader) -> MeshData | None:
+@dataclass(frozen=True, eq=False)
+class _LocalGeometry:
+    """A mesh's arrays before its world transform (what :class:`AssetCache` keeps of a mesh).
+
+    ``corner_points`` (3T, 3) float64 local positions per triangle corner; ``corner_normals`` (3T, 3)
+    float64 local authored normals per corner, or None (flat normals then); ``left_handed`` the
+    orientation; ``corner_fv``, ``faces``, ``indices``, ``n_points`` the triangulation that maps a
+    texture-coordinate primvar onto the corners.  All arrays read-only.
+    """
+
+    corner_points: np.ndarray
+    corner_normals: np.ndarray | None
+    left_handed: bool
+    corner_fv: np.ndarray
+    faces: np.ndarray
+    indices: np.ndarray
+    n_points: int
+
+    @property
+    def nbytes(self) -> int:
+        arrays = (self.corner_points, self.corner_normals, self.corner_fv, self.faces, self.indices)
+        return sum(a.nbytes for a in arrays if a is not None)
+
+
+#: The attributes a mesh's :class:`_LocalGeometry` is read from (its cache key covers their opinions).
+_GEOMETRY_ATTRIBUTES = ("points", "faceVertexCounts", "faceVertexIndices", "orientation", "normals", "primvars:normals",
+                        "primvars:normals:indices")
+
+
+def _opinions_key(prim, names: tuple[str, ...], identities: dict[str, object]) -> tuple | None:
+    """Where the values of ``prim``'s attributes ``names`` come from: per attribute, every
+    (file identity, spec path) of its property stack, strongest first; ``identities`` memoises
+    :func:`file_identity` per layer file within one stage read.
+
+    None (do not cache) when an opinion lives in an anonymous layer, an edited (dirty) layer, or a
+    file without a settled identity.  Two prims with equal keys read equal values: a default value
+    is resolved from exactly these specs.
+    """
+    from pxr import Usd
+
+    out = []
+    for name in names:
+        attr = prim.GetAttribute(name)
+        if not attr:
+            out.append(None)
+            continue
+        specs = []
+        for spec in attr.GetPropertyStack(Usd.TimeCode.Default()):
+            layer = spec.layer
+            real = layer.realPath
+            if layer.anonymous or layer.dirty or not real:
+                return None
+            if real not in identities:
+                identities[real] = file_identity(real)
+            if identities[real] is None:
+                return None
+            specs.append((identities[real], str(spec.path)))
+        out.append(tuple(specs))
+    return tuple(out)
+
+
+def _read_local_geometry(mesh, prim, stage_path, path: str) -> _LocalGeometry | None:
+    """Read and triangulate ``mesh``'s points and normals in its local space; None without points or faces."""
     from pxr import UsdGeom
 
-    mesh = UsdGeom.Mesh(prim)
-    path = str(prim.GetPath())
     points = mesh.GetPointsAttr().Get()
     counts = mesh.GetFaceVertexCountsAttr().Get()
     indices = mesh.GetFaceVertexIndicesAttr().Get()
@@ -496,15 +579,7 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader) -> MeshData | 
         raise _fail(stage_path, f"mesh {path}: faceVertexIndices out of range")
     corner_fv, faces = _triangulate(counts, indices, stage_path, path)
     corner_pt = indices[corner_fv]
-    m = _matrix_column_major(xf_cache.GetLocalToWorldTransform(prim))
     local = points[corner_pt]
-    world = local @ m[:3, :3].T + m[:3, 3]
-    # geometric (flat) normals, counter-clockwise = front for rightHanded orientation
-    tri = world.reshape(-1, 3, 3)
-    geo = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    if mesh.GetOrientationAttr().Get() == "leftHanded":
-        geo = -geo
-    normals = None
     normal_src = None
     pv_normals = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
     if pv_normals and pv_normals.HasAuthoredValue():
@@ -514,28 +589,87 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader) -> MeshData | 
         raw = n_attr.Get() if n_attr and n_attr.HasAuthoredValue() else None
         if raw is not None and len(raw) > 0:
             normal_src = (np.asarray(raw, dtype=np.float64).reshape(-1, 3), mesh.GetNormalsInterpolation())
+    local_n = None
     if normal_src is not None:
         local_n = _expand_primvar(normal_src[0], normal_src[1], corner_fv, faces, indices, points.shape[0], stage_path, "normals")
-        if local_n is not None:
-            normal_matrix = np.linalg.inv(m[:3, :3]).T
-            normals = local_n @ normal_matrix.T
+    geometry = _LocalGeometry(corner_points=local, corner_normals=local_n,
+                              left_handed=mesh.GetOrientationAttr().Get() == "leftHanded", corner_fv=corner_fv, faces=faces,
+                              indices=indices, n_points=int(points.shape[0]))
+    for a in (local, local_n, corner_fv, faces, indices):
+        if a is not None:
+            a.flags.writeable = False
+    return geometry
+
+
+def _read_st(prim, st_name: str, geometry: _LocalGeometry, stage_path) -> np.ndarray | None:
+    """(3T, 2) float32 read-only texture coordinates of primvar ``st_name`` per corner, or None."""
+    from pxr import UsdGeom
+
+    pv_st = UsdGeom.PrimvarsAPI(prim).GetPrimvar(st_name)
+    if not (pv_st and pv_st.HasAuthoredValue()):
+        return None
+    vals = pv_st.ComputeFlattened()
+    if vals is None or len(vals) == 0:
+        return None
+    st = _expand_primvar(np.asarray(vals, dtype=np.float64).reshape(-1, 2), pv_st.GetInterpolation(), geometry.corner_fv,
+                         geometry.faces, geometry.indices, geometry.n_points, stage_path, st_name)
+    if st is None:
+        return None
+    st = np.ascontiguousarray(st, dtype=np.float32)
+    st.flags.writeable = False
+    return st
+
+
+def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCache | None = None,
+               identities: dict[str, object] | None = None) -> MeshData | None:
+    """One renderable mesh in world space; ``cache`` (None: no caching) keeps its local arrays
+    between stages, keyed by :func:`_opinions_key` (the world transform is applied per stage, with the
+    same operations either way, so the arrays are bit-identical with and without the cache)."""
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(prim)
+    path = str(prim.GetPath())
+    identities = {} if identities is None else identities
+    key = None if cache is None else _opinions_key(prim, _GEOMETRY_ATTRIBUTES, identities)
+    geometry = None if key is None or not key[0] else cache.get(("mesh-geometry", key))
+    if geometry is None:
+        geometry = _read_local_geometry(mesh, prim, stage_path, path)
+        if geometry is None:
+            return None
+        if key is not None and key[0]:
+            cache.put(("mesh-geometry", key), geometry, geometry.nbytes)
+    m = _matrix_column_major(xf_cache.GetLocalToWorldTransform(prim))
+    world = geometry.corner_points @ m[:3, :3].T + m[:3, 3]
+    # geometric (flat) normals, counter-clockwise = front for rightHanded orientation
+    tri = world.reshape(-1, 3, 3)
+    geo = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    if geometry.left_handed:
+        geo = -geo
+    normals = None
+    if geometry.corner_normals is not None:
+        normal_matrix = np.linalg.inv(m[:3, :3]).T
+        normals = geometry.corner_normals @ normal_matrix.T
     if normals is None:
         normals = np.repeat(geo, 3, axis=0)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
     material = _read_material(prim, stage_path, loader)
-    st = None
     st_name = _st_name_for(material, prim)
-    pv_st = UsdGeom.PrimvarsAPI(prim).GetPrimvar(st_name)
-    if pv_st and pv_st.HasAuthoredValue():
-        vals = pv_st.ComputeFlattened()
-        if vals is not None and len(vals) > 0:
-            st = _expand_primvar(np.asarray(vals, dtype=np.float64).reshape(-1, 2), pv_st.GetInterpolation(), corner_fv,
-                                 faces, indices, points.shape[0], stage_path, st_name)
+    st_key = None
+    if key is not None and key[0]:
+        st_opinions = _opinions_key(prim, (f"primvars:{st_name}", f"primvars:{st_name}:indices"), identities)
+        st_key = None if st_opinions is None else ("mesh-st", key, st_name, st_opinions)
+    st = None
+    if st_key is not None and st_key in cache:
+        st = cache.get(st_key)
+    else:
+        st = _read_st(prim, st_name, geometry, stage_path)
+        if st_key is not None and st is not None:
+            cache.put(st_key, st, st.nbytes)
     if material.texture is not None and st is None:
         raise _fail(stage_path, f"mesh {path} is textured but has no usable primvars:{st_name}")
     return MeshData(path=path, positions=np.ascontiguousarray(world), normals=np.ascontiguousarray(normals, dtype=np.float32),
-                    st=None if st is None else np.ascontiguousarray(st, dtype=np.float32), material=material)
+                    st=st, material=material)
 
 
 def _read_camera(stage, settings_prim, stage_path) -> CameraData:
@@ -647,7 +781,7 @@ def renderable_mesh_prims(stage):
 
 
 def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
-               texture_loader: TextureLoader | None = None) -> SceneData:
+               texture_loader: TextureLoader | None = None, cache: AssetCache | bool = True) -> SceneData:
     """Compose ``stage_path`` with ``variant`` selected and extract the scene.
 
     Parameters
@@ -657,8 +791,13 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     variant
         Name in the default prim's ``illuminant`` variant set; None keeps the stage's selection.
     texture_loader
-        ``(resolved_path, source_color_space) -> (pixels, decoded_srgb)``; defaults to
-        :func:`load_texture_pixels` (pass a caching wrapper to reuse decoded textures).
+        ``(resolved_path, source_color_space) -> (pixels, decoded_srgb)``; default
+        :func:`load_texture_pixels` through ``cache`` (:func:`cached_texture_loader`).
+    cache
+        Decoded assets kept between stages (:mod:`render_backends.asset_cache`): True (default) the
+        process's cache, an :class:`AssetCache`, or False to read everything afresh.  Texture pixels
+        and texture coordinates may then be shared, read-only arrays; positions and normals are
+        always this stage's own.  The values are bit-identical either way.
 
     Returns
     -------
@@ -685,7 +824,9 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     except Exception as exc:  # noqa: BLE001 - USD raises Tf errors for unreadable layers
         raise ValueError(f"{stage_path}: cannot open USD stage ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from exc
     check_colour_space(stage, stage_path)  # UnsupportedColourSpace (a ValueError) for anything but linear Rec.709
-    loader = texture_loader or load_texture_pixels
+    store = process_cache() if cache is True else (None if cache is False else cache)
+    loader = texture_loader or (load_texture_pixels if store is None else cached_texture_loader(store))
+    identities: dict[str, object] = {}
     xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     settings = render_settings_prim(stage)  # one lookup for every reader (ccnord_usd.usd.conventions)
     camera = _read_camera(stage, settings, stage_path)
@@ -693,7 +834,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     light = lights[0]
     meshes = []
     for prim in renderable_mesh_prims(stage):
-        m = _read_mesh(prim, xf_cache, stage_path, loader)
+        m = _read_mesh(prim, xf_cache, stage_path, loader, store, identities)
         if m is not None:
             meshes.append(m)
     # authored, else UsdRender's schema fallback, else (no RenderSettings) the 640-wide default (stages/README.md)

@@ -19,7 +19,8 @@ How a render is made (docs/vtk_backend.md has the measurements behind it):
 One render window (one GL context) per process is created on first use and
 reused across renders and backend instances (destroying an EGL window breaks the
 others, see :func:`_shared_gl`); actors and the light are rebuilt per render,
-decoded and uploaded float textures are cached by file.
+decoded textures and mesh arrays are cached per process by the stage reader
+(:mod:`render_backends.asset_cache`), uploaded float textures per backend.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from render_backends.base import BackendError, RenderOptions, StageInputError
-from render_backends.usd_scene import MeshData, SceneData, TextureData, load_texture_pixels, read_scene
+from render_backends.usd_scene import MeshData, SceneData, TextureData, read_scene
 from render_backends.vtk_backend.gl_probe import install_hint, probe_egl
 from render_backends.vtk_backend.shadows import DepthUnprojector, OcclusionScene, light_visibility
 
@@ -42,9 +43,6 @@ DEFAULT_LIGHT_SAMPLES: int = 16
 
 #: Ray offset against self-intersection, as a fraction of the scene's bounding-box diagonal.
 RAY_OFFSET_FRACTION: float = 2e-4
-
-#: Bytes of decoded float textures kept between renders.
-TEXTURE_CACHE_BYTES: int = 768 * 1024 * 1024
 
 _GL_RGBA32F = 0x8814
 _GL_RGBA = 0x1908
@@ -220,34 +218,6 @@ def _shared_gl(headless: bool):
     return window, renderer, gl_info
 
 
-class _TextureCache:
-    """Decoded textures (linear float32) keyed by file identity, bounded in bytes (LRU)."""
-
-    def __init__(self, max_bytes: int):
-        self.max_bytes = max_bytes
-        self._items: OrderedDict[tuple, tuple[np.ndarray, bool]] = OrderedDict()
-        self._bytes = 0
-
-    @staticmethod
-    def key(path: str, color_space: str) -> tuple:
-        st = os.stat(path)
-        return (os.path.realpath(path), st.st_size, st.st_mtime_ns, color_space)
-
-    def load(self, path: str, color_space: str) -> tuple[np.ndarray, bool]:
-        key = self.key(path, color_space)
-        if key in self._items:
-            self._items.move_to_end(key)
-            return self._items[key]
-        value = load_texture_pixels(path, color_space)
-        value[0].setflags(write=False)
-        self._items[key] = value
-        self._bytes += value[0].nbytes
-        while self._bytes > self.max_bytes and len(self._items) > 1:
-            _, (old, _) = self._items.popitem(last=False)
-            self._bytes -= old.nbytes
-        return value
-
-
 class VTKBackend:
     """Render USD stages with VTK on headless OpenGL (EGL), linear float32.
 
@@ -276,7 +246,6 @@ class VTKBackend:
         self._renderer = None
         self._gl_info: dict[str, str] = {}
         self._embree_device = None
-        self._textures = _TextureCache(TEXTURE_CACHE_BYTES)
         self._vtk_textures: OrderedDict[tuple, object] = OrderedDict()
         self._closed = False
         self._readback = None  # ((width, height), rgba vtkFloatArray, depth vtkFloatArray), reused by _grab
@@ -482,7 +451,7 @@ class VTKBackend:
         if s < 1 or s != options.supersampling:
             raise BackendError(f"vtk backend: supersampling must be a positive integer, got {options.supersampling!r}")
         t0 = time.perf_counter()
-        scene = read_stage_or_refuse(stage_path, variant, self._textures.load)
+        scene = read_stage_or_refuse(stage_path, variant, None)
         t1 = time.perf_counter()
         width, height = options.resolution or scene.resolution
         if width <= 0 or height <= 0:
@@ -598,7 +567,7 @@ class VTKBackend:
         return out
 
     def close(self) -> None:
-        """Release this instance's actors and cached textures; later renders raise BackendError.
+        """Release this instance's actors and uploaded textures; later renders raise BackendError.
 
         The GL context itself is shared by the process (see :func:`_shared_gl`) and ends with it.
         """

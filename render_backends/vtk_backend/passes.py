@@ -115,7 +115,7 @@ def render_passes(backend, stage_path: Path, variant: str | None, options: Rende
             return {n: split[n] for n in names}
         return {**render_passes(backend, stage_path, variant, options, names_raster), **{n: split[n] for n in names if n in split}}
     t0 = time.perf_counter()
-    scene = read_stage_or_refuse(stage_path, variant, backend._textures.load)
+    scene = read_stage_or_refuse(stage_path, variant, None)
     width, height = options.resolution or scene.resolution
     if width <= 0 or height <= 0:
         raise BackendError(f"vtk backend: bad resolution {width}x{height}")

@@ -8,6 +8,7 @@ palette's entries, 0.4.0's kind weights) does not have it, so the check can fail
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ccnord_usd.scene import reflectances as refl
 from ccnord_usd.scene import textures
@@ -152,7 +153,8 @@ def test_0_5_0_checks_the_clip_on_a_finer_grid() -> None:
     assert scene.composition.median_luminance > 0.1  # still exposed like a camera
 
 
-def test_objects_in_frame_agrees_with_usd_and_0_5_0_rooms_face_their_content(tmp_path) -> None:
+@pytest.mark.parametrize("version", ["0.5.0", "0.6.0"])
+def test_objects_in_frame_agrees_with_usd_and_0_5_0_rooms_face_their_content(tmp_path, version) -> None:
     """The facing rule: the generator's frustum count equals USD's own (Gf.Frustum of the written
     camera) on generated stages, every 0.5.0 room frames at least max(1, n // 3) object centres, and a
     camera turned away from the content breaks the rule."""
@@ -164,8 +166,7 @@ def test_objects_in_frame_agrees_with_usd_and_0_5_0_rooms_face_their_content(tmp
     from ccnord_usd.illuminants.catalogue import load_catalogue
     from ccnord_usd.scene.generate import FACING_POINT_HEIGHT_M, faces_content, generate_scene, objects_in_frame
 
-    spec = spec_from_recipe(11, 6, resolution=(160, 110))
-    assert spec.generator_version == "0.5.0"
+    spec = spec_from_recipe(11, 6, resolution=(160, 110), generator_version=version)  # the rule holds from 0.5.0 on
     generate_dataset(tmp_path / "d", spec, quiet=True)
     pool, catalogue = AssetPool(spec), load_catalogue()
     rooms = 0

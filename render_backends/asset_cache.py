@@ -37,7 +37,7 @@ SETTLE_NS: int = 2_000_000_000
 FileIdentity = tuple[str, int, int, int, int, int]
 
 
-def file_identity(path: str | os.PathLike[str], now_ns: int | None = None) -> FileIdentity | None:
+def file_identity(path: str | os.PathLike[str], now_ns: int | None = None, settle_ns: int = SETTLE_NS) -> FileIdentity | None:
     """The identity of the file at ``path``: (real path, st_dev, st_ino, size, mtime_ns, ctime_ns).
 
     Parameters
@@ -46,23 +46,25 @@ def file_identity(path: str | os.PathLike[str], now_ns: int | None = None) -> Fi
         A file path (symbolic links resolved).
     now_ns
         The present time in ns since the epoch (default: ``time.time_ns()``).
+    settle_ns
+        How long (ns) the file must have been unchanged (0: no such condition).
 
     Returns
     -------
     tuple or None
         None when the file cannot be stat'ed or was modified (or had its inode changed) less
-        than :data:`SETTLE_NS` before ``now_ns``, or has a timestamp in the future: such a file is
-        read but not cached.
+        than ``settle_ns`` before ``now_ns``, or (``settle_ns`` > 0) has a timestamp in the future:
+        such a file is read but not cached.
     """
     try:
         real = os.path.realpath(path)
         st = os.stat(real)
     except OSError:
         return None
-    now = time.time_ns() if now_ns is None else int(now_ns)
-    newest = max(st.st_mtime_ns, st.st_ctime_ns)
-    if now - newest < SETTLE_NS:
-        return None
+    if settle_ns > 0:
+        now = time.time_ns() if now_ns is None else int(now_ns)
+        if now - max(st.st_mtime_ns, st.st_ctime_ns) < settle_ns:
+            return None
     return (real, st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
 
@@ -74,6 +76,8 @@ class AssetCache:
     max_bytes
         Bound on the sum of the stored values' sizes; 0 or less stores nothing.  A single value
         larger than the bound is not stored.
+    settle_ns
+        The ``settle_ns`` of :func:`file_identity` for the files behind this cache's keys.
 
     Attributes
     ----------
@@ -81,8 +85,9 @@ class AssetCache:
         Counts of :meth:`get` calls that found / did not find their key.
     """
 
-    def __init__(self, max_bytes: int = ASSET_CACHE_BYTES):
+    def __init__(self, max_bytes: int = ASSET_CACHE_BYTES, settle_ns: int = SETTLE_NS):
         self.max_bytes = int(max_bytes)
+        self.settle_ns = int(settle_ns)
         self._items: OrderedDict[Hashable, tuple[object, int]] = OrderedDict()
         self._bytes = 0
         self.hits = 0

@@ -328,7 +328,7 @@ def cached_texture_loader(cache: AssetCache) -> TextureLoader:
     :func:`load_texture_pixels` bit for bit."""
 
     def load(path: str, source_color_space: str) -> tuple[np.ndarray, bool]:
-        identity = file_identity(path)
+        identity = file_identity(path, settle_ns=cache.settle_ns)
         key = None if identity is None else ("texture", identity, source_color_space)
         hit = None if key is None else cache.get(key)
         if hit is not None:
@@ -531,10 +531,10 @@ _GEOMETRY_ATTRIBUTES = ("points", "faceVertexCounts", "faceVertexIndices", "orie
                         "primvars:normals:indices")
 
 
-def _opinions_key(prim, names: tuple[str, ...], identities: dict[str, object]) -> tuple | None:
+def _opinions_key(prim, names: tuple[str, ...], identities: dict[str, object], settle_ns: int) -> tuple | None:
     """Where the values of ``prim``'s attributes ``names`` come from: per attribute, every
     (file identity, spec path) of its property stack, strongest first; ``identities`` memoises
-    :func:`file_identity` per layer file within one stage read.
+    :func:`file_identity` (with ``settle_ns``) per layer file within one stage read.
 
     None (do not cache) when an opinion lives in an anonymous layer, an edited (dirty) layer, or a
     file without a settled identity.  Two prims with equal keys read equal values: a default value
@@ -555,7 +555,7 @@ def _opinions_key(prim, names: tuple[str, ...], identities: dict[str, object]) -
             if layer.anonymous or layer.dirty or not real:
                 return None
             if real not in identities:
-                identities[real] = file_identity(real)
+                identities[real] = file_identity(real, settle_ns=settle_ns)
             if identities[real] is None:
                 return None
             specs.append((identities[real], str(spec.path)))
@@ -630,7 +630,7 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCa
     mesh = UsdGeom.Mesh(prim)
     path = str(prim.GetPath())
     identities = {} if identities is None else identities
-    key = None if cache is None else _opinions_key(prim, _GEOMETRY_ATTRIBUTES, identities)
+    key = None if cache is None else _opinions_key(prim, _GEOMETRY_ATTRIBUTES, identities, cache.settle_ns)
     geometry = None if key is None or not key[0] else cache.get(("mesh-geometry", key))
     if geometry is None:
         geometry = _read_local_geometry(mesh, prim, stage_path, path)
@@ -657,7 +657,8 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCa
     st_name = _st_name_for(material, prim)
     st_key = None
     if key is not None and key[0]:
-        st_opinions = _opinions_key(prim, (f"primvars:{st_name}", f"primvars:{st_name}:indices"), identities)
+        st_opinions = _opinions_key(prim, (f"primvars:{st_name}", f"primvars:{st_name}:indices"), identities,
+                                    cache.settle_ns)
         st_key = None if st_opinions is None else ("mesh-st", key, st_name, st_opinions)
     st = None
     if st_key is not None and st_key in cache:

@@ -6,7 +6,7 @@ the same files again and again.  :class:`AssetCache` keeps the decoded arrays, l
 recently used first out, within a byte bound, so that a 10,000-scene run does not grow.
 
 Staleness: every key holds the identity of each file it was decoded from,
-:func:`file_identity` = (real path, device, inode, size in bytes, mtime and ctime in ns).
+:func:`file_identity` = (path, device, inode, size in bytes, mtime and ctime in ns).
 A file rewritten in place or replaced (atomic rename: a new inode) gets a new identity,
 so a changed file is never served from the cache.  A file modified less than
 :data:`SETTLE_NS` before it is looked at has no identity (None: the caller reads it and
@@ -38,12 +38,13 @@ FileIdentity = tuple[str, int, int, int, int, int]
 
 
 def file_identity(path: str | os.PathLike[str], now_ns: int | None = None, settle_ns: int = SETTLE_NS) -> FileIdentity | None:
-    """The identity of the file at ``path``: (real path, st_dev, st_ino, size, mtime_ns, ctime_ns).
+    """The identity of the file at ``path``: (path, st_dev, st_ino, size, mtime_ns, ctime_ns).
 
     Parameters
     ----------
     path
-        A file path (symbolic links resolved).
+        A file path (symbolic links followed: the device and inode are the target's, so a link
+        pointed elsewhere is another identity).
     now_ns
         The present time in ns since the epoch (default: ``time.time_ns()``).
     settle_ns
@@ -56,8 +57,8 @@ def file_identity(path: str | os.PathLike[str], now_ns: int | None = None, settl
         than ``settle_ns`` before ``now_ns``, or (``settle_ns`` > 0) has a timestamp in the future:
         such a file is read but not cached.
     """
+    real = os.fspath(path)
     try:
-        real = os.path.realpath(path)
         st = os.stat(real)
     except OSError:
         return None

@@ -425,7 +425,9 @@ def _expand_primvar(values: np.ndarray, interpolation: str, corner_fv: np.ndarra
 # --------------------------------------------------------------------------- readers
 
 
-def _read_material(prim, stage_path, loader: TextureLoader) -> MaterialData:
+def _read_material(prim, stage_path, loader: TextureLoader, materials: dict[str, MaterialData] | None = None) -> MaterialData:
+    """The material bound to ``prim``; ``materials`` memoises them by material path within one stage
+    (meshes that share a material share its :class:`MaterialData`)."""
     from pxr import UsdGeom, UsdShade
 
     material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
@@ -438,6 +440,16 @@ def _read_material(prim, stage_path, loader: TextureLoader) -> MaterialData:
                 color = tuple(float(c) for c in val[0])
         return MaterialData(path="", diffuse_color=color)
     mpath = str(material.GetPath())
+    if materials is not None and mpath in materials:
+        return materials[mpath]
+    data = _read_bound_material(material, mpath, stage_path, loader)
+    if materials is not None:
+        materials[mpath] = data
+    return data
+
+
+def _read_bound_material(material, mpath: str, stage_path, loader: TextureLoader) -> MaterialData:
+    """The UsdPreviewSurface diffuse colour or texture of ``material`` (a UsdShade.Material)."""
     surface = material.ComputeSurfaceSource()[0]
     if not surface:
         raise _fail(stage_path, f"material {mpath} has no surface shader")
@@ -621,7 +633,7 @@ def _read_st(prim, st_name: str, geometry: _LocalGeometry, stage_path) -> np.nda
 
 
 def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCache | None = None,
-               identities: dict[str, object] | None = None) -> MeshData | None:
+               identities: dict[str, object] | None = None, materials: dict[str, MaterialData] | None = None) -> MeshData | None:
     """One renderable mesh in world space; ``cache`` (None: no caching) keeps its local arrays
     between stages, keyed by :func:`_opinions_key` (the world transform is applied per stage, with the
     same operations either way, so the arrays are bit-identical with and without the cache)."""
@@ -653,7 +665,7 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCa
         normals = np.repeat(geo, 3, axis=0)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    material = _read_material(prim, stage_path, loader)
+    material = _read_material(prim, stage_path, loader, materials)
     st_name = _st_name_for(material, prim)
     st_key = None
     if key is not None and key[0]:
@@ -828,6 +840,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     store = process_cache() if cache is True else (None if cache is False else cache)
     loader = texture_loader or (load_texture_pixels if store is None else cached_texture_loader(store))
     identities: dict[str, object] = {}
+    materials: dict[str, MaterialData] = {}
     xf_cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     settings = render_settings_prim(stage)  # one lookup for every reader (ccnord_usd.usd.conventions)
     camera = _read_camera(stage, settings, stage_path)
@@ -835,7 +848,7 @@ def read_scene(stage_path: str | os.PathLike[str], variant: str | None = None,
     light = lights[0]
     meshes = []
     for prim in renderable_mesh_prims(stage):
-        m = _read_mesh(prim, xf_cache, stage_path, loader, store, identities)
+        m = _read_mesh(prim, xf_cache, stage_path, loader, store, identities, materials)
         if m is not None:
             meshes.append(m)
     # authored, else UsdRender's schema fallback, else (no RenderSettings) the 640-wide default (stages/README.md)

@@ -652,16 +652,14 @@ def _read_mesh(prim, xf_cache, stage_path, loader: TextureLoader, cache: AssetCa
             cache.put(("mesh-geometry", key), geometry, geometry.nbytes)
     m = _matrix_column_major(xf_cache.GetLocalToWorldTransform(prim))
     world = geometry.corner_points @ m[:3, :3].T + m[:3, 3]
-    # geometric (flat) normals, counter-clockwise = front for rightHanded orientation
-    tri = world.reshape(-1, 3, 3)
-    geo = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    if geometry.left_handed:
-        geo = -geo
-    normals = None
     if geometry.corner_normals is not None:
         normal_matrix = np.linalg.inv(m[:3, :3]).T
         normals = geometry.corner_normals @ normal_matrix.T
-    if normals is None:
+    else:  # geometric (flat) normals, counter-clockwise = front for rightHanded orientation
+        tri = world.reshape(-1, 3, 3)
+        geo = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        if geometry.left_handed:
+            geo = -geo
         normals = np.repeat(geo, 3, axis=0)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)

@@ -191,3 +191,25 @@ def test_the_byte_bound_evicts_the_least_recently_used(dataset):
     assert small.nbytes <= 200 and len(small) == 1
     fresh, _ = load_texture_pixels(str(assets / "tex.png"), "sRGB")
     assert _shared(read_scene(s2, cache=small)).material.texture.pixels.tobytes() == fresh.tobytes()
+
+
+def test_vtk_renders_through_the_process_cache_are_bit_identical_to_cold_reads(dataset):
+    """A VTK render of stage 2 served from the process cache (stage 1 read first) equals its render
+    with the cache emptied, byte for byte; the cache did serve it."""
+    from render_backends.asset_cache import process_cache
+    from render_backends.base import RenderOptions
+    from render_backends.vtk_backend.backend import VTKBackend
+
+    s1, s2, _ = dataset
+    time.sleep(2.1)  # let the files settle (asset_cache.SETTLE_NS) so the process cache takes them
+    cache = process_cache()
+    cache.clear()
+    options = RenderOptions(resolution=(48, 32), supersampling=2)
+    with VTKBackend() as backend:
+        backend.render(s1, None, options)
+        hits = cache.hits
+        warm = backend.render(s2, None, options)
+        assert cache.hits >= hits + 3  # the texture, the shared mesh's geometry and its st
+        cache.clear()
+        cold = backend.render(s2, None, options)
+    assert warm.tobytes() == cold.tobytes() and float(warm.max()) > 0

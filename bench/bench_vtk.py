@@ -264,7 +264,7 @@ def shadow_map_timing(stage: Path, supersampling: int, repeats: int, map_size: i
 
     backend = VTKBackend()
     backend.render(stage, None, RenderOptions(supersampling=supersampling))  # window, textures, target size
-    scene = read_scene(stage, None, texture_loader=backend._textures.load)
+    scene = read_scene(stage, None)  # textures from the process asset cache, as the backend reads them
     w, h = scene.resolution
     sw, sh = w * supersampling, h * supersampling
     backend._build(scene, sw, sh)

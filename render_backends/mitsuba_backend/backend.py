@@ -149,7 +149,8 @@ class MitsubaBackend:
             wrap = "repeat" if "repeat" in (tex.wrap_s, tex.wrap_t) else _WRAP[tex.wrap_s]
         else:
             wrap = _WRAP[tex.wrap_s]
-        bitmap = mi.Bitmap(np.ascontiguousarray(tex.pixels, dtype=np.float32))
+        # Mitsuba's binding takes only writable arrays; the stage reader's asset cache hands out read-only ones
+        bitmap = mi.Bitmap(np.require(tex.pixels, dtype=np.float32, requirements=["C", "W"]))
         return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": bitmap, "filter_type": "bilinear",
                                                    "wrap_mode": wrap, "raw": False}}
 

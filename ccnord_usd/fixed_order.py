@@ -1,20 +1,21 @@
-"""Dot products of 3-vectors with one fixed rounding order, the same bits on every CPU.
+"""Dot products of short vectors with one fixed rounding order, the same bits on every CPU.
 
 numpy hands a 1-D ``np.dot`` (and ``np.linalg.norm`` of a 1-D vector, which is
 ``sqrt(dot(v, v))``) to OpenBLAS, whose kernel the CPU chooses at load time: the ``SkylakeX``
 kernel (Intel Xeon with AVX-512) computes a 3-term dot product as the fused multiply-add
 chain ``fma(x2, y2, fma(x1, y1, x0 * y0))``; the ``Haswell`` kernel (AMD EPYC, or wherever
 ``OPENBLAS_CORETYPE=Haswell`` is set) as ``(x0 * y0 + x1 * y1) + x2 * y2``, two roundings
-more. Measured on 3,000 random pairs each (``bench``-free check in ``tests/test_fixed_order.py``
-and the commit message): each kernel matches its own formula on all of them, and the two differ
-on about a third. A camera's look-at matrix built with ``np.linalg.norm`` therefore had a
-different last bit on the two machine kinds, and so did the stage that records it.
+more. Measured on 3,000 random pairs each, n = 2, 3 and 4 (commit 4cf60ad): each kernel matches
+its own formula on all of them, and the two differ on about a third. A camera's look-at matrix
+built with ``np.linalg.norm`` therefore had a different last bit on the two machine kinds, and
+so did the stage that records it.
 
 The generator's scene-level geometry (camera frames, light placement) uses :func:`dot`, :func:`norm` and
 :func:`vector_matrix` instead: the ``SkylakeX`` formula (the kernel every golden dataset of generators
 0.1.0-0.5.0 was made with), evaluated exactly in integer arithmetic, so the result is the
 correctly rounded fused multiply-add on any CPU, with or without FMA hardware, and whatever
-BLAS is loaded. They are for the few per-scene 3-vectors, not for arrays (about 2 us a call).
+BLAS is loaded. They are for the few per-scene short vectors, not for arrays (about 1 us per fused
+multiply-add, 3 us per 3-vector dot).
 
 Examples
 --------
@@ -28,8 +29,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from fractions import Fraction
-
 import numpy as np
 
 
@@ -53,12 +52,17 @@ def fused_multiply_add(a: float, b: float, c: float) -> float:
     a, b, c = float(a), float(b), float(c)
     if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
         return a * b + c
-    exact = Fraction(a) * Fraction(b) + Fraction(c)
-    if exact == 0:
+    # exact in integers: every float is n / d with d a power of two (cheaper than Fraction, which
+    # reduces by gcd at each step); the one rounding is the true division of two ints (correctly rounded)
+    na, da = a.as_integer_ratio()
+    nb, db = b.as_integer_ratio()
+    nc, dc = c.as_integer_ratio()
+    numerator = na * nb * dc + nc * da * db
+    if numerator == 0:
         product_negative_zero = (a * b == 0.0) and (math.copysign(1.0, a) * math.copysign(1.0, b) < 0)
         return -0.0 if product_negative_zero and math.copysign(1.0, c) < 0 and c == 0.0 else 0.0
     try:
-        return float(exact)  # int / int true division: correctly rounded
+        return numerator / (da * db * dc)
     except OverflowError:
         return a * b + c
 
